@@ -1,0 +1,3 @@
+from spsim.cli import app
+
+app(prog_name="spsim")
