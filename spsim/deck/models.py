@@ -1,0 +1,438 @@
+"""Pydantic models of a deck: the contract between the TOML input and the solver.
+
+Attribute names are the TOML key names (see docs/deck-models-spec.md and docs/decks.md).
+Units are any consistent set: the code is unit-free (the paper's decks use g/cm^3, cm
+and 10 us). Checks that involve one field are field constraints; checks that involve
+several fields are each model's `_problems`, reported at the offending key.
+"""
+
+import math
+from typing import Annotated, Literal
+
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic_core import InitErrorDetails, PydanticCustomError
+
+Location = tuple[str | int, ...]
+Problem = tuple[Location, str]  # (key path relative to the model, reason)
+
+
+def _increasing(pair: tuple[float, float]) -> tuple[float, float]:
+    if pair[1] <= pair[0]:
+        raise ValueError("must be [low, high] with low < high")
+    return pair
+
+
+def _non_zero(vector: tuple[float, float]) -> tuple[float, float]:
+    if vector == (0.0, 0.0):
+        raise ValueError("must not be the zero vector")
+    return vector
+
+
+def _perfect_square(count: int) -> int:
+    if math.isqrt(count) ** 2 != count:
+        raise ValueError("must be a perfect square (1, 4, 9, 16, ...)")
+    return count
+
+
+Vector = tuple[float, float]
+Interval = Annotated[tuple[float, float], AfterValidator(_increasing)]
+NonZeroVector = Annotated[tuple[float, float], AfterValidator(_non_zero)]
+CellCount = Annotated[int, Field(ge=1)]
+PerfectSquare = Annotated[int, Field(ge=1), AfterValidator(_perfect_square)]
+
+
+class _Model(BaseModel):
+    """Base of every deck model: unknown keys and non-finite numbers are errors."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    def _problems(self) -> list[Problem]:
+        """Cross-field problems of this model; models with such rules override this."""
+        return []
+
+    @model_validator(mode="after")
+    def _check_cross_fields(self) -> "_Model":
+        problems = self._problems()
+        if problems:
+            raise ValidationError.from_exception_data(
+                type(self).__name__,
+                [
+                    InitErrorDetails(
+                        type=PydanticCustomError("deck_rule", "{reason}", {"reason": reason}),
+                        loc=loc,
+                        input=None,
+                    )
+                    for loc, reason in problems
+                ],
+            )
+        return self
+
+
+class Run(_Model):
+    """What to run and for how long. Times are in the deck's time unit."""
+
+    title: str = Field("", description="Free text shown in outputs and logs.")
+    method: Literal["egak", "pic", "sp"] = Field(
+        "egak",
+        description=(
+            "How material moves between cells: 'egak' (volume fractions on the grid), "
+            "'pic' (whole particles) or 'sp' (split particles)."
+        ),
+    )
+    t_end: float = Field(gt=0, description="Simulation time at which the run stops (> 0).")
+    cfl: float = Field(0.5, gt=0, le=1, description="Sound-speed Courant number, 0 < cfl <= 1.")
+    dt_initial: float | None = Field(
+        None, gt=0, description="First time step (> 0); absent = the CFL-limited dt times 0.1."
+    )
+    dt_max: float | None = Field(
+        None, gt=0, description="Largest allowed time step (> 0); absent = no limit."
+    )
+    dt_growth: float = Field(
+        1.5, gt=1, description="Largest allowed ratio dt(n+1)/dt(n) between steps (> 1)."
+    )
+    max_cycles: int | None = Field(
+        None,
+        gt=0,
+        description=(
+            "Cycle limit (> 0); reaching it before t_end is a failed run (exit 1). "
+            "Absent = no limit."
+        ),
+    )
+
+
+class Mesh(_Model):
+    """The fixed rectilinear grid. Lengths are in the deck's length unit."""
+
+    geometry: Literal["planar", "rz"] = Field(
+        "planar",
+        description=(
+            "'planar' (x, y) or 'rz' (axisymmetric: x is the axis z, y is the radius r >= 0)."
+        ),
+    )
+    x: Interval = Field(description="Grid extent in x, [x_min, x_max] with x_min < x_max.")
+    y: Interval = Field(
+        description="Grid extent in y, [y_min, y_max] with y_min < y_max; for 'rz' y_min >= 0."
+    )
+    cells: tuple[CellCount, CellCount] = Field(description="Number of cells [nx, ny], each >= 1.")
+
+    def _problems(self) -> list[Problem]:
+        if self.geometry == "rz" and self.y[0] < 0:
+            return [(("y", 0), "must be >= 0 with geometry 'rz' (y is the radius)")]
+        return []
+
+
+class Hydro(_Model):
+    """Numerical parameters of the Lagrangian step and the remap (all optional)."""
+
+    viscosity_quadratic: float = Field(
+        1.0, ge=0, description="Quadratic artificial viscosity coefficient (>= 0)."
+    )
+    viscosity_linear: float = Field(
+        0.2, ge=0, description="Linear artificial viscosity coefficient (>= 0)."
+    )
+    volume_change_limit: float = Field(
+        0.3,
+        gt=0,
+        lt=1,
+        description="Largest relative change of a cell volume in one step, 0 < v < 1.",
+    )
+    remap_order: Literal[1, 2] = Field(
+        2, description="Order of the remap advection: 1 (donor cell) or 2 (van Leer limited)."
+    )
+    conserve_total_energy: bool = Field(
+        True,
+        description=(
+            "Return the kinetic energy the momentum remap dissipates to the cells as internal "
+            "energy, so total energy is conserved to round-off (false: CloverLeaf's scheme, "
+            "which loses it)."
+        ),
+    )
+
+
+class Wall(_Model):
+    """Reflecting (symmetry) boundary; the r = 0 axis of an 'rz' grid is a wall."""
+
+    kind: Literal["wall"] = Field("wall", description="Boundary kind.")
+
+
+class Outflow(_Model):
+    """Boundary through which material leaves freely."""
+
+    kind: Literal["outflow"] = Field("outflow", description="Boundary kind.")
+
+
+class Inflow(_Model):
+    """Boundary with a prescribed incoming state."""
+
+    kind: Literal["inflow"] = Field("inflow", description="Boundary kind.")
+    material: str = Field(description="Name of the material that flows in (a [[material]] name).")
+    rho: float = Field(gt=0, description="Density of the incoming material (> 0).")
+    e: float | None = Field(
+        None, ge=0, description="Specific internal energy (>= 0); give exactly one of e, p."
+    )
+    p: float | None = Field(None, ge=0, description="Pressure (>= 0); give exactly one of e, p.")
+    u: Vector = Field((0.0, 0.0), description="Velocity [u_x, u_y] of the incoming material.")
+
+    def _problems(self) -> list[Problem]:
+        if (self.e is None) == (self.p is None):
+            return [((), "give exactly one of e (specific internal energy) or p (pressure)")]
+        return []
+
+
+class Pressure(_Model):
+    """Boundary with a prescribed pressure (p = 0 is a free surface)."""
+
+    kind: Literal["pressure"] = Field("pressure", description="Boundary kind.")
+    p: float = Field(0.0, ge=0, description="Prescribed pressure (>= 0).")
+
+
+BoundarySide = Annotated[Wall | Outflow | Inflow | Pressure, Field(discriminator="kind")]
+
+
+class Boundary(_Model):
+    """Boundary condition of each side of the grid; every side defaults to a wall."""
+
+    xmin: BoundarySide = Field(default_factory=Wall, description="Side x = x_min.")
+    xmax: BoundarySide = Field(default_factory=Wall, description="Side x = x_max.")
+    ymin: BoundarySide = Field(default_factory=Wall, description="Side y = y_min (the axis in rz).")
+    ymax: BoundarySide = Field(default_factory=Wall, description="Side y = y_max.")
+
+
+class IdealGas(_Model):
+    """Ideal gas: P = (gamma - 1) rho e."""
+
+    kind: Literal["ideal_gas"] = Field("ideal_gas", description="EOS kind.")
+    gamma: float = Field(gt=1, description="Ratio of specific heats (> 1).")
+
+
+class MieGruneisen(_Model):
+    """Mie-Grueneisen type EOS: P = P_c(rho) + (gamma - 1) rho (e - e_c(rho)),
+    P_c = rho0 c0^2 / n ((rho/rho0)^n - 1), e_c the matching cold energy."""
+
+    kind: Literal["mie_gruneisen"] = Field("mie_gruneisen", description="EOS kind.")
+    rho0: float = Field(gt=0, description="Reference density (> 0).")
+    c0: float = Field(gt=0, description="Reference sound speed (> 0).")
+    n: float = Field(gt=1, description="Exponent of the cold curve (> 1).")
+    gamma: float = Field(gt=1, description="Grueneisen-type coefficient of the thermal part (> 1).")
+    tension: bool = Field(
+        False,
+        description="Keep the cold terms for rho < rho0 (tension); false = they are zero there.",
+    )
+
+
+class Vacuum(_Model):
+    """Vacuum: a material with no mass and zero pressure."""
+
+    kind: Literal["vacuum"] = Field("vacuum", description="EOS kind.")
+
+
+Eos = Annotated[IdealGas | MieGruneisen | Vacuum, Field(discriminator="kind")]
+
+
+class Particles(_Model):
+    """Particles that carry a material in the 'pic' and 'sp' methods (paper sections 3-9)."""
+
+    per_cell: PerfectSquare = Field(
+        4, description="Particles seeded per cell at t = 0, a perfect square (1, 4, 9, ...)."
+    )
+    max_per_cell: int = Field(
+        16, description="Most particles of this material in one cell (>= per_cell)."
+    )
+    band: Literal["all", "interface"] = Field(
+        "all",
+        description=(
+            "Where the material has particles: 'all' its cells, or only 'interface' cells "
+            "(mixed cells and one layer of pure cells on each side, paper section 7)."
+        ),
+    )
+    merge_distance: float = Field(
+        0.05,
+        ge=0,
+        description=(
+            "Two particles in a cell closer than this are combined; a fraction of the cell "
+            "size (>= 0)."
+        ),
+    )
+    small_volume: float = Field(
+        0.01,
+        ge=0,
+        description=(
+            "A particle smaller than this is combined with a neighbour; a fraction of the cell "
+            "volume (>= 0)."
+        ),
+    )
+
+    def _problems(self) -> list[Problem]:
+        if self.max_per_cell < self.per_cell:
+            reason = f"must be >= per_cell ({self.per_cell}), is {self.max_per_cell}"
+            return [(("max_per_cell",), reason)]
+        return []
+
+
+class Material(_Model):
+    """A material: its name, equation of state and optional particles."""
+
+    name: str = Field(min_length=1, description="Unique name that regions and inflows refer to.")
+    eos: Eos = Field(description="Equation of state, chosen by its 'kind'.")
+    particles: Particles | None = Field(
+        None,
+        description="Particles for 'pic' / 'sp'; absent = a grid-only material.",
+    )
+
+
+class Everywhere(_Model):
+    """The whole grid."""
+
+    kind: Literal["everywhere"] = Field("everywhere", description="Shape kind.")
+
+
+class Box(_Model):
+    """An axis-aligned rectangle."""
+
+    kind: Literal["box"] = Field("box", description="Shape kind.")
+    x: Interval = Field(description="Extent in x, [x0, x1] with x0 < x1.")
+    y: Interval = Field(description="Extent in y, [y0, y1] with y0 < y1.")
+
+
+class Circle(_Model):
+    """A disc (a sphere in 'rz' when centred on the axis)."""
+
+    kind: Literal["circle"] = Field("circle", description="Shape kind.")
+    center: Vector = Field((0.0, 0.0), description="Centre [x, y].")
+    radius: float = Field(gt=0, description="Radius (> 0).")
+
+
+class Annulus(_Model):
+    """A ring r_inner <= |q - center| <= r_outer (a spherical shell in 'rz')."""
+
+    kind: Literal["annulus", "shell"] = Field(
+        "annulus", description="Shape kind ('shell' is an alias)."
+    )
+    center: Vector = Field((0.0, 0.0), description="Centre [x, y].")
+    r_inner: float = Field(ge=0, description="Inner radius (>= 0).")
+    r_outer: float = Field(description="Outer radius (> r_inner).")
+
+    def _problems(self) -> list[Problem]:
+        if self.r_outer <= self.r_inner:
+            return [(("r_outer",), f"must be greater than r_inner ({self.r_inner})")]
+        return []
+
+
+class Polygon(_Model):
+    """A simple polygon given by its vertices in order."""
+
+    kind: Literal["polygon"] = Field("polygon", description="Shape kind.")
+    points: list[Vector] = Field(min_length=3, description="Vertices [[x, y], ...], at least 3.")
+
+
+class HalfPlane(_Model):
+    """The side of a line that the normal points away from: (q - point) . normal <= 0."""
+
+    kind: Literal["half_plane"] = Field("half_plane", description="Shape kind.")
+    point: Vector = Field(description="A point [x, y] on the boundary line.")
+    normal: NonZeroVector = Field(
+        description="Normal [n_x, n_y] of the line (non-zero), pointing out of the region."
+    )
+
+
+Shape = Annotated[
+    Everywhere | Box | Circle | Annulus | Polygon | HalfPlane, Field(discriminator="kind")
+]
+
+
+class Region(_Model):
+    """Initial state painted into a shape; regions are painted in deck order, later ones
+    override earlier ones."""
+
+    material: str = Field(description="Name of the material to paint (a [[material]] name).")
+    shape: Shape = Field(description="Where to paint, chosen by its 'kind'.")
+    rho: float = Field(ge=0, description="Density (>= 0; > 0 unless the material is vacuum).")
+    e: float | None = Field(
+        None,
+        ge=0,
+        description=(
+            "Specific internal energy (>= 0); give exactly one of e, p "
+            "(neither is needed for vacuum)."
+        ),
+    )
+    p: float | None = Field(
+        None,
+        ge=0,
+        description="Pressure (>= 0); give exactly one of e, p (neither is needed for vacuum).",
+    )
+    u: Vector = Field((0.0, 0.0), description="Velocity [u_x, u_y].")
+    u_radial: float | None = Field(
+        None,
+        description="Radial speed about 'center' (negative = inwards); excludes a non-zero u.",
+    )
+    center: Vector = Field((0.0, 0.0), description="Centre [x, y] for u_radial.")
+
+    def _problems(self) -> list[Problem]:
+        problems: list[Problem] = []
+        if self.e is not None and self.p is not None:
+            problems.append(((), "give only one of e (specific internal energy) or p (pressure)"))
+        if self.u_radial is not None and self.u != (0.0, 0.0):
+            problems.append((("u_radial",), "cannot be combined with a non-zero u"))
+        return problems
+
+
+class Output(_Model):
+    """What to write and how often."""
+
+    dir: str | None = Field(
+        None,
+        description=(
+            "Output folder, relative to the current directory; absent = 'out/<deck file stem>'. "
+            "The command line's --out takes precedence."
+        ),
+    )
+    every: float | None = Field(None, gt=0, description="Simulation time between snapshots (> 0).")
+    every_cycles: int | None = Field(None, gt=0, description="Cycles between snapshots (> 0).")
+    particles: bool = Field(True, description="Write particle dumps (pic / sp).")
+    progress_every: float = Field(
+        5.0, gt=0, description="Wall-clock seconds between log lines when not on a terminal."
+    )
+
+
+SIDES = ("xmin", "xmax", "ymin", "ymax")
+
+
+class Deck(_Model):
+    """A complete spsim input deck."""
+
+    run: Run = Field(description="What to run and for how long.")
+    mesh: Mesh = Field(description="The grid.")
+    hydro: Hydro = Field(default_factory=Hydro, description="Numerical parameters.")
+    boundary: Boundary = Field(default_factory=Boundary, description="Boundary conditions.")
+    material: list[Material] = Field(
+        min_length=1, description="The materials ([[material]] tables), names unique."
+    )
+    region: list[Region] = Field(
+        min_length=1, description="The initial state ([[region]] tables), painted in order."
+    )
+    output: Output = Field(default_factory=Output, description="Output settings.")
+
+    def _problems(self) -> list[Problem]:
+        problems: list[Problem] = []
+        eos_of: dict[str, Eos] = {}
+        for i, material in enumerate(self.material):
+            if material.name in eos_of:
+                problems.append((("material", i, "name"), "duplicate material name"))
+            eos_of.setdefault(material.name, material.eos)
+        unknown = f"no such material (materials: {', '.join(eos_of)})"
+        for side in SIDES:
+            condition = getattr(self.boundary, side)
+            if isinstance(condition, Inflow) and condition.material not in eos_of:
+                problems.append((("boundary", side, "material"), unknown))
+        for i, region in enumerate(self.region):
+            eos = eos_of.get(region.material)
+            if eos is None:
+                problems.append((("region", i, "material"), unknown))
+            elif not isinstance(eos, Vacuum):
+                if region.rho <= 0:
+                    reason = "must be greater than 0 (only a vacuum material may have rho = 0)"
+                    problems.append((("region", i, "rho"), reason))
+                if region.e is None and region.p is None:
+                    reason = "give e (specific internal energy) or p (pressure)"
+                    problems.append((("region", i), reason))
+        return problems

@@ -1,0 +1,216 @@
+"""The command line: exit codes, messages, and that bad input never creates an output folder.
+
+No simulation runs here: `spsim.run` is replaced by a stand-in where a test needs it.
+"""
+
+import json
+import subprocess
+import sys
+import types
+from pathlib import Path
+
+import pytest
+from test_deck import BAD_DECKS, SOD, write_deck
+from typer.testing import CliRunner
+
+import spsim
+from spsim.cli import app
+from spsim.deck import DeckError
+
+runner = CliRunner()
+
+
+def invoke(*args: str | Path):
+    return runner.invoke(app, [str(arg) for arg in args])
+
+
+class FakeSimulationError(RuntimeError):
+    pass
+
+
+@pytest.fixture
+def fake_run(monkeypatch):
+    """Replace spsim.run; `calls` records execute(), `fail_with` makes a step raise."""
+    fake = types.SimpleNamespace(calls=[], fail_with={})
+
+    def prepare(deck, deck_path):
+        if "prepare" in fake.fail_with:
+            raise fake.fail_with["prepare"]
+        return (deck, deck_path)
+
+    def execute(simulation, out_dir, progress):
+        assert out_dir.is_dir() and not any(out_dir.iterdir())
+        fake.calls.append((simulation, out_dir, progress))
+        if "execute" in fake.fail_with:
+            raise fake.fail_with["execute"]
+        (out_dir / "run.json").write_text("{}")
+
+    module = types.ModuleType("spsim.run")
+    module.prepare, module.execute = prepare, execute
+    module.SimulationError = FakeSimulationError
+    monkeypatch.setitem(sys.modules, "spsim.run", module)
+    return fake
+
+
+def test_version():
+    result = invoke("--version")
+    assert result.exit_code == 0
+    assert result.stdout.strip() == f"spsim {spsim.__version__}"
+
+
+def test_python_dash_m_spsim():
+    result = subprocess.run(
+        [sys.executable, "-m", "spsim", "--version"], capture_output=True, text=True, check=False
+    )
+    assert result.returncode == 0 and result.stdout.strip() == f"spsim {spsim.__version__}"
+
+
+def test_schema_is_json_with_the_top_level_keys():
+    result = invoke("schema")
+    assert result.exit_code == 0
+    schema = json.loads(result.stdout)
+    expected = {"run", "mesh", "hydro", "boundary", "material", "region", "output"}
+    assert set(schema["properties"]) == expected
+
+
+def test_validate_ok(tmp_path):
+    path = write_deck(tmp_path)
+    result = invoke("validate", path, "--set", "mesh.cells=[100,4]")
+    assert result.exit_code == 0
+    assert result.stdout.strip() == (f"{path}: ok (method egak, mesh 100x4 planar, materials gas)")
+
+
+def test_validate_bad_deck(tmp_path):
+    path = write_deck(tmp_path, SOD.replace("gamma = 1.4", "gamma = 0.9"))
+    result = invoke("validate", path)
+    assert result.exit_code == 2
+    assert result.stderr == f"error: {path}: material[0].eos.gamma = 0.9: must be greater than 1\n"
+    assert result.stdout == ""
+
+
+def test_validate_reports_options_not_available_yet(tmp_path):
+    result = invoke("validate", write_deck(tmp_path), "--set", "mesh.geometry=rz")
+    assert result.exit_code == 2
+    assert 'mesh.geometry = "rz"' in result.stderr
+    assert "is not available yet (planned)" in result.stderr
+
+
+def assert_bad_input(result, *texts: str) -> None:
+    assert result.exit_code == 2, result.output
+    assert result.stderr.startswith("error: ")
+    for text in texts:
+        assert text in result.stderr
+
+
+@pytest.mark.parametrize(("change", "where", "reason"), BAD_DECKS)
+def test_run_bad_deck_writes_nothing(tmp_path, monkeypatch, change, where, reason):
+    monkeypatch.chdir(tmp_path)
+    deck_out = tmp_path / "deck-out"
+    text = SOD.replace(*change, 1) + f"\n[output]\ndir = {json.dumps(str(deck_out))}\n"
+    path = write_deck(tmp_path, text)
+    assert_bad_input(invoke("run", path, "--out", tmp_path / "o"), where, reason)
+    assert_bad_input(invoke("run", path), where, reason)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["sod.toml"]
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        ["mesh.cells=[0,4]"],
+        ["run.tend=1"],
+        ['region[0].material="steel"'],
+        ["material[0].eos.gamma=1"],
+        ["mesh.geometry=rz"],
+        ["run.method=sp"],
+        ["region[9].rho=1"],
+        ["nonsense"],
+    ],
+)
+def test_run_bad_overrides_write_nothing(tmp_path, monkeypatch, overrides):
+    monkeypatch.chdir(tmp_path)
+    path = write_deck(tmp_path)
+    args = [arg for override in overrides for arg in ("--set", override)]
+    assert_bad_input(invoke("run", path, *args, "--out", tmp_path / "o"))
+    assert_bad_input(invoke("run", path, *args))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["sod.toml"]
+
+
+def test_run_missing_deck(tmp_path):
+    missing = tmp_path / "missing.toml"
+    assert_bad_input(invoke("run", missing, "--out", tmp_path / "o"), str(missing), "cannot read")
+    assert not (tmp_path / "o").exists()
+
+
+def test_run_refuses_a_non_empty_folder(tmp_path):
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "notes.txt").write_text("keep me")
+    result = invoke("run", write_deck(tmp_path), "--out", out)
+    assert_bad_input(result, str(out), "--out", "--overwrite")
+    assert (out / "notes.txt").read_text() == "keep me"
+
+
+def test_overwrite_refuses_a_folder_that_is_not_spsim_output(tmp_path):
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "notes.txt").write_text("keep me")
+    result = invoke("run", write_deck(tmp_path), "--out", out, "--overwrite")
+    assert_bad_input(result, str(out), "run.json")
+    assert (out / "notes.txt").read_text() == "keep me"
+
+
+def test_run_writes_into_out(tmp_path, fake_run):
+    path = write_deck(tmp_path)
+    result = invoke("run", path, "--out", tmp_path / "o", "--set", "run.t_end=0.1")
+    assert result.exit_code == 0, result.output
+    ((deck, deck_path), out_dir, progress) = fake_run.calls[0]
+    assert deck.run.t_end == 0.1 and deck_path == path
+    assert (out_dir, progress) == (tmp_path / "o", "auto")
+    assert (tmp_path / "o" / "run.json").is_file()
+
+
+@pytest.mark.parametrize(
+    ("args", "output_dir", "expected"),
+    [
+        (["--out", "cli"], "from-deck", "cli"),
+        ([], "from-deck", "from-deck"),
+        ([], None, "out/sod"),
+    ],
+)
+def test_output_folder_precedence(tmp_path, monkeypatch, fake_run, args, output_dir, expected):
+    monkeypatch.chdir(tmp_path)
+    text = SOD if output_dir is None else SOD + f'\n[output]\ndir = "{output_dir}"\n'
+    result = invoke("run", write_deck(tmp_path, text), *args, "--quiet")
+    assert result.exit_code == 0, result.output
+    assert [(out, progress) for _, out, progress in fake_run.calls] == [(Path(expected), "quiet")]
+    assert (tmp_path / expected / "run.json").is_file()
+
+
+def test_overwrite_replaces_a_previous_run(tmp_path, fake_run):
+    out = tmp_path / "o"
+    (out / "old").mkdir(parents=True)
+    (out / "run.json").write_text("{}")
+    (out / "old" / "fields.h5").write_text("")
+    result = invoke("run", write_deck(tmp_path), "--out", out, "--overwrite")
+    assert result.exit_code == 0, result.output
+    assert sorted(p.name for p in out.iterdir()) == ["run.json"]
+
+
+def test_deck_error_from_prepare_writes_nothing(tmp_path, fake_run):
+    fake_run.fail_with["prepare"] = DeckError(["sod.toml: region[0]: covers no cell"])
+    result = invoke("run", write_deck(tmp_path), "--out", tmp_path / "o")
+    assert_bad_input(result, "region[0]: covers no cell")
+    assert not (tmp_path / "o").exists() and fake_run.calls == []
+
+
+def test_failed_simulation_exits_1(tmp_path, fake_run):
+    fake_run.fail_with["execute"] = FakeSimulationError("dt collapsed at t = 0.01")
+    result = invoke("run", write_deck(tmp_path), "--out", tmp_path / "o")
+    assert result.exit_code == 1
+    assert result.stderr == "error: dt collapsed at t = 0.01\n"
+
+
+def test_interrupted_run_exits_130(tmp_path, fake_run):
+    fake_run.fail_with["execute"] = KeyboardInterrupt()
+    result = invoke("run", write_deck(tmp_path), "--out", tmp_path / "o")
+    assert result.exit_code == 130
