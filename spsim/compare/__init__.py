@@ -1,0 +1,1 @@
+"""Comparison of runs: exact solutions, metrics and plots."""

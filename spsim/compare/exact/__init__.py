@@ -1,0 +1,1 @@
+"""Exact solutions used for verification."""

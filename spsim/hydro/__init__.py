@@ -1,0 +1,1 @@
+"""Lagrangian-step kernels: viscosity, PdV, acceleration, time step, boundaries."""

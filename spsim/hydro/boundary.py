@@ -1,0 +1,121 @@
+"""Ghost layers from the boundary conditions of the four sides.
+
+Sides are numbered ``XMIN, XMAX, YMIN, YMAX``.  Each field gets, per side, a
+fill mode and a value; ``Boundaries`` maps the deck's boundary kinds (wall,
+outflow, inflow, pressure) to these modes for every field.
+"""
+
+import numba
+import numpy as np
+
+from spsim.mesh import GHOSTS
+
+XMIN, XMAX, YMIN, YMAX = 0, 1, 2, 3
+
+# Cell-field fill modes.
+MIRROR, COPY, FIXED = 0, 1, 2
+# Node-field fill modes (COPY and FIXED as above; FIXED also sets the boundary node).
+ODD, EVEN = 3, 4
+
+
+@numba.njit(cache=True)
+def _fill_side(field, start, far, step, mode, value, along_x, node):
+    """Fill the ghosts outside one side.
+
+    ``start`` is the outermost interior cell (cell fields) or the boundary node
+    (node fields), ``far`` the one at the opposite side, and ``step`` (+1 or
+    -1) points out of the domain.  Cells mirror about the face, nodes about the
+    boundary node; a grid thinner than the ghost layers mirrors its far end.
+    """
+    span = field.shape[1] if along_x else field.shape[0]
+    for k in range(1, GHOSTS + 1):
+        ghost = start + step * k
+        if mode == COPY:
+            source = start
+        elif node:
+            source = start - step * k
+        else:
+            source = start - step * (k - 1)
+        if (source - far) * step < 0:
+            source = far
+        for t in range(span):
+            gi, gj, si, sj = (ghost, t, source, t) if along_x else (t, ghost, t, source)
+            if mode == FIXED:
+                field[gi, gj] = value
+            elif mode == ODD:
+                field[gi, gj] = -field[si, sj]
+            else:
+                field[gi, gj] = field[si, sj]
+    if node and mode in (FIXED, ODD):
+        boundary_value = value if mode == FIXED else 0.0
+        for t in range(span):
+            if along_x:
+                field[start, t] = boundary_value
+            else:
+                field[t, start] = boundary_value
+
+
+@numba.njit(cache=True)
+def fill_ghosts(field, nx, ny, node, modes, values):
+    """Fill the ghost layers of a cell field (``node=False``) or a node field.
+
+    The x sides are filled first over every row, then the y sides over every
+    column, so the corners take the y sides' values.
+    """
+    g = GHOSTS
+    x_last = g + nx - 1 + node
+    y_last = g + ny - 1 + node
+    _fill_side(field, g, x_last, -1, modes[XMIN], values[XMIN], True, node)
+    _fill_side(field, x_last, g, 1, modes[XMAX], values[XMAX], True, node)
+    _fill_side(field, g, y_last, -1, modes[YMIN], values[YMIN], False, node)
+    _fill_side(field, y_last, g, 1, modes[YMAX], values[YMAX], False, node)
+
+
+CELL_FIELDS = ("density", "energy", "pressure", "soundspeed", "viscosity")
+NODE_FIELDS = ("xvel", "yvel")
+SIDES = ("xmin", "xmax", "ymin", "ymax")
+
+
+class Boundaries:
+    """Per-field ghost fill modes of the deck's ``[boundary]`` table.
+
+    ``wall``: reflecting (cells mirror, normal velocity odd, tangential even);
+    ``outflow``: zero gradient; ``inflow``: a prescribed state (rho, e, u) in
+    the ghosts and on the boundary nodes; ``pressure``: a prescribed pressure
+    (and no viscosity) in the ghosts, other fields zero-gradient.
+    """
+
+    def __init__(self, deck_boundary, inflow_state):
+        """``inflow_state(side_model) -> (rho, e, p, c)`` evaluates an inflow's EOS."""
+        self.modes = {name: np.zeros(4, np.int64) for name in CELL_FIELDS + NODE_FIELDS}
+        self.values = {name: np.zeros(4) for name in CELL_FIELDS + NODE_FIELDS}
+        for side, side_name in enumerate(SIDES):
+            model = getattr(deck_boundary, side_name)
+            normal, tangential = ("xvel", "yvel") if side in (XMIN, XMAX) else ("yvel", "xvel")
+            if model.kind == "wall":
+                self._set(side, CELL_FIELDS, MIRROR)
+                self._set(side, (normal,), ODD)
+                self._set(side, (tangential,), EVEN)
+            elif model.kind == "outflow":
+                self._set(side, CELL_FIELDS + NODE_FIELDS, COPY)
+            elif model.kind == "inflow":
+                rho, e, p, c = inflow_state(model)
+                state = {"density": rho, "energy": e, "pressure": p, "soundspeed": c,
+                         "viscosity": 0.0, "xvel": model.u[0], "yvel": model.u[1]}  # fmt: skip
+                for name, value in state.items():
+                    self._set(side, (name,), FIXED, value)
+            elif model.kind == "pressure":
+                self._set(side, CELL_FIELDS + NODE_FIELDS, COPY)
+                self._set(side, ("pressure",), FIXED, model.p)
+                self._set(side, ("viscosity",), FIXED, 0.0)
+            else:
+                raise ValueError(f"boundary kind {model.kind!r} has no ghost fill")
+
+    def _set(self, side, names, mode, value=0.0):
+        for name in names:
+            self.modes[name][side] = mode
+            self.values[name][side] = value
+
+    def fill(self, name, field, nx, ny):
+        """Fill the ghosts of the field called ``name`` (one of CELL_FIELDS, NODE_FIELDS)."""
+        fill_ghosts(field, nx, ny, name in NODE_FIELDS, self.modes[name], self.values[name])

@@ -1,0 +1,79 @@
+"""Lagrangian step kernels: PdV work and nodal acceleration (CloverLeaf's
+predictor-corrector, DESIGN.md "Numerics we choose").
+
+Both use the same face volume change, 0.5 (u_a + u_b) . A over a face's two
+nodes, so the work done by the nodal forces equals the PdV work done on the
+cells: the step conserves total energy to round-off.
+"""
+
+import numba
+
+
+@numba.njit(cache=True)
+def pdv(
+    g, nx, ny, dt, xarea, yarea, volume, density0, energy0, pressure, viscosity,
+    xvel0, yvel0, xvel_end, yvel_end, density1, energy1,
+):  # fmt: skip
+    """Density and energy after a Lagrangian step of length dt.
+
+    Face velocities are the mean of ``xvel0`` and ``xvel_end`` (the predictor
+    passes the old velocities and dt/2, the corrector the new ones and dt).
+    Returns the smallest ratio of new to old cell volume (<= 0: a tangled cell).
+    """
+    min_ratio = 1.0e300
+    for i in range(g, g + nx):
+        for j in range(g, g + ny):
+            left = xarea[i, j] * (
+                xvel0[i, j] + xvel0[i, j + 1] + xvel_end[i, j] + xvel_end[i, j + 1]
+            )
+            right = xarea[i + 1, j] * (
+                xvel0[i + 1, j] + xvel0[i + 1, j + 1] + xvel_end[i + 1, j] + xvel_end[i + 1, j + 1]
+            )
+            bottom = yarea[i, j] * (
+                yvel0[i, j] + yvel0[i + 1, j] + yvel_end[i, j] + yvel_end[i + 1, j]
+            )
+            top = yarea[i, j + 1] * (
+                yvel0[i, j + 1] + yvel0[i + 1, j + 1] + yvel_end[i, j + 1] + yvel_end[i + 1, j + 1]
+            )
+            volume_change = 0.25 * dt * (right - left + top - bottom)
+            new_volume = volume[i, j] + volume_change
+            ratio = new_volume / volume[i, j]
+            min_ratio = min(min_ratio, ratio)
+            mass = density0[i, j] * volume[i, j]
+            work = (pressure[i, j] + viscosity[i, j]) * volume_change
+            energy1[i, j] = energy0[i, j] - work / mass if mass > 0.0 else energy0[i, j]
+            density1[i, j] = density0[i, j] / ratio
+    return min_ratio
+
+
+@numba.njit(cache=True)
+def accelerate(
+    g, nx, ny, dt, xarea, yarea, volume, density0, pressure, viscosity,
+    xvel0, yvel0, xvel1, yvel1,
+):  # fmt: skip
+    """Node velocities at the end of the step from the forces of (p + q).
+
+    The nodal mass is a quarter of each surrounding cell's mass; each face
+    pushes its two nodes with half of A (p_left - p_right).
+    """
+    for i in range(g, g + nx + 1):
+        for j in range(g, g + ny + 1):
+            nodal_mass = 0.25 * (
+                density0[i - 1, j - 1] * volume[i - 1, j - 1]
+                + density0[i, j - 1] * volume[i, j - 1]
+                + density0[i, j] * volume[i, j]
+                + density0[i - 1, j] * volume[i - 1, j]
+            )
+            if nodal_mass <= 0.0:
+                xvel1[i, j] = xvel0[i, j]
+                yvel1[i, j] = yvel0[i, j]
+                continue
+            step_by_mass = 0.5 * dt / nodal_mass
+            p_ll = pressure[i - 1, j - 1] + viscosity[i - 1, j - 1]
+            p_lr = pressure[i, j - 1] + viscosity[i, j - 1]
+            p_ur = pressure[i, j] + viscosity[i, j]
+            p_ul = pressure[i - 1, j] + viscosity[i - 1, j]
+            force_x = xarea[i, j] * (p_ul - p_ur) + xarea[i, j - 1] * (p_ll - p_lr)
+            force_y = yarea[i, j] * (p_lr - p_ur) + yarea[i - 1, j] * (p_ll - p_ul)
+            xvel1[i, j] = xvel0[i, j] + step_by_mass * force_x
+            yvel1[i, j] = yvel0[i, j] + step_by_mass * force_y

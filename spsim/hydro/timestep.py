@@ -1,0 +1,42 @@
+"""Stable time step of the explicit scheme (DESIGN.md: CFL on sound speed and
+viscosity, plus a limit on relative volume change)."""
+
+import numba
+import numpy as np
+
+
+@numba.njit(cache=True)
+def stable_timestep(
+    g, nx, ny, dx, dy, cfl, volume_change_limit, xarea, yarea, volume,
+    density, soundspeed, viscosity, xvel, yvel,
+):  # fmt: skip
+    """The largest dt every interior cell allows, and the flat index of the cell that limits it.
+
+    Per cell the minimum of: ``cfl * min(dx, dy) / sqrt(c^2 + 2 q / rho)``
+    (sound and viscous signals), ``cfl * V / |face volume rate|`` in each
+    direction (no face sweeps more than a cfl fraction of the cell), and
+    ``volume_change_limit / |div u|``.
+    """
+    dt_min = np.inf
+    where = -1
+    width = min(dx, dy)
+    for i in range(g, g + nx):
+        for j in range(g, g + ny):
+            signal2 = soundspeed[i, j] ** 2
+            if density[i, j] > 0.0:
+                signal2 += 2.0 * viscosity[i, j] / density[i, j]
+            dt_cell = cfl * width / np.sqrt(signal2) if signal2 > 0.0 else np.inf
+            left = 0.5 * (xvel[i, j] + xvel[i, j + 1]) * xarea[i, j]
+            right = 0.5 * (xvel[i + 1, j] + xvel[i + 1, j + 1]) * xarea[i + 1, j]
+            bottom = 0.5 * (yvel[i, j] + yvel[i + 1, j]) * yarea[i, j]
+            top = 0.5 * (yvel[i, j + 1] + yvel[i + 1, j + 1]) * yarea[i, j + 1]
+            rate = max(abs(left), abs(right), abs(bottom), abs(top))
+            if rate > 0.0:
+                dt_cell = min(dt_cell, cfl * volume[i, j] / rate)
+            divergence = abs(right - left + top - bottom) / volume[i, j]
+            if divergence > 0.0:
+                dt_cell = min(dt_cell, volume_change_limit / divergence)
+            if dt_cell < dt_min:
+                dt_min = dt_cell
+                where = i * xvel.shape[1] + j
+    return dt_min, where

@@ -1,0 +1,1 @@
+"""Eulerian (remap) step kernels: volume fluxes, cell and momentum advection."""

@@ -1,0 +1,102 @@
+"""Deck -> initial state: regions painted in deck order onto the grid.
+
+Each cell gets the fraction of its volume that every region covers (a later
+region overrides earlier ones).  Cells whose centre lies within half a cell
+diagonal of some region's boundary are sub-sampled on a uniform
+``SUBSAMPLES x SUBSAMPLES`` lattice; the others take the region at their
+centre.  Node velocities come from the region at the node.
+"""
+
+import numpy as np
+
+from spsim.mesh import Mesh
+from spsim.shapes import shape_from_deck
+from spsim.state import State
+
+SUBSAMPLES = 16
+
+
+def _top_region(shapes, x, y):
+    """Index of the last region containing each point (-1: none)."""
+    top = np.full(np.shape(x), -1, dtype=np.int64)
+    for index, shape in enumerate(shapes):
+        top[shape.contains(x, y)] = index
+    return top
+
+
+def region_fractions(mesh: Mesh, shapes) -> np.ndarray:
+    """Volume fraction of every interior cell covered by each region, (nregions, nx, ny)."""
+    xc, yc = mesh.cell_centres()
+    fractions = np.zeros((len(shapes), mesh.nx, mesh.ny))
+    top = _top_region(shapes, xc, yc)
+    half_diagonal = 0.5 * np.hypot(mesh.dx, mesh.dy)
+    cut = np.zeros(xc.shape, dtype=bool)
+    for shape in shapes:
+        cut |= np.abs(shape.distance(xc, yc)) <= half_diagonal
+    for index in range(len(shapes)):
+        fractions[index][(top == index) & ~cut] = 1.0
+    offsets = (np.arange(SUBSAMPLES) + 0.5) / SUBSAMPLES - 0.5
+    ox, oy = np.meshgrid(offsets * mesh.dx, offsets * mesh.dy, indexing="ij")
+    sx = xc[cut][:, None] + ox.ravel()[None, :]
+    sy = yc[cut][:, None] + oy.ravel()[None, :]
+    sample_top = _top_region(shapes, sx, sy)
+    for index in range(len(shapes)):
+        fractions[index][cut] = np.mean(sample_top == index, axis=1)
+    return fractions
+
+
+def node_velocity(mesh: Mesh, regions, shapes) -> tuple[np.ndarray, np.ndarray]:
+    """Velocity components at the interior and boundary nodes from the region at each node."""
+    xn, yn = np.meshgrid(mesh.x_nodes, mesh.y_nodes, indexing="ij")
+    top = _top_region(shapes, xn, yn)
+    u = np.zeros(xn.shape)
+    v = np.zeros(xn.shape)
+    for index, region in enumerate(regions):
+        here = top == index
+        if region.u_radial is not None:
+            rx, ry = xn[here] - region.center[0], yn[here] - region.center[1]
+            radius = np.hypot(rx, ry)
+            scale = np.divide(region.u_radial, radius, out=np.zeros_like(radius), where=radius > 0)
+            u[here], v[here] = scale * rx, scale * ry
+        else:
+            u[here], v[here] = region.u
+    return u, v
+
+
+def region_energy(region, eos) -> float:
+    """Specific internal energy of a region: given, or from its pressure."""
+    if region.e is not None:
+        return region.e
+    return eos.energy_from_pressure(region.rho, region.p)
+
+
+class UncoveredCells(ValueError):
+    """Some cells are not (fully) covered by any region."""
+
+
+def initial_state(mesh: Mesh, regions, eos) -> State:
+    """State of a single-material deck at t = 0 (mass- and energy-weighted cell averages)."""
+    shapes = [shape_from_deck(region.shape) for region in regions]
+    fractions = region_fractions(mesh, shapes)
+    covered = fractions.sum(axis=0)
+    if np.any(covered < 1.0 - 1e-12):
+        i, j = np.argwhere(covered < 1.0 - 1e-12)[0]
+        xc, yc = mesh.cell_centres()
+        raise UncoveredCells(
+            f"region: cell ({i}, {j}) at ({xc[i, j]:.6g}, {yc[i, j]:.6g}) is "
+            f"{100 * (1 - covered[i, j]):.3g}% outside every region; add an "
+            '"everywhere" region first'
+        )
+    rho = np.array([region.rho for region in regions])
+    e = np.array([region_energy(region, eos) for region in regions])
+    mass = np.tensordot(rho, fractions, axes=1)
+    internal = np.tensordot(rho * e, fractions, axes=1)
+    state = State.zeros(mesh.shape)
+    state.density0[mesh.interior] = mass
+    state.energy0[mesh.interior] = np.divide(
+        internal, mass, out=np.zeros_like(mass), where=mass > 0
+    )
+    u, v = node_velocity(mesh, regions, shapes)
+    state.xvel0[mesh.nodes] = u
+    state.yvel0[mesh.nodes] = v
+    return state
