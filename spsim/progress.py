@@ -1,0 +1,63 @@
+"""Progress of a run on stderr: a bar on a terminal, log lines otherwise, or nothing."""
+
+import sys
+import time
+
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+
+class RunProgress:
+    """Reports simulation time, cycle, dt and an ETA while a run goes.
+
+    ``mode``: ``"auto"`` (bar when stderr is a terminal, else a log line every
+    ``log_every`` wall seconds) or ``"quiet"``.
+    """
+
+    def __init__(self, mode: str, t_end: float, log_every: float = 5.0, stream=None):
+        self.t_end = t_end
+        self.log_every = log_every
+        self.stream = stream if stream is not None else sys.stderr
+        self.started = time.perf_counter()
+        self.last_log = self.started
+        self.bar = None
+        self.quiet = mode == "quiet"
+        if not self.quiet and self.stream.isatty():
+            self.bar = Progress(
+                TextColumn("[bold]spsim"),
+                BarColumn(),
+                TextColumn("{task.percentage:5.1f}%"),
+                TextColumn("{task.fields[status]}"),
+                TimeRemainingColumn(),
+                console=Console(file=self.stream),
+                transient=False,
+            )
+            self.task = self.bar.add_task("run", total=t_end, status="")
+            self.bar.start()
+
+    def update(self, t: float, cycle: int, dt: float) -> None:
+        status = f"t={t:.6g}/{self.t_end:.6g} cycle {cycle} dt {dt:.3e}"
+        if self.bar is not None:
+            self.bar.update(self.task, completed=t, status=status)
+            return
+        now = time.perf_counter()
+        if self.quiet or now - self.last_log < self.log_every:
+            return
+        self.last_log = now
+        wall = now - self.started
+        fraction = t / self.t_end
+        eta = wall * (1.0 - fraction) / fraction if fraction > 0 else float("nan")
+        print(
+            f"spsim: {status} ({100 * fraction:.1f}%) wall {wall:.1f}s eta {eta:.1f}s",
+            file=self.stream,
+            flush=True,
+        )
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.stop()
+
+    def finish(self, summary: str) -> None:
+        """The closing line of a run (nothing when quiet)."""
+        if not self.quiet:
+            print(summary, file=self.stream, flush=True)

@@ -1,0 +1,205 @@
+"""The time loop of one simulation: dt, output cadence, progress, history, stop conditions.
+
+``prepare`` turns a validated deck into a ready ``Simulation`` without touching
+the file system (bad input raises ``DeckError``); ``execute`` runs it and
+writes the output folder.
+"""
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+import spsim
+from spsim.deck import Deck, DeckError
+from spsim.eos import eos_from_deck
+from spsim.hydro.boundary import Boundaries
+from spsim.io.fields import FieldWriter
+from spsim.io.history import HistoryWriter
+from spsim.io.runinfo import write_run_json
+from spsim.mesh import GHOSTS, Mesh, planar_mesh
+from spsim.methods import GridHydro, StepFailure
+from spsim.progress import RunProgress
+from spsim.setup import UncoveredCells, initial_state
+from spsim.totals import conserved_totals
+
+HISTORY_COLUMNS = [
+    "time", "dt", "cycle", "mass", "momentum_x", "momentum_y",
+    "internal_energy", "kinetic_energy", "total_energy",
+]  # fmt: skip
+
+
+class SimulationError(RuntimeError):
+    """The run started but could not reach t_end."""
+
+
+@dataclass
+class Simulation:
+    deck: Deck
+    deck_path: Path
+    mesh: Mesh
+    solver: GridHydro
+    outputs: list[str] = field(default_factory=list)
+
+    @property
+    def state(self):
+        return self.solver.state
+
+
+def prepare(deck: Deck, deck_path: Path) -> Simulation:
+    """Build mesh, EOS, boundaries, initial state and solver of a deck (no I/O)."""
+    material = deck.material[0]
+    eos = eos_from_deck(material.eos)
+    mesh = planar_mesh(deck.mesh.x, deck.mesh.y, deck.mesh.cells)
+
+    def inflow_state(side):
+        rho = side.rho
+        e = side.e if side.e is not None else eos.energy_from_pressure(rho, side.p)
+        p, c = np.zeros(1), np.zeros(1)
+        eos.update(np.array([rho]), np.array([e]), p, c)
+        return rho, e, float(p[0]), float(c[0])
+
+    boundaries = Boundaries(deck.boundary, inflow_state)
+    try:
+        state = initial_state(mesh, deck.region, eos)
+    except UncoveredCells as error:
+        raise DeckError([f"{deck_path.name}: {error}"]) from None
+    solver = GridHydro(mesh, state, eos, boundaries, deck.hydro, deck.run)
+    return Simulation(deck=deck, deck_path=deck_path, mesh=mesh, solver=solver)
+
+
+def history_row(sim: Simulation) -> dict[str, float]:
+    """The conserved totals of the current state, one row of history.csv."""
+    m, s = sim.mesh, sim.state
+    mass, px, py, internal, kinetic = conserved_totals(
+        GHOSTS, m.nx, m.ny, m.volume, s.density0, s.energy0, s.xvel0, s.yvel0
+    )
+    return {
+        "time": s.time, "dt": s.dt, "cycle": s.cycle, "mass": mass,
+        "momentum_x": px, "momentum_y": py, "internal_energy": internal,
+        "kinetic_energy": kinetic, "total_energy": internal + kinetic,
+    }  # fmt: skip
+
+
+def snapshot(sim: Simulation, writer: FieldWriter) -> None:
+    """Write the current grid state (pressure and sound speed recomputed from it)."""
+    sim.solver.update_thermodynamics()
+    s, cells, nodes = sim.state, sim.mesh.interior, sim.mesh.nodes
+    writer.write(
+        s.time,
+        s.cycle,
+        cell_fields={
+            "density": s.density0[cells],
+            "pressure": s.pressure[cells],
+            "specific_internal_energy": s.energy0[cells],
+            "sound_speed": s.soundspeed[cells],
+        },
+        node_fields={"velocity_x": s.xvel0[nodes], "velocity_y": s.yvel0[nodes]},
+    )
+
+
+class OutputSchedule:
+    """Snapshot times (every ``every`` of simulation time) and cycles (every ``every_cycles``)."""
+
+    def __init__(self, output, t_end: float):
+        self.every = output.every
+        self.every_cycles = output.every_cycles
+        self.t_end = t_end
+        self.next_index = 1
+
+    def next_time(self) -> float:
+        if self.every is None:
+            return self.t_end
+        return min(self.next_index * self.every, self.t_end)
+
+    def due(self, t: float, cycle: int) -> bool:
+        """Whether a snapshot is due now (advances past the time reached)."""
+        due_by_cycle = self.every_cycles is not None and cycle % self.every_cycles == 0
+        due_by_time = self.every is not None and t >= self.next_time()
+        while self.every is not None and self.next_time() <= t and self.next_time() < self.t_end:
+            self.next_index += 1
+        return due_by_cycle or due_by_time
+
+
+def time_steps(sim: Simulation, schedule: OutputSchedule):
+    """Advance to t_end one cycle at a time, landing exactly on every snapshot time.
+
+    Yields ``(dt, snapshot_due)`` after each cycle; raises ``StepFailure`` if
+    a step cannot be taken or ``run.max_cycles`` is reached before t_end.
+    """
+    state, run = sim.state, sim.deck.run
+    while state.time < run.t_end:
+        if run.max_cycles is not None and state.cycle >= run.max_cycles:
+            raise StepFailure(f"run.max_cycles = {run.max_cycles} reached before t_end")
+        stop = schedule.next_time()
+        remaining = stop - state.time
+        dt = sim.solver.step(remaining)
+        state.time = stop if dt >= remaining else state.time + dt
+        yield dt, state.time >= run.t_end or schedule.due(state.time, state.cycle)
+
+
+def execute(sim: Simulation, out_dir: Path, progress: str = "auto") -> dict:
+    """Run to t_end writing fields.xdmf/h5, history.csv and run.json into ``out_dir``.
+
+    A failed run keeps what it wrote, adds a last snapshot of the state it
+    failed in, records the failure in run.json and raises ``SimulationError``.
+    """
+    deck, state = sim.deck, sim.state
+    t_end = deck.run.t_end
+    out_dir.mkdir(parents=True, exist_ok=True)
+    info = {
+        "spsim_version": spsim.__version__,
+        "deck": str(sim.deck_path),
+        "resolved_deck": deck.model_dump(mode="json"),
+        "status": "running",
+    }
+    write_run_json(out_dir / "run.json", info)
+    fields = FieldWriter(out_dir, sim.mesh.x_nodes, sim.mesh.y_nodes)
+    history = HistoryWriter(out_dir / "history.csv", HISTORY_COLUMNS)
+    schedule = OutputSchedule(deck.output, t_end)
+    reporter = RunProgress(progress, t_end, deck.output.progress_every)
+    started = time.perf_counter()
+    status, message = "interrupted", "interrupted"
+    try:
+        snapshot(sim, fields)
+        history.append(history_row(sim))
+        last_snapshot = state.time
+        for dt, snapshot_due in time_steps(sim, schedule):
+            row = history_row(sim)
+            if not all(math.isfinite(v) for v in row.values()):
+                raise StepFailure("the state became non-finite (NaN or infinity)")
+            history.append(row)
+            if snapshot_due:
+                snapshot(sim, fields)
+                last_snapshot = state.time
+            reporter.update(state.time, state.cycle, dt)
+        status, message = "ok", ""
+    except (StepFailure, ArithmeticError) as failure:
+        reason = str(failure) if isinstance(failure, StepFailure) else repr(failure)
+        status, message = "failed", f"cycle {state.cycle}, t = {state.time:.6g}: {reason}"
+        if state.time > last_snapshot:
+            snapshot(sim, fields)
+    finally:
+        reporter.close()
+        fields.close()
+        history.close()
+        wall = time.perf_counter() - started
+        cells = sim.mesh.nx * sim.mesh.ny
+        info.update(
+            status=status,
+            message=message,
+            cycles=state.cycle,
+            t_final=state.time,
+            wall_seconds=wall,
+            cell_updates_per_second=cells * state.cycle / wall if wall > 0 else None,
+        )
+        write_run_json(out_dir / "run.json", info)
+    if status != "ok":
+        raise SimulationError(message)
+    reporter.finish(
+        f"spsim: {deck.run.title or sim.deck_path.name}: t = {state.time:.6g} in "
+        f"{state.cycle} cycles, {wall:.2f} s wall; output in {out_dir}"
+    )
+    return info

@@ -1,0 +1,119 @@
+"""Grid hydro against exact solutions and conservation laws (DESIGN.md, "What
+'correct' means here"): Sod's tube, the paper's steady shock, a closed box,
+and a uniform stream."""
+
+import numpy as np
+import pytest
+from simulate import CONFIGS, cell_centres_x, cell_field, l1_error, run
+
+from spsim.compare.exact.riemann import GasState, cell_average, riemann_solution
+from spsim.run import history_row
+
+SOD = CONFIGS / "sod.toml"
+SOD_LEFT = GasState(1.0, 0.0, 1.0, 1.4)
+SOD_RIGHT = GasState(0.125, 0.0, 0.1, 1.4)
+
+
+def sod_l1_density_error(cells: int) -> float:
+    """L1 error of the density at t = 0.2 against the cell-averaged exact solution."""
+    sim = run(SOD, [f"mesh.cells=[{cells},4]", f"mesh.y=[0.0,{4.0 / cells}]"])
+    rho = cell_field(sim)
+    assert np.ptp(rho, axis=1).max() < 1e-12  # the four rows stay identical
+    edges = sim.mesh.x_nodes
+    exact = cell_average(
+        lambda x, t: riemann_solution(SOD_LEFT, SOD_RIGHT, x, t, x0=0.5), edges, 0.2
+    )[0]
+    return l1_error(rho[:, 0], exact, np.diff(edges))
+
+
+def test_sod_converges_to_the_exact_solution():
+    """Observed order >= 0.8 between 100/200/400 cells; < 0.006 at the shipped 200.
+
+    Measured (scripts/convergence.py): 0.00425, 0.00241, 0.00127 -> orders 0.82, 0.92.
+    Discontinuities limit any scheme to order 1 in L1; the contact, smeared
+    without compression, pulls it below that.
+    """
+    errors = [sod_l1_density_error(n) for n in (100, 200, 400)]
+    orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    assert errors[1] < 0.006
+    assert np.all(orders >= 0.8), (errors, orders)
+
+
+def test_first_order_remap_is_less_accurate():
+    """The remap_order option reaches the kernels: donor cell smears more."""
+    second = sod_l1_density_error(100)
+    sim = run(SOD, ["mesh.cells=[100,4]", "mesh.y=[0.0,0.04]", "hydro.remap_order=1"])
+    edges = sim.mesh.x_nodes
+    exact = cell_average(
+        lambda x, t: riemann_solution(SOD_LEFT, SOD_RIGHT, x, t, x0=0.5), edges, 0.2
+    )[0]
+    first = l1_error(cell_field(sim)[:, 0], exact, np.diff(edges))
+    assert first > 1.3 * second
+
+
+def test_paper_steady_shock():
+    """Paper test 2 at t = 10: shock at x = 40 (exact), plateau rho = 2."""
+    sim = run(CONFIGS / "paper" / "test2_steady_shock.toml")
+    rho = cell_field(sim)
+    x = cell_centres_x(sim)
+    assert np.ptp(rho, axis=1).max() < 1e-12
+    profile = rho[:, 0]
+    # Shock position: where the profile crosses the mid density 1.5 (linear interpolation).
+    k = int(np.argmax(profile < 1.5))
+    shock = x[k - 1] + (x[k] - x[k - 1]) * (profile[k - 1] - 1.5) / (profile[k - 1] - profile[k])
+    assert abs(shock - 40.0) <= sim.mesh.dx
+    # The plateau between the start-up error (carried with the flow to x = u t = 20)
+    # and the shock's own profile.
+    plateau = profile[(x >= 24.0) & (x <= 38.0)]
+    assert np.all(np.abs(plateau - 2.0) <= 0.01 * 2.0)
+    assert profile.max() < 2.0 * 1.01  # overshoot (measured: 0.19 %)
+    assert np.all(profile[x > 42.0] == pytest.approx(1.0, abs=1e-12))  # nothing ahead
+
+
+def test_closed_box_conserves_mass_and_energy():
+    """Blast in an all-wall box, 500 cycles: mass and total energy to round-off."""
+    deck = CONFIGS / "verification" / "blast_box.toml"
+    sim = run(deck, ["mesh.cells=[32,32]", "run.t_end=100.0"], cycles=1)
+    start = history_row(sim)
+    sim = run(deck, ["mesh.cells=[32,32]", "run.t_end=100.0"], cycles=500)
+    end = history_row(sim)
+    assert end["cycle"] == 500
+    assert end["mass"] == pytest.approx(start["mass"], rel=1e-12)
+    assert end["total_energy"] == pytest.approx(start["total_energy"], rel=1e-12)
+    assert end["kinetic_energy"] > 0.01 * end["total_energy"]  # something did move
+
+
+def test_energy_fix_is_what_conserves_energy():
+    """Without the remap's kinetic-energy fix the same box loses energy (CloverLeaf's scheme)."""
+    deck = CONFIGS / "verification" / "blast_box.toml"
+    overrides = ["mesh.cells=[32,32]", "run.t_end=100.0", "hydro.conserve_total_energy=false"]
+    start = history_row(run(deck, overrides, cycles=1))
+    end = history_row(run(deck, overrides, cycles=200))
+    assert end["total_energy"] < start["total_energy"] * (1.0 - 1e-4)
+
+
+UNIFORM_STREAM = {
+    "run": {"t_end": 2.0},  # the stream crosses the box twice
+    "mesh": {"x": [0.0, 1.0], "y": [0.0, 1.0], "cells": [16, 12]},
+    "boundary": {
+        "xmin": {"kind": "inflow", "material": "gas", "rho": 1.3, "p": 0.7, "u": [1.0, 0.5]},
+        "ymin": {"kind": "inflow", "material": "gas", "rho": 1.3, "p": 0.7, "u": [1.0, 0.5]},
+        "xmax": {"kind": "outflow"},
+        "ymax": {"kind": "outflow"},
+    },
+    "material": [{"name": "gas", "eos": {"kind": "ideal_gas", "gamma": 1.4}}],
+    "region": [
+        {"material": "gas", "shape": {"kind": "everywhere"}, "rho": 1.3, "p": 0.7, "u": [1.0, 0.5]}
+    ],
+}
+
+
+def test_uniform_stream_stays_uniform():
+    """A uniform state flowing diagonally through inflow/outflow sides is a steady solution."""
+    sim = run(UNIFORM_STREAM)
+    assert sim.state.time == 2.0
+    np.testing.assert_allclose(cell_field(sim, "density0"), 1.3, rtol=1e-13)
+    np.testing.assert_allclose(cell_field(sim, "energy0"), 0.7 / (0.4 * 1.3), rtol=1e-13)
+    nodes = sim.mesh.nodes
+    np.testing.assert_allclose(sim.state.xvel0[nodes], 1.0, rtol=1e-13)
+    np.testing.assert_allclose(sim.state.yvel0[nodes], 0.5, rtol=1e-13)

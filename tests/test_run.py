@@ -1,0 +1,99 @@
+"""`spsim run` end to end: outputs, history, run.json, progress, failures, reproducibility."""
+
+import csv
+import json
+import subprocess
+import sys
+
+import h5py
+import numpy as np
+import pytest
+from simulate import CONFIGS
+
+SMALL_SOD = ["--set", "mesh.cells=[50,2]", "--set", "mesh.y=[0.0,0.04]"]
+
+
+def spsim(*args, cwd=None):
+    return subprocess.run(
+        [sys.executable, "-m", "spsim", *map(str, args)],
+        capture_output=True, text=True, cwd=cwd, check=False,
+    )  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def sod_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run") / "sod"
+    result = spsim("run", CONFIGS / "sod.toml", *SMALL_SOD, "--out", out, "--quiet")
+    return out, result
+
+
+def test_run_writes_every_output(sod_run):
+    out, result = sod_run
+    assert result.returncode == 0, result.stderr
+    assert result.stdout == "" and result.stderr == ""  # --quiet
+    assert {p.name for p in out.iterdir()} == {
+        "fields.xdmf",
+        "fields.h5",
+        "history.csv",
+        "run.json",
+    }
+    info = json.loads((out / "run.json").read_text())
+    assert info["status"] == "ok" and info["t_final"] == 0.2
+    assert info["resolved_deck"]["mesh"]["cells"] == [50, 2]
+    with open(out / "history.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == info["cycles"] + 1
+    assert [int(r["cycle"]) for r in rows] == list(range(info["cycles"] + 1))
+    assert float(rows[-1]["time"]) == 0.2
+    mass = np.array([float(r["mass"]) for r in rows])
+    np.testing.assert_allclose(mass, mass[0], rtol=1e-13)
+
+
+def test_snapshots_land_on_the_output_times(sod_run):
+    out, _ = sod_run
+    with h5py.File(out / "fields.h5") as h5:
+        times = [h5[name].attrs["time"] for name in sorted(h5) if name.startswith("step_")]
+    np.testing.assert_allclose(times, np.arange(11) * 0.02, rtol=1e-12, atol=0)
+
+
+def test_runs_are_reproducible(sod_run, tmp_path):
+    out, _ = sod_run
+    again = tmp_path / "again"
+    assert spsim("run", CONFIGS / "sod.toml", *SMALL_SOD, "--out", again, "--quiet").returncode == 0
+    with h5py.File(out / "fields.h5") as a, h5py.File(again / "fields.h5") as b:
+        assert sorted(a) == sorted(b)
+        for step in (name for name in a if name.startswith("step_")):
+            for field in a[step]:
+                np.testing.assert_array_equal(a[step][field][()], b[step][field][()])
+
+
+def test_existing_output_folder_is_refused_then_overwritten(sod_run):
+    out, _ = sod_run
+    refused = spsim("run", CONFIGS / "sod.toml", *SMALL_SOD, "--out", out, "--quiet")
+    assert refused.returncode == 2 and str(out) in refused.stderr
+    replaced = spsim(
+        "run", CONFIGS / "sod.toml", *SMALL_SOD, "--out", out, "--quiet", "--overwrite"
+    )
+    assert replaced.returncode == 0, replaced.stderr
+
+
+def test_failed_run_exits_1_and_says_why(tmp_path):
+    out = tmp_path / "failed"
+    result = spsim(
+        "run", CONFIGS / "sod.toml", *SMALL_SOD, "--set", "run.max_cycles=3", "--out", out
+    )
+    assert result.returncode == 1
+    assert "max_cycles = 3" in result.stderr
+    info = json.loads((out / "run.json").read_text())
+    assert info["status"] == "failed" and info["cycles"] == 3 and "max_cycles" in info["message"]
+
+
+def test_progress_lines_when_not_a_terminal(tmp_path):
+    result = spsim(
+        "run", CONFIGS / "sod.toml", *SMALL_SOD, "--set", "output.progress_every=1e-9",
+        "--out", tmp_path / "p",
+    )  # fmt: skip
+    assert result.returncode == 0
+    lines = result.stderr.splitlines()
+    assert any(line.startswith("spsim: t=") and "cycle" in line and "eta" in line for line in lines)
+    assert "output in" in lines[-1]
