@@ -1,6 +1,6 @@
 """Pydantic models of a deck: the contract between the TOML input and the solver.
 
-Attribute names are the TOML key names (see docs/deck-models-spec.md and docs/decks.md).
+Attribute names are the TOML key names; README.md, "Deck reference", documents them.
 Units are any consistent set: the code is unit-free (the paper's decks use g/cm^3, cm
 and 10 us). Checks that involve one field are field constraints; checks that involve
 several fields are each model's `_problems`, reported at the offending key.

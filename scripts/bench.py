@@ -1,0 +1,70 @@
+#!/usr/bin/env python
+"""Benchmark: cell-updates per second of the grid hydro (single-threaded).
+
+The problem is CloverLeaf's benchmark (DESIGN.md, "Benchmarks"): a 10 x 10
+planar box with walls, ideal gas gamma = 1.4, background rho = 0.2, e = 1.0,
+a block 0 <= x <= 5, 0 <= y <= 2 with rho = 1.0, e = 2.5, at rest.  A rate is
+cells x cycles / wall seconds over the timed cycles; JIT compilation is
+excluded by a short warm-up run first.
+
+    python scripts/bench.py                    # 256^2 and 512^2, 50 cycles each
+    python scripts/bench.py --cells 960 --cycles 87   # CloverLeaf's own size
+"""
+
+import argparse
+import os
+import time
+from pathlib import Path
+
+os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+
+from spsim.deck import Deck  # noqa: E402
+from spsim.run import history_row, prepare  # noqa: E402
+
+
+def clover_deck(cells: int) -> Deck:
+    return Deck.model_validate(
+        {
+            "run": {"title": "CloverLeaf benchmark", "t_end": 0.5, "dt_initial": 0.04},
+            "mesh": {"x": [0.0, 10.0], "y": [0.0, 10.0], "cells": [cells, cells]},
+            "material": [{"name": "gas", "eos": {"kind": "ideal_gas", "gamma": 1.4}}],
+            "region": [
+                {"material": "gas", "shape": {"kind": "everywhere"}, "rho": 0.2, "e": 1.0},
+                {
+                    "material": "gas",
+                    "shape": {"kind": "box", "x": [0.0, 5.0], "y": [0.0, 2.0]},
+                    "rho": 1.0,
+                    "e": 2.5,
+                },
+            ],
+        }  # fmt: skip
+    )
+
+
+def measure(cells: int, cycles: int) -> tuple[float, dict]:
+    """Cell-updates per second over ``cycles`` cycles on a cells x cells grid."""
+    sim = prepare(clover_deck(cells), Path("bench"))
+    started = time.perf_counter()
+    for _ in range(cycles):
+        sim.solver.step(float("inf"))
+        sim.state.time += sim.state.dt
+    wall = time.perf_counter() - started
+    return cells * cells * cycles / wall, history_row(sim)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--cells", type=int, nargs="+", default=[256, 512])
+    parser.add_argument("--cycles", type=int, default=50)
+    args = parser.parse_args()
+    measure(16, 3)  # compile (or load the numba cache) outside the timing
+    for cells in args.cells:
+        rate, row = measure(cells, args.cycles)
+        print(
+            f"grid {cells}x{cells}: {args.cycles} cycles, {rate / 1e6:.2f} M cell-updates/s "
+            f"(t = {row['time']:.4f}, kinetic energy {row['kinetic_energy']:.4f})"
+        )
+
+
+if __name__ == "__main__":
+    main()
