@@ -44,7 +44,26 @@ def load_deck(path: Path, overrides: Sequence[str] = ()) -> Deck:
         # arrays for tuples. Dates and times become strings, which no field accepts.
         return Deck.model_validate_json(json.dumps(raw, default=str), strict=True)
     except ValidationError as error:
-        raise DeckError([f"{path}: {_describe(raw, e)}" for e in error.errors()]) from None
+        # In the deck's own order: pydantic's order differs between its versions.
+        errors = sorted(error.errors(), key=lambda e: _deck_order(raw, e["loc"]))
+        raise DeckError([f"{path}: {_describe(raw, e)}" for e in errors]) from None
+
+
+def _deck_order(raw: dict[str, Any], loc: Location) -> list[int]:
+    """Sort key of an error: where its key stands in the deck (missing keys last in their table)."""
+    order, node = [], raw
+    for part in loc:
+        if isinstance(node, dict) and isinstance(part, str):
+            keys = list(node)
+            order.append(keys.index(part) if part in node else len(keys))
+            node = node.get(part)
+        elif isinstance(node, list) and isinstance(part, int) and 0 <= part < len(node):
+            order.append(part)
+            node = node[part]
+        else:
+            order.append(0)
+            node = None
+    return order
 
 
 def deck_json_schema() -> dict[str, Any]:
