@@ -140,6 +140,16 @@ def time_steps(sim: Simulation, schedule: OutputSchedule):
         yield dt, state.time >= run.t_end or schedule.due(state.time, state.cycle)
 
 
+def run_in_memory(deck: Deck, deck_path: Path, cycles: int | None = None) -> Simulation:
+    """Prepare and run a deck to t_end (or for ``cycles`` cycles) without writing anything."""
+    sim = prepare(deck, deck_path)
+    steps = time_steps(sim, OutputSchedule(deck.output, deck.run.t_end))
+    for count, _ in enumerate(steps, start=1):
+        if cycles is not None and count >= cycles:
+            break
+    return sim
+
+
 def execute(sim: Simulation, out_dir: Path, progress: str = "auto") -> dict:
     """Run to t_end writing fields.xdmf/h5, history.csv and run.json into ``out_dir``.
 

@@ -2,10 +2,8 @@
 
 from pathlib import Path
 
-import numpy as np
-
 from spsim.deck import Deck, load_deck
-from spsim.run import OutputSchedule, prepare, time_steps
+from spsim.run import run_in_memory
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 
@@ -19,13 +17,7 @@ def load(deck, overrides=()):
 
 def run(deck, overrides=(), cycles=None):
     """Run to t_end (or for ``cycles`` cycles); returns the Simulation."""
-    deck = load(deck, overrides)
-    sim = prepare(deck, Path("test.toml"))
-    steps = time_steps(sim, OutputSchedule(deck.output, deck.run.t_end))
-    for count, _ in enumerate(steps, start=1):
-        if cycles is not None and count >= cycles:
-            break
-    return sim
+    return run_in_memory(load(deck, overrides), Path("test.toml"), cycles)
 
 
 def cell_field(sim, name="density0"):
@@ -35,8 +27,3 @@ def cell_field(sim, name="density0"):
 
 def cell_centres_x(sim):
     return 0.5 * (sim.mesh.x_nodes[1:] + sim.mesh.x_nodes[:-1])
-
-
-def l1_error(values, exact, widths):
-    """Sum of |values - exact| times cell width (1D)."""
-    return float(np.sum(np.abs(values - exact) * widths))

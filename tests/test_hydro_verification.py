@@ -4,9 +4,10 @@ and a uniform stream."""
 
 import numpy as np
 import pytest
-from simulate import CONFIGS, cell_centres_x, cell_field, l1_error, run
+from simulate import CONFIGS, cell_centres_x, cell_field, run
 
 from spsim.compare.exact.riemann import GasState, cell_average, riemann_solution
+from spsim.compare.metrics import crossing_position, l1_error, observed_orders
 from spsim.run import history_row
 
 SOD = CONFIGS / "sod.toml"
@@ -29,12 +30,13 @@ def sod_l1_density_error(cells: int) -> float:
 def test_sod_converges_to_the_exact_solution():
     """Observed order >= 0.8 between 100/200/400 cells; < 0.006 at the shipped 200.
 
-    Measured (scripts/convergence.py): 0.00425, 0.00241, 0.00127 -> orders 0.82, 0.92.
+    Measured (scripts/verify.py): 0.00441, 0.00242, 0.00122 -> orders 0.87, 0.98.
     Discontinuities limit any scheme to order 1 in L1; the contact, smeared
     without compression, pulls it below that.
     """
-    errors = [sod_l1_density_error(n) for n in (100, 200, 400)]
-    orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    cells = [100, 200, 400]
+    errors = [sod_l1_density_error(n) for n in cells]
+    orders = observed_orders(cells, errors)
     assert errors[1] < 0.006
     assert np.all(orders >= 0.8), (errors, orders)
 
@@ -58,10 +60,8 @@ def test_paper_steady_shock():
     x = cell_centres_x(sim)
     assert np.ptp(rho, axis=1).max() < 1e-12
     profile = rho[:, 0]
-    # Shock position: where the profile crosses the mid density 1.5 (linear interpolation).
-    k = int(np.argmax(profile < 1.5))
-    shock = x[k - 1] + (x[k] - x[k - 1]) * (profile[k - 1] - 1.5) / (profile[k - 1] - profile[k])
-    assert abs(shock - 40.0) <= sim.mesh.dx
+    # Shock position: where the profile crosses the mid density 1.5.
+    assert abs(crossing_position(x, profile, 1.5) - 40.0) <= sim.mesh.dx
     # The plateau between the start-up error (carried with the flow to x = u t = 20)
     # and the shock's own profile.
     plateau = profile[(x >= 24.0) & (x <= 38.0)]
