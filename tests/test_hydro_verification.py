@@ -117,3 +117,43 @@ def test_uniform_stream_stays_uniform():
     nodes = sim.mesh.nodes
     np.testing.assert_allclose(sim.state.xvel0[nodes], 1.0, rtol=1e-13)
     np.testing.assert_allclose(sim.state.yvel0[nodes], 0.5, rtol=1e-13)
+
+
+def gas_column(cells: int, p_out: float) -> dict:
+    """Gas at rest (rho = 1, p = 1) between a wall at x = 0 and a pressure side at x = 1."""
+    return {
+        "run": {"t_end": 0.2},
+        "mesh": {"x": [0.0, 1.0], "y": [0.0, 4.0 / cells], "cells": [cells, 4]},
+        "boundary": {"xmax": {"kind": "pressure", "p": p_out}},
+        "material": [{"name": "gas", "eos": {"kind": "ideal_gas", "gamma": 1.4}}],
+        "region": [{"material": "gas", "shape": {"kind": "everywhere"}, "rho": 1.0, "p": 1.0}],
+    }
+
+
+def test_pressure_boundary_at_the_gas_pressure_is_an_equilibrium():
+    sim = run(gas_column(50, 1.0))
+    np.testing.assert_array_equal(cell_field(sim), 1.0)
+    assert np.all(sim.state.xvel0 == 0.0)
+
+
+def test_pressure_boundary_at_zero_is_a_free_surface():
+    """Expansion into p = 0: the exact centred rarefaction into vacuum, sonic at x = 1.
+
+    Measured L1 density errors 0.0054, 0.0027, 0.0013 at 50/100/200 cells
+    (orders 1.00, 1.04): the one-cell layer at the boundary converges at first order.
+    """
+    gamma, c0 = 1.4, np.sqrt(1.4)
+
+    def vacuum_fan(x, t):
+        s = (x - 1.0) / t
+        c = 2.0 / (gamma + 1.0) * (c0 - 0.5 * (gamma - 1.0) * s)
+        return np.where(s < -c0, 1.0, (c / c0) ** (2.0 / (gamma - 1.0)))
+
+    cells, errors = [50, 100, 200], []
+    for n in cells:
+        sim = run(gas_column(n, 0.0))
+        x = cell_centres_x(sim)
+        errors.append(
+            l1_error(cell_field(sim)[:, 0], vacuum_fan(x, 0.2), np.diff(sim.mesh.x_nodes))
+        )
+    assert np.all(observed_orders(cells, errors) >= 0.9), errors

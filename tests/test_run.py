@@ -97,3 +97,19 @@ def test_progress_lines_when_not_a_terminal(tmp_path):
     lines = result.stderr.splitlines()
     assert any(line.startswith("spsim: t=") and "cycle" in line and "eta" in line for line in lines)
     assert "output in" in lines[-1]
+
+
+def test_snapshots_every_n_cycles_and_the_final_state(tmp_path):
+    out = tmp_path / "cycles"
+    result = spsim(
+        "run", CONFIGS / "sod.toml", *SMALL_SOD, "--set", "output.every_cycles=10",
+        "--set", "output.every=1.0", "--out", out, "--quiet",
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    info = json.loads((out / "run.json").read_text())
+    with h5py.File(out / "fields.h5") as h5:
+        cycles = [int(h5[name].attrs["cycle"]) for name in sorted(h5) if name.startswith("step_")]
+    expected = list(range(0, info["cycles"], 10))
+    if expected[-1] != info["cycles"]:
+        expected.append(info["cycles"])
+    assert cycles == expected
