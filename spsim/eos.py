@@ -12,7 +12,10 @@ Mie-Grueneisen (paper test 4): a cold curve plus a thermal part,
         = c0^2 eta^(n-1) + gamma (gamma - 1) (e - e_c)
 
 Without ``tension`` the cold terms are zero for ``rho < rho0``.  A negative
-``c^2`` (thermal energy below the cold curve) is reported as ``c = 0``.
+``c^2`` (thermal energy below the cold curve) is reported as ``c = 0``; a
+material absent from a cell (rho = 0) has P = c = 0.
+
+Vacuum: P = c = 0.
 """
 
 import numba
@@ -53,6 +56,10 @@ def mie_gruneisen(density, energy, rho0, c0, n, gamma, tension, pressure, sounds
     flat_c = soundspeed.ravel()
     for k in range(flat_rho.size):
         rho = flat_rho[k]
+        if rho <= 0.0:  # the material is absent from this cell
+            flat_p[k] = 0.0
+            flat_c[k] = 0.0
+            continue
         p_cold, e_cold, eta_n1 = mie_gruneisen_cold(rho, rho0, c0, n, tension)
         thermal = flat_e[k] - e_cold
         flat_p[k] = p_cold + (gamma - 1.0) * rho * thermal
@@ -95,8 +102,21 @@ class MieGruneisen:
         return e_cold + (p - p_cold) / ((self.gamma - 1.0) * rho)
 
 
+class Vacuum:
+    """No matter: zero pressure and sound speed."""
+
+    def update(self, density, energy, pressure, soundspeed) -> None:
+        pressure[...] = 0.0
+        soundspeed[...] = 0.0
+
+    def energy_from_pressure(self, rho: float, p: float) -> float:
+        return 0.0
+
+
 def eos_from_deck(model):
     """The EOS object of a deck's ``material.eos`` table."""
+    if model.kind == "vacuum":
+        return Vacuum()
     if model.kind == "ideal_gas":
         return IdealGas(model.gamma)
     if model.kind == "mie_gruneisen":

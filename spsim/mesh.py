@@ -8,7 +8,11 @@ its bottom face; cell and face arrays leave their last row/column unused.
 Interior cells are ``g <= i < g + nx``, ``g <= j < g + ny``; interior and
 boundary nodes ``g <= i <= g + nx``, ``g <= j <= g + ny``.
 
-Geometry ``planar``: volumes are areas per unit depth, face areas are lengths.
+Geometry ``planar``: volumes are areas per unit depth, face areas lengths.
+Geometry ``rz``: x is the symmetry axis z, y the radius r; volumes and areas
+are per radian (``V = dx (r_top^2 - r_bottom^2) / 2``, x-face area
+``(r_top^2 - r_bottom^2) / 2``, y-face area ``dx r_face``).  Ghost cells
+across the axis mirror it (their volumes are those of the cells they mirror).
 """
 
 from dataclasses import dataclass
@@ -22,17 +26,24 @@ GHOSTS = 3
 
 @dataclass(frozen=True)
 class Mesh:
-    """Uniform planar grid over ``[x0, x1] x [y0, y1]`` with ``nx x ny`` cells."""
+    """Uniform grid over ``[x0, x1] x [y0, y1]`` with ``nx x ny`` cells."""
 
+    geometry: str
     nx: int
     ny: int
     x_nodes: np.ndarray  # (nx + 1,) interior and boundary node coordinates
     y_nodes: np.ndarray  # (ny + 1,)
     dx: float
     dy: float
+    x_all: np.ndarray  # node coordinates with ghosts, (nx + 2g + 1,)
+    y_all: np.ndarray  # (ny + 2g + 1,)
     volume: np.ndarray  # cell volumes, full index space
     xarea: np.ndarray  # areas of x-faces (normal along x)
     yarea: np.ndarray  # areas of y-faces
+
+    @property
+    def rz(self) -> bool:
+        return self.geometry == "rz"
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -56,22 +67,39 @@ class Mesh:
         return np.meshgrid(xc, yc, indexing="ij")
 
 
-def planar_mesh(x: tuple[float, float], y: tuple[float, float], cells: tuple[int, int]) -> Mesh:
-    """Build the uniform planar grid of a deck's ``[mesh]`` table."""
+def build_mesh(geometry: str, x, y, cells) -> Mesh:
+    """The uniform grid of a deck's ``[mesh]`` table."""
     nx, ny = cells
-    x_nodes = np.linspace(x[0], x[1], nx + 1)
-    y_nodes = np.linspace(y[0], y[1], ny + 1)
+    g = GHOSTS
     dx = (x[1] - x[0]) / nx
     dy = (y[1] - y[0]) / ny
-    shape = (nx + 2 * GHOSTS + 1, ny + 2 * GHOSTS + 1)
+    x_all = x[0] + dx * np.arange(-g, nx + g + 1)
+    y_all = y[0] + dy * np.arange(-g, ny + g + 1)
+    shape = (nx + 2 * g + 1, ny + 2 * g + 1)
+    # Face and cell measures over the full index space (the last row/column of
+    # cell-like arrays is padding and repeats its neighbour).
+    y_lo, y_hi = y_all, np.append(y_all[1:], y_all[-1] + dy)
+    if geometry == "rz":
+        r_lo, r_hi = np.abs(y_lo), np.abs(y_hi)
+        ring = np.abs(r_hi**2 - r_lo**2) / 2.0  # per radian, mirrored across the axis
+        radius = np.abs(y_all)
+    else:
+        ring = np.full(shape[1], dy)
+        radius = np.ones(shape[1])
+    volume = np.broadcast_to(dx * ring, shape).copy()
+    xarea = np.broadcast_to(ring, shape).copy()
+    yarea = np.broadcast_to(dx * radius, shape).copy()
     return Mesh(
+        geometry=geometry,
         nx=nx,
         ny=ny,
-        x_nodes=x_nodes,
-        y_nodes=y_nodes,
+        x_nodes=x_all[g : g + nx + 1].copy(),
+        y_nodes=y_all[g : g + ny + 1].copy(),
         dx=dx,
         dy=dy,
-        volume=np.full(shape, dx * dy),
-        xarea=np.full(shape, dy),
-        yarea=np.full(shape, dx),
+        x_all=x_all,
+        y_all=y_all,
+        volume=volume,
+        xarea=xarea,
+        yarea=yarea,
     )

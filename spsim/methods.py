@@ -1,24 +1,29 @@
 """Solver pipelines: one time step as an ordered list of named kernel steps.
 
 ``GridHydro`` is the ``egak`` pipeline (grid-only transport): a Lagrangian
-predictor-corrector step followed by a directionally split remap back to the
-fixed grid, the sweep order alternating every cycle (x-then-y, y-then-x).
+predictor-corrector step with the paper's mixed-cell closure, followed by a
+directionally split remap back to the fixed grid (sweep order alternating
+every cycle, x-then-y, y-then-x) in which Youngs' PLIC splits each face's
+volume flux among the donor's materials.
 """
 
 import numpy as np
 
 from spsim.hydro.boundary import Boundaries
 from spsim.hydro.lagrange import accelerate, pdv
+from spsim.hydro.mixture import mix_density, mix_pressure, mix_state
 from spsim.hydro.timestep import stable_timestep
 from spsim.hydro.viscosity import artificial_viscosity
 from spsim.mesh import GHOSTS, Mesh
 from spsim.remap.advection import (
-    advect_cells,
+    advect_materials,
     advect_momentum,
     deposit_kinetic_loss,
     node_mass,
 )
+from spsim.remap.cleanup import clean_fragments
 from spsim.remap.fluxes import sweep_volumes, volume_fluxes
+from spsim.remap.interfaces import material_volume_fluxes, reconstruct_interfaces
 from spsim.state import RemapWork, State
 
 
@@ -27,35 +32,46 @@ class StepFailure(RuntimeError):
 
 
 class GridHydro:
-    """Single-material staggered-grid Lagrange + remap hydrodynamics."""
+    """Multi-material staggered-grid Lagrange + remap hydrodynamics."""
 
-    def __init__(self, mesh: Mesh, state: State, eos, boundaries: Boundaries, hydro, run):
+    def __init__(self, mesh: Mesh, state: State, eos_list, boundaries: Boundaries, hydro, run):
         self.mesh = mesh
         self.state = state
-        self.eos = eos
+        self.eos_list = eos_list
         self.boundaries = boundaries
         self.c_quadratic = hydro.viscosity_quadratic
         self.c_linear = hydro.viscosity_linear
         self.volume_change_limit = hydro.volume_change_limit
         self.order = hydro.remap_order
         self.conserve_total_energy = hydro.conserve_total_energy
+        self.fraction_cutoff = hydro.fraction_cutoff
         self.cfl = run.cfl
         self.dt_initial = run.dt_initial
         self.dt_max = run.dt_max if run.dt_max is not None else np.inf
         self.dt_growth = run.dt_growth
         self.dt_min = 1e-12 * run.t_end
-        self.work = RemapWork(mesh.shape)
+        self.work = RemapWork(len(eos_list), mesh.shape)
         self.limiting_cell = (0, 0)
 
     def _fill(self, *pairs) -> None:
         for name, field in pairs:
             self.boundaries.fill(name, field, self.mesh.nx, self.mesh.ny)
 
-    def update_thermodynamics(self) -> None:
-        """Pressure and sound speed of the start-of-step state, ghosts included."""
+    def _material_eos(self, density, energy) -> None:
         s = self.state
-        self._fill(("density", s.density0), ("energy", s.energy0))
-        self.eos.update(s.density0, s.energy0, s.pressure, s.soundspeed)
+        for m, eos in enumerate(self.eos_list):
+            eos.update(density[m], energy[m], s.mat_pressure[m], s.mat_soundspeed[m])
+
+    def update_thermodynamics(self) -> None:
+        """Material and mixture pressure and sound speed of the start-of-step state."""
+        s = self.state
+        self._fill(("fraction", s.fraction), ("mat_density", s.mat_density0))
+        self._fill(("mat_energy", s.mat_energy0))
+        self._material_eos(s.mat_density0, s.mat_energy0)
+        mix_state(
+            s.fraction, s.mat_density0, s.mat_energy0, s.mat_pressure, s.mat_soundspeed,
+            s.density0, s.energy0, s.pressure, s.soundspeed,
+        )  # fmt: skip
         self._fill(("pressure", s.pressure), ("soundspeed", s.soundspeed))
 
     def _choose_dt(self, dt_limit: float) -> float:
@@ -75,6 +91,14 @@ class GridHydro:
             raise StepFailure(f"time step collapsed to {dt:.3g} (limit {self.dt_min:.3g})")
         return dt
 
+    def _pdv(self, dt, xvel_end, yvel_end) -> float:
+        m, s = self.mesh, self.state
+        return pdv(
+            GHOSTS, m.nx, m.ny, dt, m.xarea, m.yarea, m.volume, s.density0, s.viscosity,
+            s.xvel0, s.yvel0, xvel_end, yvel_end, s.fraction, s.mat_density0, s.mat_energy0,
+            s.mat_pressure, s.mat_density1, s.mat_energy1,
+        )  # fmt: skip
+
     def step(self, dt_limit: float) -> float:
         """Advance one cycle, taking at most ``dt_limit``; returns the dt taken."""
         m, s, w = self.mesh, self.state, self.work
@@ -82,19 +106,17 @@ class GridHydro:
         self._fill(("xvel", s.xvel0), ("yvel", s.yvel0))
         self.update_thermodynamics()
         artificial_viscosity(
-            g, nx, ny, m.dx, m.dy, self.c_quadratic, self.c_linear,
+            g, nx, ny, m.dx, m.dy, self.c_quadratic, self.c_linear, m.xarea, m.yarea, m.volume,
             s.xvel0, s.yvel0, s.density0, s.soundspeed, s.viscosity,
         )  # fmt: skip
         self._fill(("viscosity", s.viscosity))
         dt = self._choose_dt(dt_limit)
 
         # Lagrangian predictor: half-step pressure from the old velocities.
-        pdv(
-            g, nx, ny, 0.5 * dt, m.xarea, m.yarea, m.volume, s.density0, s.energy0,
-            s.pressure, s.viscosity, s.xvel0, s.yvel0, s.xvel0, s.yvel0, s.density1, s.energy1,
-        )  # fmt: skip
-        self._fill(("density", s.density1), ("energy", s.energy1))
-        self.eos.update(s.density1, s.energy1, s.pressure, s.soundspeed)
+        self._pdv(0.5 * dt, s.xvel0, s.yvel0)
+        self._fill(("mat_density", s.mat_density1), ("mat_energy", s.mat_energy1))
+        self._material_eos(s.mat_density1, s.mat_energy1)
+        mix_pressure(s.fraction, s.mat_pressure, s.pressure)
         self._fill(("pressure", s.pressure))
         accelerate(
             g, nx, ny, dt, m.xarea, m.yarea, m.volume, s.density0, s.pressure, s.viscosity,
@@ -102,13 +124,10 @@ class GridHydro:
         )  # fmt: skip
         self._fill(("xvel", s.xvel1), ("yvel", s.yvel1))
         # Lagrangian corrector: full step with the time-centred face velocities.
-        min_ratio = pdv(
-            g, nx, ny, dt, m.xarea, m.yarea, m.volume, s.density0, s.energy0,
-            s.pressure, s.viscosity, s.xvel0, s.yvel0, s.xvel1, s.yvel1, s.density1, s.energy1,
-        )  # fmt: skip
+        min_ratio = self._pdv(dt, s.xvel1, s.yvel1)
         if not min_ratio > 0.0:
             raise StepFailure(f"a cell's volume became non-positive (ratio {min_ratio:.3g})")
-        self._fill(("density", s.density1), ("energy", s.energy1))
+        self._fill(("mat_density", s.mat_density1), ("mat_energy", s.mat_energy1))
 
         # Remap back to the grid, one direction at a time.
         volume_fluxes(
@@ -125,23 +144,44 @@ class GridHydro:
         return dt
 
     def _sweep(self, di: int, dj: int, first_sweep: bool) -> None:
-        """Advect cell quantities, then momentum, through the faces normal to (di, dj)."""
+        """Advect materials, then momentum, through the faces normal to (di, dj)."""
         m, s, w = self.mesh, self.state, self.work
         g, nx, ny = GHOSTS, m.nx, m.ny
         volume_flux = w.volume_flux_x if di == 1 else w.volume_flux_y
         sweep_volumes(
             di, dj, first_sweep, m.volume, w.volume_flux_x, w.volume_flux_y, w.pre_vol, w.post_vol
         )
+        mix_density(s.fraction, s.mat_density1, s.density1)
         node_mass(s.density1, w.pre_vol, w.node_mass_pre)
-        advect_cells(
-            g, nx, ny, di, dj, self.order, volume_flux, w.pre_vol, w.post_vol,
-            s.density1, s.energy1, w.mass_flux, w.energy_flux,
+        multi_material = len(self.eos_list) > 1
+        if multi_material:
+            reconstruct_interfaces(
+                m.x_all, m.y_all, m.rz, s.fraction, w.pure_material,
+                w.normal_x, w.normal_y, w.line_d,
+            )  # fmt: skip
+            material_volume_fluxes(
+                di, dj, m.rz, m.x_all, m.y_all, m.volume, w.pre_vol, volume_flux, s.fraction,
+                w.pure_material, w.normal_x, w.normal_y, w.line_d, w.mat_volume_flux,
+            )  # fmt: skip
+            mat_volume_flux = w.mat_volume_flux
+        else:
+            mat_volume_flux = volume_flux[np.newaxis]
+        advect_materials(
+            g, nx, ny, di, dj, self.order, w.pre_vol, w.post_vol, s.fraction, mat_volume_flux,
+            s.mat_density1, s.mat_energy1, w.mat_mass_flux, w.mat_energy_flux, w.mass_flux,
         )  # fmt: skip
-        self._fill(("density", s.density1), ("energy", s.energy1))
         advect_momentum(
             g, nx, ny, di, dj, self.order, w.mass_flux, w.node_mass_pre, s.xvel1, s.yvel1,
             w.node_flux, w.momentum_flux_x, w.momentum_flux_y, w.kinetic_flux, w.kinetic_loss,
         )  # fmt: skip
         self._fill(("xvel", s.xvel1), ("yvel", s.yvel1))
         if self.conserve_total_energy:
-            deposit_kinetic_loss(g, nx, ny, w.kinetic_loss, s.energy1)
+            deposit_kinetic_loss(
+                g, nx, ny, w.kinetic_loss, s.fraction, s.mat_density1, s.mat_energy1
+            )
+        if multi_material:
+            clean_fragments(
+                g, nx, ny, self.fraction_cutoff, m.volume, s.fraction, s.mat_density1, s.mat_energy1
+            )
+        self._fill(("fraction", s.fraction), ("mat_density", s.mat_density1))
+        self._fill(("mat_energy", s.mat_energy1))

@@ -19,11 +19,11 @@ from spsim.hydro.boundary import Boundaries
 from spsim.io.fields import FieldWriter
 from spsim.io.history import HistoryWriter
 from spsim.io.runinfo import write_run_json
-from spsim.mesh import GHOSTS, Mesh, planar_mesh
+from spsim.mesh import GHOSTS, Mesh, build_mesh
 from spsim.methods import GridHydro, StepFailure
 from spsim.progress import RunProgress
 from spsim.setup import UncoveredCells, initial_state
-from spsim.totals import conserved_totals
+from spsim.totals import conserved_totals, material_volumes
 
 HISTORY_COLUMNS = [
     "time", "dt", "cycle", "mass", "momentum_x", "momentum_y",
@@ -50,52 +50,91 @@ class Simulation:
 
 def prepare(deck: Deck, deck_path: Path) -> Simulation:
     """Build mesh, EOS, boundaries, initial state and solver of a deck (no I/O)."""
-    material = deck.material[0]
-    eos = eos_from_deck(material.eos)
-    mesh = planar_mesh(deck.mesh.x, deck.mesh.y, deck.mesh.cells)
+    names = [material.name for material in deck.material]
+    eos_list = [eos_from_deck(material.eos) for material in deck.material]
+    mesh = build_mesh(deck.mesh.geometry, deck.mesh.x, deck.mesh.y, deck.mesh.cells)
 
     def inflow_state(side):
+        index = names.index(side.material)
+        eos = eos_list[index]
         rho = side.rho
         e = side.e if side.e is not None else eos.energy_from_pressure(rho, side.p)
         p, c = np.zeros(1), np.zeros(1)
         eos.update(np.array([rho]), np.array([e]), p, c)
-        return rho, e, float(p[0]), float(c[0])
+        return index, rho, e, float(p[0]), float(c[0])
 
-    boundaries = Boundaries(deck.boundary, inflow_state)
+    boundaries = Boundaries(deck.boundary, len(names), inflow_state)
     try:
-        state = initial_state(mesh, deck.region, eos)
+        state = initial_state(mesh, deck.region, names, eos_list)
     except UncoveredCells as error:
         raise DeckError([f"{deck_path.name}: {error}"]) from None
-    solver = GridHydro(mesh, state, eos, boundaries, deck.hydro, deck.run)
+    solver = GridHydro(mesh, state, eos_list, boundaries, deck.hydro, deck.run)
     return Simulation(deck=deck, deck_path=deck_path, mesh=mesh, solver=solver)
 
 
+def history_columns(deck: Deck) -> list[str]:
+    """Columns of history.csv: totals, then each material's, then the deck's diagnostics."""
+    columns = list(HISTORY_COLUMNS)
+    for material in deck.material:
+        columns += [f"mass_{material.name}", f"internal_energy_{material.name}"]
+    return columns + [d.name for d in deck.diagnostic]
+
+
 def history_row(sim: Simulation) -> dict[str, float]:
-    """The conserved totals of the current state, one row of history.csv."""
-    m, s = sim.mesh, sim.state
-    mass, px, py, internal, kinetic = conserved_totals(
-        GHOSTS, m.nx, m.ny, m.volume, s.density0, s.energy0, s.xvel0, s.yvel0
+    """The conserved totals and diagnostics of the current state, one row of history.csv."""
+    m, s, deck = sim.mesh, sim.state, sim.deck
+    px, py, kinetic, per_material = conserved_totals(
+        GHOSTS, m.nx, m.ny, m.volume, s.fraction, s.mat_density0, s.mat_energy0, s.xvel0, s.yvel0
     )
-    return {
+    mass, internal = per_material.sum(axis=0)
+    row = {
         "time": s.time, "dt": s.dt, "cycle": s.cycle, "mass": mass,
         "momentum_x": px, "momentum_y": py, "internal_energy": internal,
         "kinetic_energy": kinetic, "total_energy": internal + kinetic,
     }  # fmt: skip
+    for k, material in enumerate(deck.material):
+        row[f"mass_{material.name}"] = per_material[k, 0]
+        row[f"internal_energy_{material.name}"] = per_material[k, 1]
+    if deck.diagnostic:
+        volumes = material_volumes(GHOSTS, m.nx, m.ny, m.volume, s.fraction)
+        names = [material.name for material in deck.material]
+        for diagnostic in deck.diagnostic:
+            k = names.index(diagnostic.material)
+            row[diagnostic.name] = diagnostic_value(diagnostic.kind, per_material[k], volumes[k])
+    return row
+
+
+def diagnostic_value(kind: str, mass_and_energy, volume: float) -> float:
+    """A material reduction: its mean density (mass / volume), mass or volume."""
+    mass = mass_and_energy[0]
+    if kind == "mean_density":
+        return mass / volume if volume > 0 else 0.0
+    if kind == "mass":
+        return mass
+    return volume
 
 
 def snapshot(sim: Simulation, writer: FieldWriter) -> None:
     """Write the current grid state (pressure and sound speed recomputed from it)."""
     sim.solver.update_thermodynamics()
     s, cells, nodes = sim.state, sim.mesh.interior, sim.mesh.nodes
+    cell_fields = {
+        "density": s.density0[cells],
+        "pressure": s.pressure[cells],
+        "specific_internal_energy": s.energy0[cells],
+        "sound_speed": s.soundspeed[cells],
+    }
+    if len(sim.deck.material) > 1:
+        present = (s.fraction[(slice(None), *cells)] > 0.0).sum(axis=0)
+        cell_fields["mixed"] = (present > 1).astype(float)
+        for k, material in enumerate(sim.deck.material):
+            cell_fields[f"volume_fraction_{material.name}"] = s.fraction[k][cells]
+            cell_fields[f"density_{material.name}"] = s.mat_density0[k][cells]
+            cell_fields[f"specific_internal_energy_{material.name}"] = s.mat_energy0[k][cells]
     writer.write(
         s.time,
         s.cycle,
-        cell_fields={
-            "density": s.density0[cells],
-            "pressure": s.pressure[cells],
-            "specific_internal_energy": s.energy0[cells],
-            "sound_speed": s.soundspeed[cells],
-        },
+        cell_fields=cell_fields,
         node_fields={"velocity_x": s.xvel0[nodes], "velocity_y": s.yvel0[nodes]},
     )
 
@@ -167,7 +206,7 @@ def execute(sim: Simulation, out_dir: Path, progress: str = "auto") -> dict:
     }
     write_run_json(out_dir / "run.json", info)
     fields = FieldWriter(out_dir, sim.mesh.x_nodes, sim.mesh.y_nodes)
-    history = HistoryWriter(out_dir / "history.csv", HISTORY_COLUMNS)
+    history = HistoryWriter(out_dir / "history.csv", history_columns(deck))
     schedule = OutputSchedule(deck.output, t_end)
     reporter = RunProgress(progress, t_end, deck.output.progress_every)
     started = time.perf_counter()

@@ -3,8 +3,11 @@
 Each cell gets the fraction of its volume that every region covers (a later
 region overrides earlier ones).  Cells whose centre lies within half a cell
 diagonal of some region's boundary are sub-sampled on a uniform
-``SUBSAMPLES x SUBSAMPLES`` lattice; the others take the region at their
-centre.  Node velocities come from the region at the node.
+``SUBSAMPLES x SUBSAMPLES`` lattice (in rz each sample weighted by its
+radius, so fractions are of volume); the others take the region at their
+centre.  A material's volume fraction is the sum over its regions, its
+density and energy the volume- and mass-weighted means.  Node velocities come
+from the region at the node.
 """
 
 import numpy as np
@@ -40,8 +43,10 @@ def region_fractions(mesh: Mesh, shapes) -> np.ndarray:
     sx = xc[cut][:, None] + ox.ravel()[None, :]
     sy = yc[cut][:, None] + oy.ravel()[None, :]
     sample_top = _top_region(shapes, sx, sy)
+    weight = np.abs(sy) if mesh.rz else np.ones_like(sy)
+    weight_sum = weight.sum(axis=1)
     for index in range(len(shapes)):
-        fractions[index][cut] = np.mean(sample_top == index, axis=1)
+        fractions[index][cut] = np.sum(weight * (sample_top == index), axis=1) / weight_sum
     return fractions
 
 
@@ -64,9 +69,11 @@ def node_velocity(mesh: Mesh, regions, shapes) -> tuple[np.ndarray, np.ndarray]:
 
 
 def region_energy(region, eos) -> float:
-    """Specific internal energy of a region: given, or from its pressure."""
+    """Specific internal energy of a region: given, or from its pressure (vacuum: 0)."""
     if region.e is not None:
         return region.e
+    if region.p is None:
+        return 0.0
     return eos.energy_from_pressure(region.rho, region.p)
 
 
@@ -74,8 +81,8 @@ class UncoveredCells(ValueError):
     """Some cells are not (fully) covered by any region."""
 
 
-def initial_state(mesh: Mesh, regions, eos) -> State:
-    """State of a single-material deck at t = 0 (mass- and energy-weighted cell averages)."""
+def initial_state(mesh: Mesh, regions, material_names, eos_list) -> State:
+    """State at t = 0: per-material fractions, densities and energies, node velocities."""
     shapes = [shape_from_deck(region.shape) for region in regions]
     fractions = region_fractions(mesh, shapes)
     covered = fractions.sum(axis=0)
@@ -87,15 +94,23 @@ def initial_state(mesh: Mesh, regions, eos) -> State:
             f"{100 * (1 - covered[i, j]):.3g}% outside every region; add an "
             '"everywhere" region first'
         )
-    rho = np.array([region.rho for region in regions])
-    e = np.array([region_energy(region, eos) for region in regions])
-    mass = np.tensordot(rho, fractions, axes=1)
-    internal = np.tensordot(rho * e, fractions, axes=1)
-    state = State.zeros(mesh.shape)
-    state.density0[mesh.interior] = mass
-    state.energy0[mesh.interior] = np.divide(
-        internal, mass, out=np.zeros_like(mass), where=mass > 0
-    )
+    state = State.zeros(len(material_names), mesh.shape)
+    cells = mesh.interior
+    for m, name in enumerate(material_names):
+        mine = [k for k, region in enumerate(regions) if region.material == name]
+        beta = sum((fractions[k] for k in mine), np.zeros(fractions.shape[1:]))
+        mass = sum((fractions[k] * regions[k].rho for k in mine), np.zeros_like(beta))
+        internal = sum(
+            (fractions[k] * regions[k].rho * region_energy(regions[k], eos_list[m]) for k in mine),
+            np.zeros_like(beta),
+        )
+        state.fraction[m][cells] = beta
+        state.mat_density0[m][cells] = np.divide(
+            mass, beta, out=np.zeros_like(beta), where=beta > 0
+        )
+        state.mat_energy0[m][cells] = np.divide(
+            internal, mass, out=np.zeros_like(mass), where=mass > 0
+        )
     u, v = node_velocity(mesh, regions, shapes)
     state.xvel0[mesh.nodes] = u
     state.yvel0[mesh.nodes] = v

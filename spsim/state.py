@@ -1,4 +1,4 @@
-"""The arrays of a simulation: grid fields and the remap's work arrays, nothing else.
+"""The arrays of a simulation: grid and material fields and the remap's work arrays.
 
 Every array has the mesh's full index space (see ``spsim.mesh``).  Suffix 0:
 state at the start of the step; suffix 1: after the Lagrangian step, then
@@ -12,8 +12,20 @@ import numpy as np
 
 @dataclass
 class State:
-    """Cell-centred thermodynamics and node-centred velocity of one material."""
+    """Cell-centred thermodynamics per material and of the mixture, node-centred velocity.
 
+    ``mat_*`` arrays have a leading material axis ``(nmat, ...)``; ``fraction``
+    is the volume fraction beta_m of each material (summing to one, vacuum
+    included).  The unprefixed cell fields are those of the mixture.
+    """
+
+    fraction: np.ndarray
+    mat_density0: np.ndarray
+    mat_density1: np.ndarray
+    mat_energy0: np.ndarray
+    mat_energy1: np.ndarray
+    mat_pressure: np.ndarray
+    mat_soundspeed: np.ndarray
     density0: np.ndarray
     density1: np.ndarray
     energy0: np.ndarray
@@ -30,12 +42,18 @@ class State:
     dt: float = 0.0  # the last step's dt
 
     @classmethod
-    def zeros(cls, shape: tuple[int, int]) -> "State":
-        arrays = {f.name: np.zeros(shape) for f in fields(cls) if f.type is np.ndarray}
+    def zeros(cls, nmat: int, shape: tuple[int, int]) -> "State":
+        arrays = {
+            f.name: np.zeros((nmat, *shape) if f.name.startswith(("mat_", "fraction")) else shape)
+            for f in fields(cls)
+            if f.type is np.ndarray
+        }
         return cls(**arrays)
 
     def end_step(self) -> None:
         """The remapped state becomes the start of the next step."""
+        self.mat_density0, self.mat_density1 = self.mat_density1, self.mat_density0
+        self.mat_energy0, self.mat_energy1 = self.mat_energy1, self.mat_energy0
         self.density0, self.density1 = self.density1, self.density0
         self.energy0, self.energy1 = self.energy1, self.energy0
         self.xvel0, self.xvel1 = self.xvel1, self.xvel0
@@ -44,8 +62,9 @@ class State:
 
 @dataclass
 class RemapWork:
-    """Face fluxes and sweep volumes of the remap (scratch, refilled every step)."""
+    """Face fluxes, sweep volumes and interfaces of the remap (scratch, refilled every step)."""
 
+    nmat: int
     shape: tuple[int, int]
     volume_flux_x: np.ndarray = field(init=False)
     volume_flux_y: np.ndarray = field(init=False)
@@ -59,8 +78,19 @@ class RemapWork:
     momentum_flux_y: np.ndarray = field(init=False)
     kinetic_flux: np.ndarray = field(init=False)
     kinetic_loss: np.ndarray = field(init=False)
+    mat_volume_flux: np.ndarray = field(init=False)
+    mat_mass_flux: np.ndarray = field(init=False)
+    mat_energy_flux: np.ndarray = field(init=False)
+    normal_x: np.ndarray = field(init=False)
+    normal_y: np.ndarray = field(init=False)
+    line_d: np.ndarray = field(init=False)
+    pure_material: np.ndarray = field(init=False)
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            if f.name != "shape":
+            if f.name.startswith(("mat_", "normal_", "line_")):
+                setattr(self, f.name, np.zeros((self.nmat, *self.shape)))
+            elif f.name == "pure_material":
+                self.pure_material = np.zeros(self.shape, dtype=np.int64)
+            elif f.name not in ("nmat", "shape"):
                 setattr(self, f.name, np.zeros(self.shape))

@@ -69,7 +69,7 @@ def test_schema_is_json_with_the_top_level_keys():
     result = invoke("schema")
     assert result.exit_code == 0
     schema = json.loads(result.stdout)
-    expected = {"run", "mesh", "hydro", "boundary", "material", "region", "output"}
+    expected = {"run", "mesh", "hydro", "boundary", "material", "region", "output", "diagnostic"}
     assert set(schema["properties"]) == expected
 
 
@@ -89,9 +89,9 @@ def test_validate_bad_deck(tmp_path):
 
 
 def test_validate_reports_options_not_available_yet(tmp_path):
-    result = invoke("validate", write_deck(tmp_path), "--set", "mesh.geometry=rz")
+    result = invoke("validate", write_deck(tmp_path), "--set", "run.method=sp")
     assert result.exit_code == 2
-    assert 'mesh.geometry = "rz"' in result.stderr
+    assert 'run.method = "sp"' in result.stderr
     assert "is not available yet (planned)" in result.stderr
 
 
@@ -120,7 +120,7 @@ def test_run_bad_deck_writes_nothing(tmp_path, monkeypatch, change, where, reaso
         ["run.tend=1"],
         ['region[0].material="steel"'],
         ["material[0].eos.gamma=1"],
-        ["mesh.geometry=rz"],
+        ["mesh.geometry=rz", "boundary.ymin.kind=outflow"],
         ["run.method=sp"],
         ["region[9].rho=1"],
         ["nonsense"],

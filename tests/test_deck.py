@@ -308,6 +308,7 @@ def test_deck_json_schema_has_the_top_level_keys():
         "material",
         "region",
         "output",
+        "diagnostic",
     }
     assert set(schema["required"]) == {"run", "mesh", "material", "region"}
     assert schema["additionalProperties"] is False
@@ -346,15 +347,16 @@ def test_check_supported(tmp_path):
     two_materials += '[[material]]\nname = "air"\neos = { kind = "ideal_gas", gamma = 1.67 }\n'
     vacuum = SOD + VACUUM
     cases = [
-        (path, ["mesh.geometry=rz"], 'mesh.geometry = "rz"'),
         (path, ["run.method=sp"], 'run.method = "sp"'),
         (path, ["run.method=pic"], 'run.method = "pic"'),
-        (write_deck(tmp_path, vacuum, "vacuum.toml"), [], 'material[1].eos.kind = "vacuum"'),
-        (write_deck(tmp_path, two_materials, "two.toml"), [], "materials air, gas are used"),
     ]
     for deck_path, overrides, start in cases:
         (problem,) = check_supported(load_deck(deck_path, overrides))
         assert problem.startswith(start) and problem.endswith("is not available yet (planned)")
+    # Several materials, vacuum and rz geometry run.
+    assert check_supported(load_deck(write_deck(tmp_path, vacuum, "vacuum.toml"))) == []
+    assert check_supported(load_deck(write_deck(tmp_path, two_materials, "two.toml"))) == []
+    assert check_supported(load_deck(path, ["mesh.geometry=rz"])) == []
     # Particle options on a material are for pic / sp: an egak run ignores them.
     assert check_supported(load_deck(path, ["material[0].particles={}"])) == []
 

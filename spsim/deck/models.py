@@ -139,6 +139,15 @@ class Hydro(_Model):
     remap_order: Literal[1, 2] = Field(
         2, description="Order of the remap advection: 1 (donor cell) or 2 (van Leer limited)."
     )
+    fraction_cutoff: float = Field(
+        1e-6,
+        ge=0,
+        lt=0.01,
+        description=(
+            "Material fragments with a smaller volume fraction are moved, mass and energy, "
+            "into the neighbouring cell holding most of that material."
+        ),
+    )
     conserve_total_energy: bool = Field(
         True,
         description=(
@@ -397,6 +406,23 @@ class Output(_Model):
 SIDES = ("xmin", "xmax", "ymin", "ymax")
 
 
+class Diagnostic(_Model):
+    """A reduction of the state recorded every cycle: a column of history.csv, and its
+    maximum, time of maximum and final value in run.json."""
+
+    name: str = Field(
+        pattern=r"^[A-Za-z_][A-Za-z0-9_]*$",
+        description="Column name in history.csv (letters, digits, underscores).",
+    )
+    kind: Literal["mean_density", "mass", "volume"] = Field(
+        description=(
+            "mean_density: the material's mass over its volume; mass: its mass; "
+            "volume: its volume (in rz per radian)."
+        )
+    )
+    material: str = Field(description="Name of the material (a [[material]] name).")
+
+
 class Deck(_Model):
     """A complete spsim input deck."""
 
@@ -411,6 +437,9 @@ class Deck(_Model):
         min_length=1, description="The initial state ([[region]] tables), painted in order."
     )
     output: Output = Field(default_factory=Output, description="Output settings.")
+    diagnostic: list[Diagnostic] = Field(
+        default_factory=list, description="Reductions recorded every cycle ([[diagnostic]] tables)."
+    )
 
     def _problems(self) -> list[Problem]:
         problems: list[Problem] = []
@@ -435,4 +464,19 @@ class Deck(_Model):
                 if region.e is None and region.p is None:
                     reason = "give e (specific internal energy) or p (pressure)"
                     problems.append((("region", i), reason))
+        taken = {"time", "dt", "cycle", "mass", "momentum_x", "momentum_y", "internal_energy",
+                 "kinetic_energy", "total_energy"}  # fmt: skip
+        taken |= {f"{q}_{name}" for name in eos_of for q in ("mass", "internal_energy")}
+        for i, diagnostic in enumerate(self.diagnostic):
+            if diagnostic.material not in eos_of:
+                problems.append((("diagnostic", i, "material"), unknown))
+            if diagnostic.name in taken:
+                problems.append((("diagnostic", i, "name"), "is already a history column"))
+            taken.add(diagnostic.name)
+        if (
+            self.mesh.geometry == "rz"
+            and self.mesh.y[0] == 0.0
+            and self.boundary.ymin.kind != "wall"
+        ):
+            problems.append((("boundary", "ymin", "kind"), "must be 'wall': it is the rz axis"))
         return problems

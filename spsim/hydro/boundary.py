@@ -72,6 +72,7 @@ def fill_ghosts(field, nx, ny, node, modes, values):
 
 
 CELL_FIELDS = ("density", "energy", "pressure", "soundspeed", "viscosity")
+MATERIAL_FIELDS = ("fraction", "mat_density", "mat_energy")
 NODE_FIELDS = ("xvel", "yvel")
 SIDES = ("xmin", "xmax", "ymin", "ymax")
 
@@ -80,32 +81,37 @@ class Boundaries:
     """Per-field ghost fill modes of the deck's ``[boundary]`` table.
 
     ``wall``: reflecting (cells mirror, normal velocity odd, tangential even);
-    ``outflow``: zero gradient; ``inflow``: a prescribed state (rho, e, u) in
-    the ghosts and on the boundary nodes; ``pressure``: a prescribed pressure
-    (and no viscosity) in the ghosts, other fields zero-gradient.
+    ``outflow``: zero gradient; ``inflow``: a prescribed state of one material
+    (beta = 1, rho, e, u) in the ghosts and on the boundary nodes;
+    ``pressure``: a prescribed pressure (and no viscosity) in the ghosts,
+    other fields zero-gradient.  Material fields have a value per material.
     """
 
-    def __init__(self, deck_boundary, inflow_state):
-        """``inflow_state(side_model) -> (rho, e, p, c)`` evaluates an inflow's EOS."""
-        self.modes = {name: np.zeros(4, np.int64) for name in CELL_FIELDS + NODE_FIELDS}
-        self.values = {name: np.zeros(4) for name in CELL_FIELDS + NODE_FIELDS}
+    def __init__(self, deck_boundary, nmat: int, inflow_state):
+        """``inflow_state(side_model) -> (material index, rho, e, p, c)`` evaluates an inflow."""
+        names = CELL_FIELDS + MATERIAL_FIELDS + NODE_FIELDS
+        self.modes = {name: np.zeros(4, np.int64) for name in names}
+        self.values = {name: np.zeros((nmat, 4)) for name in names}
         for side, side_name in enumerate(SIDES):
             model = getattr(deck_boundary, side_name)
             normal, tangential = ("xvel", "yvel") if side in (XMIN, XMAX) else ("yvel", "xvel")
             if model.kind == "wall":
-                self._set(side, CELL_FIELDS, MIRROR)
+                self._set(side, CELL_FIELDS + MATERIAL_FIELDS, MIRROR)
                 self._set(side, (normal,), ODD)
                 self._set(side, (tangential,), EVEN)
             elif model.kind == "outflow":
-                self._set(side, CELL_FIELDS + NODE_FIELDS, COPY)
+                self._set(side, names, COPY)
             elif model.kind == "inflow":
-                rho, e, p, c = inflow_state(model)
+                material, rho, e, p, c = inflow_state(model)
                 state = {"density": rho, "energy": e, "pressure": p, "soundspeed": c,
                          "viscosity": 0.0, "xvel": model.u[0], "yvel": model.u[1]}  # fmt: skip
                 for name, value in state.items():
                     self._set(side, (name,), FIXED, value)
+                self._set(side, MATERIAL_FIELDS, FIXED, 0.0)
+                for name, value in zip(MATERIAL_FIELDS, (1.0, rho, e), strict=True):
+                    self.values[name][material, side] = value
             elif model.kind == "pressure":
-                self._set(side, CELL_FIELDS + NODE_FIELDS, COPY)
+                self._set(side, names, COPY)
                 self._set(side, ("pressure",), FIXED, model.p)
                 self._set(side, ("viscosity",), FIXED, 0.0)
             else:
@@ -114,8 +120,13 @@ class Boundaries:
     def _set(self, side, names, mode, value=0.0):
         for name in names:
             self.modes[name][side] = mode
-            self.values[name][side] = value
+            self.values[name][:, side] = value
 
     def fill(self, name, field, nx, ny):
-        """Fill the ghosts of the field called ``name`` (one of CELL_FIELDS, NODE_FIELDS)."""
-        fill_ghosts(field, nx, ny, name in NODE_FIELDS, self.modes[name], self.values[name])
+        """Fill the ghosts of the field called ``name`` (material fields: every material)."""
+        node = name in NODE_FIELDS
+        if name in MATERIAL_FIELDS:
+            for m in range(field.shape[0]):
+                fill_ghosts(field[m], nx, ny, node, self.modes[name], self.values[name][m])
+        else:
+            fill_ghosts(field, nx, ny, node, self.modes[name], self.values[name][0])

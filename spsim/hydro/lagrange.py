@@ -1,5 +1,5 @@
 """Lagrangian step kernels: PdV work and nodal acceleration (CloverLeaf's
-predictor-corrector, DESIGN.md "Numerics we choose").
+predictor-corrector, DESIGN.md "Numerics we choose"; paper section 3.1).
 
 Both use the same face volume change, 0.5 (u_a + u_b) . A over a face's two
 nodes, so the work done by the nodal forces equals the PdV work done on the
@@ -11,15 +11,19 @@ import numba
 
 @numba.njit(cache=True)
 def pdv(
-    g, nx, ny, dt, xarea, yarea, volume, density0, energy0, pressure, viscosity,
-    xvel0, yvel0, xvel_end, yvel_end, density1, energy1,
+    g, nx, ny, dt, xarea, yarea, volume, density0, viscosity, xvel0, yvel0, xvel_end, yvel_end,
+    fraction, mat_density0, mat_energy0, mat_pressure, mat_density1, mat_energy1,
 ):  # fmt: skip
-    """Density and energy after a Lagrangian step of length dt.
+    """Material densities and energies after a Lagrangian step of length dt.
 
     Face velocities are the mean of ``xvel0`` and ``xvel_end`` (the predictor
     passes the old velocities and dt/2, the corrector the new ones and dt).
+    Closure of the paper (section 3.3): every material changes volume by the
+    cell's ratio, so fractions do not change; material m does its own work
+    P_m beta_m dV, and the viscous work q dV is shared in proportion to mass.
     Returns the smallest ratio of new to old cell volume (<= 0: a tangled cell).
     """
+    nmat = fraction.shape[0]
     min_ratio = 1.0e300
     for i in range(g, g + nx):
         for j in range(g, g + ny):
@@ -36,13 +40,18 @@ def pdv(
                 yvel0[i, j + 1] + yvel0[i + 1, j + 1] + yvel_end[i, j + 1] + yvel_end[i + 1, j + 1]
             )
             volume_change = 0.25 * dt * (right - left + top - bottom)
-            new_volume = volume[i, j] + volume_change
-            ratio = new_volume / volume[i, j]
+            ratio = (volume[i, j] + volume_change) / volume[i, j]
             min_ratio = min(min_ratio, ratio)
-            mass = density0[i, j] * volume[i, j]
-            work = (pressure[i, j] + viscosity[i, j]) * volume_change
-            energy1[i, j] = energy0[i, j] - work / mass if mass > 0.0 else energy0[i, j]
-            density1[i, j] = density0[i, j] / ratio
+            cell_mass = density0[i, j] * volume[i, j]
+            viscous = viscosity[i, j] * volume_change / cell_mass if cell_mass > 0.0 else 0.0
+            for m in range(nmat):
+                rho = mat_density0[m, i, j]
+                mat_density1[m, i, j] = rho / ratio
+                if fraction[m, i, j] > 0.0 and rho > 0.0:
+                    work = mat_pressure[m, i, j] * volume_change / (rho * volume[i, j])
+                    mat_energy1[m, i, j] = mat_energy0[m, i, j] - work - viscous
+                else:
+                    mat_energy1[m, i, j] = mat_energy0[m, i, j]
     return min_ratio
 
 

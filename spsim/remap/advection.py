@@ -8,6 +8,8 @@ lies between node (i, j) and node (i + di, j + dj).
 
 import numba
 
+from spsim.remap.interfaces import PURE
+
 
 @numba.njit(cache=True, inline="always")
 def limited_face_value(upwind, donor, downwind, sigma, order):
@@ -29,50 +31,82 @@ def limited_face_value(upwind, donor, downwind, sigma, order):
 
 
 @numba.njit(cache=True)
-def advect_cells(
-    g, nx, ny, di, dj, order, volume_flux, pre_vol, post_vol, density, energy,
-    mass_flux, energy_flux,
+def advect_materials(
+    g, nx, ny, di, dj, order, pre_vol, post_vol, fraction, mat_volume_flux,
+    mat_density, mat_energy, mat_mass_flux, mat_energy_flux, mass_flux,
 ):  # fmt: skip
-    """Remap density and specific energy through the faces of one sweep.
+    """Remap every material's volume, mass and energy through the faces of one sweep.
 
-    Mass and energy fluxes are computed on every face with cells on both
-    sides (ghost rows included: the momentum sweep needs them); interior cells
-    are updated conservatively: post mass = pre mass + in - out.
+    A material's density and energy at a face are second order (van Leer) when
+    the donor and its two neighbours along the sweep are pure in it, else the
+    donor's own values.  Fluxes are computed on every face with cells on both
+    sides (ghost rows too: the momentum sweep needs ``mass_flux``, their sum);
+    interior cells are updated conservatively, material by material.
     """
+    nmat = fraction.shape[0]
     ni = nx + 2 * g
     nj = ny + 2 * g
     for i in range(di, ni):
         for j in range(dj, nj):
-            flux = volume_flux[i, j]
-            if flux > 0.0:
-                di_donor, dj_donor = i - di, j - dj
-                di_up, dj_up = max(i - 2 * di, 0), max(j - 2 * dj, 0)
-                di_down, dj_down = i, j
-            else:
-                di_donor, dj_donor = i, j
-                di_up, dj_up = min(i + di, ni - 1), min(j + dj, nj - 1)
-                di_down, dj_down = i - di, j - dj
-            donor_mass = density[di_donor, dj_donor] * pre_vol[di_donor, dj_donor]
-            sigma = abs(flux) / pre_vol[di_donor, dj_donor]
-            rho_face = limited_face_value(
-                density[di_up, dj_up], density[di_donor, dj_donor], density[di_down, dj_down],
-                sigma, order,
-            )  # fmt: skip
-            mass = flux * rho_face
-            mass_flux[i, j] = mass
-            sigma_mass = abs(mass) / donor_mass if donor_mass > 0.0 else 0.0
-            e_face = limited_face_value(
-                energy[di_up, dj_up], energy[di_donor, dj_donor], energy[di_down, dj_down],
-                min(sigma_mass, 1.0), order,
-            )  # fmt: skip
-            energy_flux[i, j] = mass * e_face
+            total_mass = 0.0
+            for m in range(nmat):
+                flux = mat_volume_flux[m, i, j]
+                if flux == 0.0:
+                    mat_mass_flux[m, i, j] = 0.0
+                    mat_energy_flux[m, i, j] = 0.0
+                    continue
+                if flux > 0.0:
+                    d_i, d_j = i - di, j - dj
+                    u_i, u_j = max(i - 2 * di, 0), max(j - 2 * dj, 0)
+                    w_i, w_j = i, j
+                else:
+                    d_i, d_j = i, j
+                    u_i, u_j = min(i + di, ni - 1), min(j + dj, nj - 1)
+                    w_i, w_j = i - di, j - dj
+                pure = (
+                    fraction[m, d_i, d_j] >= PURE
+                    and fraction[m, u_i, u_j] >= PURE
+                    and fraction[m, w_i, w_j] >= PURE
+                )
+                face_order = order if pure else 1
+                held = fraction[m, d_i, d_j] * pre_vol[d_i, d_j]
+                sigma = min(abs(flux) / held, 1.0) if held > 0.0 else 0.0
+                rho_face = limited_face_value(
+                    mat_density[m, u_i, u_j], mat_density[m, d_i, d_j], mat_density[m, w_i, w_j],
+                    sigma, face_order,
+                )  # fmt: skip
+                mass = flux * rho_face
+                mat_mass_flux[m, i, j] = mass
+                total_mass += mass
+                donor_mass = mat_density[m, d_i, d_j] * held
+                sigma_mass = min(abs(mass) / donor_mass, 1.0) if donor_mass > 0.0 else 0.0
+                e_face = limited_face_value(
+                    mat_energy[m, u_i, u_j], mat_energy[m, d_i, d_j], mat_energy[m, w_i, w_j],
+                    sigma_mass, face_order,
+                )  # fmt: skip
+                mat_energy_flux[m, i, j] = mass * e_face
+            mass_flux[i, j] = total_mass
     for i in range(g, g + nx):
         for j in range(g, g + ny):
-            pre_mass = density[i, j] * pre_vol[i, j]
-            post_mass = pre_mass + mass_flux[i, j] - mass_flux[i + di, j + dj]
-            post_energy = energy[i, j] * pre_mass + energy_flux[i, j] - energy_flux[i + di, j + dj]
-            density[i, j] = post_mass / post_vol[i, j]
-            energy[i, j] = post_energy / post_mass if post_mass > 0.0 else 0.0
+            for m in range(nmat):
+                pre_volume = fraction[m, i, j] * pre_vol[i, j]
+                post_volume = (
+                    pre_volume + mat_volume_flux[m, i, j] - mat_volume_flux[m, i + di, j + dj]
+                )
+                pre_mass = mat_density[m, i, j] * pre_volume
+                post_mass = pre_mass + mat_mass_flux[m, i, j] - mat_mass_flux[m, i + di, j + dj]
+                post_energy = (
+                    mat_energy[m, i, j] * pre_mass
+                    + mat_energy_flux[m, i, j] - mat_energy_flux[m, i + di, j + dj]
+                )  # fmt: skip
+                if post_volume <= 0.0:
+                    fraction[m, i, j] = 0.0
+                    mat_density[m, i, j] = 0.0
+                    mat_energy[m, i, j] = 0.0
+                    continue
+                fraction[m, i, j] = post_volume / post_vol[i, j]
+                mat_density[m, i, j] = post_mass / post_volume
+                mat_energy[m, i, j] = post_energy / post_mass if post_mass > 0.0 else 0.0
 
 
 @numba.njit(cache=True)
@@ -135,7 +169,9 @@ def advect_momentum(
         for j in range(g, g + ny + 1):
             mass_pre = node_mass_pre[i, j]
             mass_post = mass_pre + node_flux[i - di, j - dj] - node_flux[i, j]
-            if mass_post <= 0.0:
+            if mass_post <= 0.0:  # no matter around the node (vacuum): at rest
+                xvel[i, j] = 0.0
+                yvel[i, j] = 0.0
                 kinetic_loss[i, j] = 0.0
                 continue
             kinetic_pre = 0.5 * mass_pre * (xvel[i, j] ** 2 + yvel[i, j] ** 2)
@@ -151,16 +187,21 @@ def advect_momentum(
 
 
 @numba.njit(cache=True)
-def deposit_kinetic_loss(g, nx, ny, kinetic_loss, energy):
+def deposit_kinetic_loss(g, nx, ny, kinetic_loss, fraction, mat_density, mat_energy):
     """Add the remap's kinetic-energy loss to the cells' internal energy.
 
     Each node's loss is shared by its cells in proportion to the quarter-cell
     masses that make up its dual cell, so a cell gains a quarter of the
-    specific loss of each of its four nodes and total energy is conserved.
+    specific loss of each of its four nodes, every material with mass alike,
+    and total energy is conserved.
     """
+    nmat = fraction.shape[0]
     for i in range(g, g + nx):
         for j in range(g, g + ny):
-            energy[i, j] += 0.25 * (
+            gain = 0.25 * (
                 kinetic_loss[i, j] + kinetic_loss[i + 1, j]
                 + kinetic_loss[i, j + 1] + kinetic_loss[i + 1, j + 1]
             )  # fmt: skip
+            for m in range(nmat):
+                if fraction[m, i, j] > 0.0 and mat_density[m, i, j] > 0.0:
+                    mat_energy[m, i, j] += gain

@@ -1,0 +1,59 @@
+"""Cell (mixture) quantities from the materials of a cell (DESIGN.md, "Mixed cells").
+
+Density is sum(beta_m rho_m), specific energy the mass-weighted mean, and
+pressure sum(beta_m P_m), the paper's closure; the signal speed is the
+largest sound speed of the materials present, a bound for the time step.
+"""
+
+import numba
+
+
+@numba.njit(cache=True)
+def mix_density(fraction, mat_density, density):
+    """Cell density sum_m beta_m rho_m, every cell."""
+    nmat, ni, nj = fraction.shape
+    for i in range(ni):
+        for j in range(nj):
+            total = 0.0
+            for m in range(nmat):
+                total += fraction[m, i, j] * mat_density[m, i, j]
+            density[i, j] = total
+
+
+@numba.njit(cache=True)
+def mix_pressure(fraction, mat_pressure, pressure):
+    """Cell pressure sum_m beta_m P_m, every cell."""
+    nmat, ni, nj = fraction.shape
+    for i in range(ni):
+        for j in range(nj):
+            total = 0.0
+            for m in range(nmat):
+                total += fraction[m, i, j] * mat_pressure[m, i, j]
+            pressure[i, j] = total
+
+
+@numba.njit(cache=True)
+def mix_state(
+    fraction, mat_density, mat_energy, mat_pressure, mat_soundspeed,
+    density, energy, pressure, soundspeed,
+):  # fmt: skip
+    """All cell quantities of the mixture, every cell."""
+    nmat, ni, nj = fraction.shape
+    for i in range(ni):
+        for j in range(nj):
+            mass = 0.0
+            internal = 0.0
+            p = 0.0
+            c = 0.0
+            for m in range(nmat):
+                beta = fraction[m, i, j]
+                if beta <= 0.0:
+                    continue
+                mass += beta * mat_density[m, i, j]
+                internal += beta * mat_density[m, i, j] * mat_energy[m, i, j]
+                p += beta * mat_pressure[m, i, j]
+                c = max(c, mat_soundspeed[m, i, j])
+            density[i, j] = mass
+            energy[i, j] = internal / mass if mass > 0.0 else 0.0
+            pressure[i, j] = p
+            soundspeed[i, j] = c

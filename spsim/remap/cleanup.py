@@ -1,0 +1,54 @@
+"""Removal of tiny material fragments after a sweep (DESIGN.md, "Remap")."""
+
+import numba
+
+
+@numba.njit(cache=True)
+def clean_fragments(g, nx, ny, cutoff, volume, fraction, mat_density, mat_energy):
+    """Move material fragments with 0 < beta < cutoff into the neighbour holding most of it.
+
+    The fragment's mass and internal energy join the same material in the
+    face neighbour with the largest fraction (at least ``cutoff``), so every
+    material's mass and the total energy are conserved; its volume goes to the
+    other materials of its cell, whose densities drop to keep their masses.
+    Fragments with no such neighbour stay.  Fractions are also renormalised
+    to sum to one (round-off of the sweep), masses kept.
+    """
+    nmat = fraction.shape[0]
+    for i in range(g, g + nx):
+        for j in range(g, g + ny):
+            total = 0.0
+            for m in range(nmat):
+                total += fraction[m, i, j]
+            if total > 0.0 and total != 1.0:
+                for m in range(nmat):
+                    fraction[m, i, j] /= total
+                    mat_density[m, i, j] *= total
+            for m in range(nmat):
+                beta = fraction[m, i, j]
+                if beta <= 0.0 or beta >= cutoff or beta >= 1.0:
+                    continue
+                best_i, best_j, best = -1, -1, cutoff
+                for a, b in ((i - 1, j), (i + 1, j), (i, j - 1), (i, j + 1)):
+                    inside = g <= a < g + nx and g <= b < g + ny
+                    if inside and fraction[m, a, b] > best:
+                        best_i, best_j, best = a, b, fraction[m, a, b]
+                if best_i < 0:
+                    continue
+                mass = beta * volume[i, j] * mat_density[m, i, j]
+                energy = mass * mat_energy[m, i, j]
+                held_volume = best * volume[best_i, best_j]
+                held_mass = held_volume * mat_density[m, best_i, best_j]
+                if held_mass + mass > 0.0:
+                    mat_energy[m, best_i, best_j] = (
+                        held_mass * mat_energy[m, best_i, best_j] + energy
+                    ) / (held_mass + mass)
+                mat_density[m, best_i, best_j] = (held_mass + mass) / held_volume
+                rest = 1.0 - beta
+                fraction[m, i, j] = 0.0
+                mat_density[m, i, j] = 0.0
+                mat_energy[m, i, j] = 0.0
+                for k in range(nmat):
+                    if fraction[k, i, j] > 0.0:
+                        fraction[k, i, j] /= rest
+                        mat_density[k, i, j] *= rest
