@@ -52,6 +52,7 @@ class GridHydro:
         self.dt_min = 1e-12 * run.t_end
         self.work = RemapWork(len(eos_list), mesh.shape)
         self.limiting_cell = (0, 0)
+        self.update_thermodynamics()
 
     def _fill(self, *pairs) -> None:
         for name, field in pairs:
@@ -63,7 +64,11 @@ class GridHydro:
             eos.update(density[m], energy[m], s.mat_pressure[m], s.mat_soundspeed[m])
 
     def update_thermodynamics(self) -> None:
-        """Material and mixture pressure and sound speed of the start-of-step state."""
+        """Material EOS and mixture quantities of the current state, ghosts included.
+
+        Run at construction and at the end of every step, so between steps
+        the mixture fields, pressures and sound speeds match the materials.
+        """
         s = self.state
         self._fill(("fraction", s.fraction), ("mat_density", s.mat_density0))
         self._fill(("mat_energy", s.mat_energy0))
@@ -104,7 +109,6 @@ class GridHydro:
         m, s, w = self.mesh, self.state, self.work
         g, nx, ny = GHOSTS, m.nx, m.ny
         self._fill(("xvel", s.xvel0), ("yvel", s.yvel0))
-        self.update_thermodynamics()
         artificial_viscosity(
             g, nx, ny, m.dx, m.dy, self.c_quadratic, self.c_linear, m.xarea, m.yarea, m.volume,
             s.xvel0, s.yvel0, s.density0, s.soundspeed, s.viscosity,
@@ -141,6 +145,7 @@ class GridHydro:
         s.end_step()
         s.dt = dt
         s.cycle += 1
+        self.update_thermodynamics()
         return dt
 
     def _sweep(self, di: int, dj: int, first_sweep: bool) -> None:

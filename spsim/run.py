@@ -115,8 +115,7 @@ def diagnostic_value(kind: str, mass_and_energy, volume: float) -> float:
 
 
 def snapshot(sim: Simulation, writer: FieldWriter) -> None:
-    """Write the current grid state (pressure and sound speed recomputed from it)."""
-    sim.solver.update_thermodynamics()
+    """Write the current grid state."""
     s, cells, nodes = sim.state, sim.mesh.interior, sim.mesh.nodes
     cell_fields = {
         "density": s.density0[cells],

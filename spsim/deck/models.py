@@ -140,7 +140,7 @@ class Hydro(_Model):
         2, description="Order of the remap advection: 1 (donor cell) or 2 (van Leer limited)."
     )
     fraction_cutoff: float = Field(
-        1e-6,
+        1e-9,
         ge=0,
         lt=0.01,
         description=(
