@@ -10,7 +10,7 @@ volume flux among the donor's materials.
 import numpy as np
 
 from spsim.hydro.boundary import Boundaries
-from spsim.hydro.lagrange import accelerate, pdv
+from spsim.hydro.lagrange import accelerate, extend_velocity_into_void, pdv
 from spsim.hydro.mixture import mix_density, mix_pressure, mix_state
 from spsim.hydro.timestep import stable_timestep
 from spsim.hydro.viscosity import artificial_viscosity
@@ -41,6 +41,7 @@ class GridHydro:
         self.boundaries = boundaries
         self.c_quadratic = hydro.viscosity_quadratic
         self.c_linear = hydro.viscosity_linear
+        self.viscosity_limiter = hydro.viscosity_limiter
         self.volume_change_limit = hydro.volume_change_limit
         self.order = hydro.remap_order
         self.conserve_total_energy = hydro.conserve_total_energy
@@ -110,8 +111,8 @@ class GridHydro:
         g, nx, ny = GHOSTS, m.nx, m.ny
         self._fill(("xvel", s.xvel0), ("yvel", s.yvel0))
         artificial_viscosity(
-            g, nx, ny, m.dx, m.dy, self.c_quadratic, self.c_linear, m.xarea, m.yarea, m.volume,
-            s.xvel0, s.yvel0, s.density0, s.soundspeed, s.viscosity,
+            g, nx, ny, m.dx, m.dy, self.c_quadratic, self.c_linear, self.viscosity_limiter,
+            m.xarea, m.yarea, m.volume, s.xvel0, s.yvel0, s.density0, s.soundspeed, s.viscosity,
         )  # fmt: skip
         self._fill(("viscosity", s.viscosity))
         dt = self._choose_dt(dt_limit)
@@ -126,6 +127,7 @@ class GridHydro:
             g, nx, ny, dt, m.xarea, m.yarea, m.volume, s.density0, s.pressure, s.viscosity,
             s.xvel0, s.yvel0, s.xvel1, s.yvel1,
         )  # fmt: skip
+        extend_velocity_into_void(g, nx, ny, s.density0, s.xvel1, s.yvel1)
         self._fill(("xvel", s.xvel1), ("yvel", s.yvel1))
         # Lagrangian corrector: full step with the time-centred face velocities.
         min_ratio = self._pdv(dt, s.xvel1, s.yvel1)
@@ -146,6 +148,7 @@ class GridHydro:
         s.dt = dt
         s.cycle += 1
         self.update_thermodynamics()
+        extend_velocity_into_void(g, nx, ny, s.density0, s.xvel0, s.yvel0)
         return dt
 
     def _sweep(self, di: int, dj: int, first_sweep: bool) -> None:

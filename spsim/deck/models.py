@@ -128,7 +128,14 @@ class Hydro(_Model):
         1.0, ge=0, description="Quadratic artificial viscosity coefficient (>= 0)."
     )
     viscosity_linear: float = Field(
-        0.2, ge=0, description="Linear artificial viscosity coefficient (>= 0)."
+        0.0, ge=0, description="Linear artificial viscosity coefficient (>= 0)."
+    )
+    viscosity_limiter: bool = Field(
+        True,
+        description=(
+            "Christensen's monotonic limiter: no viscosity where the velocity is locally linear "
+            "(smooth compression), full viscosity at shocks."
+        ),
     )
     volume_change_limit: float = Field(
         0.3,
