@@ -86,3 +86,41 @@ def accelerate(
             force_y = yarea[i, j] * (p_lr - p_ur) + yarea[i - 1, j] * (p_ll - p_ul)
             xvel1[i, j] = xvel0[i, j] + step_by_mass * force_x
             yvel1[i, j] = yvel0[i, j] + step_by_mass * force_y
+
+
+@numba.njit(cache=True, inline="always")
+def _has_mass(density, i, j):
+    """Whether node (i, j) has any mass: one of its four cells holds matter."""
+    return (
+        density[i - 1, j - 1] > 0.0
+        or density[i, j - 1] > 0.0
+        or density[i, j] > 0.0
+        or density[i - 1, j] > 0.0
+    )
+
+
+@numba.njit(cache=True)
+def extend_velocity_into_void(g, nx, ny, density, xvel, yvel):
+    """Give every massless node next to matter the mean velocity of its massive neighbours.
+
+    Nodes with no matter around them (vacuum) have no equation of motion; left
+    at rest they would pin the free surface of the matter next to them and
+    stretch its cells.  One layer of them follows the matter instead (they
+    carry no mass, so momentum and energy are untouched).
+    """
+    for i in range(g, g + nx + 1):
+        for j in range(g, g + ny + 1):
+            if _has_mass(density, i, j):
+                continue
+            count = 0
+            u_sum = 0.0
+            v_sum = 0.0
+            for a in range(i - 1, i + 2):
+                for b in range(j - 1, j + 2):
+                    if _has_mass(density, a, b):
+                        count += 1
+                        u_sum += xvel[a, b]
+                        v_sum += yvel[a, b]
+            if count > 0:
+                xvel[i, j] = u_sum / count
+                yvel[i, j] = v_sum / count
