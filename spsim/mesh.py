@@ -76,16 +76,18 @@ def build_mesh(geometry: str, x, y, cells) -> Mesh:
     x_all = x[0] + dx * np.arange(-g, nx + g + 1)
     y_all = y[0] + dy * np.arange(-g, ny + g + 1)
     shape = (nx + 2 * g + 1, ny + 2 * g + 1)
-    # Face and cell measures over the full index space (the last row/column of
-    # cell-like arrays is padding and repeats its neighbour).
-    y_lo, y_hi = y_all, np.append(y_all[1:], y_all[-1] + dy)
+    # Radial measures of the cells (per radian) and of the y-faces; in the ghost
+    # layers they mirror the interior, so a wall (the axis or any r = const) is
+    # an exact mirror and the boundary nodes' dual cells stay symmetric.  The
+    # last row/column of cell-like arrays is padding.
     if geometry == "rz":
-        r_lo, r_hi = np.abs(y_lo), np.abs(y_hi)
-        ring = np.abs(r_hi**2 - r_lo**2) / 2.0  # per radian, mirrored across the axis
+        ring = np.abs(y_all[1:] ** 2 - y_all[:-1] ** 2) / 2.0
         radius = np.abs(y_all)
     else:
-        ring = np.full(shape[1], dy)
+        ring = np.full(shape[1] - 1, dy)
         radius = np.ones(shape[1])
+    ring = np.append(_mirror_ghosts(ring, g, ny, about_entry=False), ring[-1])
+    radius = _mirror_ghosts(radius, g, ny + 1, about_entry=True)
     volume = np.broadcast_to(dx * ring, shape).copy()
     xarea = np.broadcast_to(ring, shape).copy()
     yarea = np.broadcast_to(dx * radius, shape).copy()
@@ -103,3 +105,16 @@ def build_mesh(geometry: str, x, y, cells) -> Mesh:
         xarea=xarea,
         yarea=yarea,
     )
+
+
+def _mirror_ghosts(values: np.ndarray, g: int, n: int, about_entry: bool) -> np.ndarray:
+    """Copy of ``values`` whose g ghost entries on each side mirror the interior ones
+    (entries g .. g+n-1): about the boundary entries themselves (faces, which lie on
+    the boundary) or about the boundary between entries (cells).  A grid thinner
+    than the ghost layers repeats its far end."""
+    mirrored = values.copy()
+    for k in range(1, g + 1):
+        offset = min(k if about_entry else k - 1, n - 1)
+        mirrored[g - k] = values[g + offset]
+        mirrored[g + n - 1 + k] = values[g + n - 1 - offset]
+    return mirrored

@@ -12,6 +12,7 @@ normalised to sum to one and no material gives more volume than it has.
 
 import numba
 
+from spsim.mesh import GHOSTS
 from spsim.remap.plic import line_constant, strip_fraction, youngs_normal
 
 PURE = 1.0 - 1e-12  # a fraction at least this is a pure cell
@@ -19,12 +20,22 @@ PURE = 1.0 - 1e-12  # a fraction at least this is a pure cell
 
 @numba.njit(cache=True)
 def _cell_box(x_all, y_all, i, j, rz):
-    """Corners of cell (i, j); in rz a ghost cell across the axis is mirrored into r > 0."""
+    """Corners of cell (i, j), and whether they were mirrored.
+
+    In rz a ghost row is the mirror image of the interior row it copies (its
+    fractions mirror them, and volumes are weighted by the radius): it is
+    reconstructed as that interior cell, with the normal's y part flipped.
+    """
     x0, x1, y0, y1 = x_all[i], x_all[i + 1], y_all[j], y_all[j + 1]
-    mirrored = rz and y1 <= 0.0
-    if mirrored:
-        y0, y1 = -y1, -y0
-    return x0, x1, y0, y1, mirrored
+    if not rz:
+        return x0, x1, y0, y1, False
+    y_min = y_all[GHOSTS]
+    y_max = y_all[y_all.size - 1 - GHOSTS]
+    if y1 <= y_min:
+        return x0, x1, 2.0 * y_min - y1, 2.0 * y_min - y0, True
+    if y0 >= y_max:
+        return x0, x1, 2.0 * y_max - y1, 2.0 * y_max - y0, True
+    return x0, x1, y0, y1, False
 
 
 @numba.njit(cache=True)
