@@ -9,6 +9,10 @@ excluded by a short warm-up run first.
 
     python scripts/bench.py                    # 256^2 and 512^2, 50 cycles each
     python scripts/bench.py --cells 960 --cycles 87   # CloverLeaf's own size
+    python scripts/bench.py --materials 2      # the block as a second material
+
+With two materials the block is its own material (same EOS), so its edge is
+a moving interface of mixed cells remapped by PLIC.
 """
 
 import argparse
@@ -22,28 +26,26 @@ from spsim.deck import Deck  # noqa: E402
 from spsim.run import history_row, prepare  # noqa: E402
 
 
-def clover_deck(cells: int) -> Deck:
+def clover_deck(cells: int, materials: int) -> Deck:
+    gas = {"kind": "ideal_gas", "gamma": 1.4}
+    names = ["gas", "block"][:materials]
+    block = {"kind": "box", "x": [0.0, 5.0], "y": [0.0, 2.0]}
     return Deck.model_validate(
         {
             "run": {"title": "CloverLeaf benchmark", "t_end": 0.5, "dt_initial": 0.04},
             "mesh": {"x": [0.0, 10.0], "y": [0.0, 10.0], "cells": [cells, cells]},
-            "material": [{"name": "gas", "eos": {"kind": "ideal_gas", "gamma": 1.4}}],
+            "material": [{"name": name, "eos": gas} for name in names],
             "region": [
                 {"material": "gas", "shape": {"kind": "everywhere"}, "rho": 0.2, "e": 1.0},
-                {
-                    "material": "gas",
-                    "shape": {"kind": "box", "x": [0.0, 5.0], "y": [0.0, 2.0]},
-                    "rho": 1.0,
-                    "e": 2.5,
-                },
+                {"material": names[-1], "shape": block, "rho": 1.0, "e": 2.5},
             ],
-        }  # fmt: skip
+        }
     )
 
 
-def measure(cells: int, cycles: int) -> tuple[float, dict]:
+def measure(cells: int, cycles: int, materials: int) -> tuple[float, dict]:
     """Cell-updates per second over ``cycles`` cycles on a cells x cells grid."""
-    sim = prepare(clover_deck(cells), Path("bench"))
+    sim = prepare(clover_deck(cells, materials), Path("bench"))
     started = time.perf_counter()
     for _ in range(cycles):
         sim.solver.step(float("inf"))
@@ -56,12 +58,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cells", type=int, nargs="+", default=[256, 512])
     parser.add_argument("--cycles", type=int, default=50)
+    parser.add_argument("--materials", type=int, choices=(1, 2), default=1)
     args = parser.parse_args()
-    measure(16, 3)  # compile (or load the numba cache) outside the timing
+    measure(16, 3, args.materials)  # compile (or load the numba cache) outside the timing
     for cells in args.cells:
-        rate, row = measure(cells, args.cycles)
+        rate, row = measure(cells, args.cycles, args.materials)
         print(
-            f"grid {cells}x{cells}: {args.cycles} cycles, {rate / 1e6:.2f} M cell-updates/s "
+            f"{args.materials} material(s), grid {cells}x{cells}: {args.cycles} cycles, "
+            f"{rate / 1e6:.2f} M cell-updates/s "
             f"(t = {row['time']:.4f}, kinetic energy {row['kinetic_energy']:.4f})"
         )
 

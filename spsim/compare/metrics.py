@@ -24,3 +24,26 @@ def crossing_position(x, profile, level) -> float:
     return float(
         x[k - 1] + (x[k] - x[k - 1]) * (profile[k - 1] - level) / (profile[k - 1] - profile[k])
     )
+
+
+def shell_statistics(radius, values, edges):
+    """Per radius shell [edges[k], edges[k+1]): count, mean, min, max and std of the values."""
+    radius, values = np.ravel(radius), np.ravel(values)
+    shell = np.digitize(radius, edges) - 1
+    rows = []
+    for k in range(len(edges) - 1):
+        inside = values[shell == k]
+        if inside.size:
+            rows.append((inside.size, inside.mean(), inside.min(), inside.max(), inside.std()))
+        else:
+            rows.append((0, np.nan, np.nan, np.nan, np.nan))
+    return np.array(rows)
+
+
+def front_radius(radius, values, background) -> float:
+    """Radius of a blast front: outside the peak of the shell-mean profile, where it falls
+    half-way from the peak back to the background (linear interpolation)."""
+    radius, values = np.asarray(radius, dtype=float), np.asarray(values, dtype=float)
+    peak = int(np.argmax(values))
+    level = 0.5 * (values[peak] + background)
+    return crossing_position(radius[peak:], values[peak:], level)

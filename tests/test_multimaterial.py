@@ -1,0 +1,213 @@
+"""Multi-material grid hydro (egak): exact solutions and conservation laws with
+several materials, mixed cells, vacuum and rz geometry."""
+
+import numpy as np
+import pytest
+from simulate import CONFIGS, cell_centres_x, cell_field, run
+
+from spsim.compare.exact.riemann import GasState, star_state
+from spsim.compare.exact.sedov import shock_radius
+from spsim.compare.metrics import front_radius, l1_error, observed_orders, shell_statistics
+from spsim.mesh import build_mesh
+from spsim.run import history_row
+from spsim.setup import region_fractions
+from spsim.shapes import Annulus
+
+
+def material(sim, name, k):
+    """Interior cells of material k's field ``name`` (fraction, mat_density0, ...)."""
+    return getattr(sim.state, name)[k][sim.mesh.interior].copy()
+
+
+def test_two_gamma_tube():
+    """Contact within 1.5 cells of exact, pressure plateau within 1 %, masses to round-off.
+
+    Measured (scripts/verify_multimaterial.py): contact 0.68009 (exact 0.68028,
+    0.04 cells), two mixed cells, plateau within 0.065 %, masses to 3e-15.
+    """
+    deck = CONFIGS / "two_gamma_tube.toml"
+    start = history_row(run(deck, cycles=1))
+    sim = run(deck)
+    p_star, u_star = star_state(GasState(1.0, 0.0, 1.0, 1.4), GasState(0.125, 0.0, 0.1, 5 / 3))
+    # The contact is where the left material ends: its total volume over the tube's height.
+    contact = material(sim, "fraction", 0)[:, 0].sum() * sim.mesh.dx
+    assert abs(contact - (0.5 + u_star * 0.2)) <= 1.5 * sim.mesh.dx
+    x = cell_centres_x(sim)
+    pressure = cell_field(sim, "pressure")[:, 0]
+    plateau = pressure[(x > contact - 0.1) & (x < contact + 0.05)]
+    assert np.all(np.abs(plateau / p_star - 1.0) <= 0.01)
+    end = history_row(sim)
+    for name in ("mass_left", "mass_right", "total_energy"):
+        assert end[name] == pytest.approx(start[name], rel=1e-12)
+
+
+def cross_fraction(x_nodes, y_nodes, shift):
+    """Exact fraction of each cell inside test 1's cross moved by (shift, shift).
+
+    The cross is the union of two bars; their overlap is the central square.
+    """
+    x0, y0 = np.meshgrid(x_nodes[:-1], y_nodes[:-1], indexing="ij")
+    x1, y1 = np.meshgrid(x_nodes[1:], y_nodes[1:], indexing="ij")
+
+    def overlap(bx, by):
+        w = np.clip(np.minimum(x1, bx[1] + shift) - np.maximum(x0, bx[0] + shift), 0, None)
+        h = np.clip(np.minimum(y1, by[1] + shift) - np.maximum(y0, by[0] + shift), 0, None)
+        return w * h
+
+    area = overlap((0.5, 4.5), (1.9, 3.1)) + overlap((1.9, 3.1), (0.5, 4.5))
+    area -= overlap((1.9, 3.1), (1.9, 3.1))
+    return area / ((x1 - x0) * (y1 - y0))
+
+
+def test_translation_of_the_cross():
+    """Paper test 1 (egak): fractions in [0, 1], density in [1, 10], L1 error decreasing.
+
+    Measured (scripts/verify_multimaterial.py) L1 (fraction x area): 1.700,
+    0.604, 0.307 at 30^2, 60^2, 120^2 (orders 1.49, 0.98); the test runs the
+    first two and asks for order 0.9.
+    """
+    errors = []
+    for n in (30, 60):
+        sim = run(CONFIGS / "paper" / "test1_cruciform.toml", [f"mesh.cells=[{n},{n}]"])
+        beta = material(sim, "fraction", 1)
+        assert beta.min() >= 0.0 and beta.max() <= 1.0 + 1e-12
+        # Cleaning a fragment (fraction < hydro.fraction_cutoff = 1e-9) changes its
+        # neighbours' densities by at most that fraction.
+        rho = cell_field(sim)
+        assert rho.min() >= 1.0 - 1e-9 and rho.max() <= 10.0 * (1 + 1e-9)
+        exact = cross_fraction(sim.mesh.x_nodes, sim.mesh.y_nodes, 7.08)
+        errors.append(np.sum(np.abs(beta - exact)) * sim.mesh.dx * sim.mesh.dy)
+    assert observed_orders([30, 60], errors)[0] >= 0.9, errors
+
+
+TWO_MATERIAL_BOX = {
+    "run": {"t_end": 100.0},
+    "mesh": {"x": [0.0, 1.0], "y": [0.0, 1.0], "cells": [32, 32]},
+    "material": [
+        {"name": "light", "eos": {"kind": "ideal_gas", "gamma": 1.4}},
+        {"name": "heavy", "eos": {"kind": "ideal_gas", "gamma": 5.0 / 3.0}},
+    ],
+    "region": [
+        {"material": "light", "shape": {"kind": "everywhere"}, "rho": 1.0, "p": 0.1},
+        {"material": "light", "shape": {"kind": "circle", "center": [0.3, 0.3], "radius": 0.1},
+         "rho": 1.0, "p": 10.0},
+        {"material": "heavy", "shape": {"kind": "circle", "center": [0.65, 0.6], "radius": 0.2},
+         "rho": 10.0, "p": 0.1},
+    ],
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("geometry", ["planar", "rz"])
+def test_two_material_box_conserves_masses_and_energy(geometry):
+    """A blast hitting a heavy disc in a closed box: each material's mass and the
+    total energy to round-off over 400 cycles (rz: a sphere on the axis)."""
+    deck = {**TWO_MATERIAL_BOX, "mesh": {**TWO_MATERIAL_BOX["mesh"], "geometry": geometry}}
+    start = history_row(run(deck, cycles=1))
+    sim = run(deck, cycles=400)
+    end = history_row(sim)
+    for name in ("mass_light", "mass_heavy", "total_energy"):
+        assert end[name] == pytest.approx(start[name], rel=1e-12)
+    assert end["kinetic_energy"] > 0.01 * end["total_energy"]
+    mixed = (sim.state.fraction[(slice(None), *sim.mesh.interior)] > 0).sum(axis=0) > 1
+    assert mixed.sum() > 10  # the interface moved through the grid
+
+
+def test_rz_equilibrium_at_rest():
+    """Uniform pressure in rz is in equilibrium: no force, even next to the axis."""
+    deck = {
+        "run": {"t_end": 0.5},
+        "mesh": {"geometry": "rz", "x": [0.0, 1.0], "y": [0.0, 1.0], "cells": [10, 10]},
+        "material": [
+            {"name": "a", "eos": {"kind": "ideal_gas", "gamma": 1.4}},
+            {"name": "b", "eos": {"kind": "ideal_gas", "gamma": 5.0 / 3.0}},
+        ],
+        "region": [
+            {"material": "a", "shape": {"kind": "everywhere"}, "rho": 1.0, "p": 1.0},
+            {"material": "b", "shape": {"kind": "circle", "radius": 0.45}, "rho": 3.0, "p": 1.0},
+        ],
+    }
+    sim = run(deck)
+    # Mixed cells sum their pressures, sum(beta_m) p = p up to round-off: forces ~1e-16.
+    assert np.abs(sim.state.xvel0).max() < 1e-13 and np.abs(sim.state.yvel0).max() < 1e-13
+    np.testing.assert_allclose(cell_field(sim, "pressure"), 1.0, rtol=1e-13)
+
+
+def test_sedov_rz_shock_radius():
+    """Spherical Sedov (rz) on 60^2 cells: the front within 2 cells of the exact radius.
+
+    Measured on the shipped 120^2 deck: front at 1.011 for R = 1 (1.1 cells).
+    """
+    sim = run(CONFIGS / "verification" / "sedov_rz.toml", ["mesh.cells=[60,60]"])
+    xc, yc = sim.mesh.cell_centres()
+    radius = np.hypot(xc, yc)
+    edges = np.arange(0.0, 1.2, sim.mesh.dx / 2)
+    stats = shell_statistics(radius, cell_field(sim), edges)
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    filled = stats[:, 0] > 0
+    front = front_radius(centres[filled], stats[filled, 1], 1.0)
+    exact = shock_radius(0.851072, 1.0, 1.0, 1.4, 3)
+    assert abs(front - exact) <= 2 * sim.mesh.dx
+
+
+def vacuum_tube(cells: int) -> dict:
+    """Gas (rho = 1, p = 1) in x < 0.5, vacuum beyond, walls at both ends."""
+    return {
+        "run": {"t_end": 0.08},
+        "mesh": {"x": [0.0, 1.0], "y": [0.0, 4.0 / cells], "cells": [cells, 4]},
+        "material": [
+            {"name": "gas", "eos": {"kind": "ideal_gas", "gamma": 1.4}},
+            {"name": "void", "eos": {"kind": "vacuum"}},
+        ],
+        "region": [
+            {"material": "gas", "shape": {"kind": "everywhere"}, "rho": 1.0, "p": 1.0},
+            {"material": "void", "shape": {"kind": "box", "x": [0.5, 1.0], "y": [0.0, 1.0]},
+             "rho": 0.0},
+        ],
+    }  # fmt: skip
+
+
+def test_expansion_into_vacuum():
+    """Gas released into vacuum: the exact centred fan, mass to round-off, no NaN.
+
+    The fan runs from the head x = 0.5 - c t to the front x = 0.5 + 2 c t / (gamma - 1).
+    Measured (scripts/verify_multimaterial.py) L1 density errors 0.00353,
+    0.00180, 0.00090 at 100/200/400 cells: orders 0.97, 1.00.
+    """
+    gamma, c0, t = 1.4, np.sqrt(1.4), 0.08
+
+    def exact(x):
+        s = (x - 0.5) / t
+        c = 2.0 / (gamma + 1.0) * (c0 - 0.5 * (gamma - 1.0) * s)
+        fan = (np.clip(c, 0.0, None) / c0) ** (2.0 / (gamma - 1.0))
+        return np.where(s < -c0, 1.0, np.where(s > 2 * c0 / (gamma - 1), 0.0, fan))
+
+    cells, errors = [100, 200, 400], []
+    for n in cells:
+        start = history_row(run(vacuum_tube(n), cycles=1))
+        sim = run(vacuum_tube(n))
+        end = history_row(sim)
+        assert end["mass_gas"] == pytest.approx(start["mass_gas"], rel=1e-12)
+        rho = cell_field(sim)[:, 0]
+        assert np.all(np.isfinite(rho)) and rho.min() >= 0.0 and rho.max() <= 1.0 + 1e-12
+        errors.append(l1_error(rho, exact(cell_centres_x(sim)), np.diff(sim.mesh.x_nodes)))
+    assert np.all(observed_orders(cells, errors) >= 0.9), errors
+
+
+@pytest.mark.parametrize("geometry", ["planar", "rz"])
+def test_painted_fractions_match_the_exact_volume(geometry):
+    """A disc (a sphere in rz) painted on a coarse grid has its exact area (volume).
+
+    Sub-sampling a cut cell on an S x S lattice misassigns at most the ~3 S
+    sub-cells the boundary crosses: an error below 3 dx dy / S per cut cell.
+    """
+    mesh = build_mesh(geometry, (0.0, 1.0), (0.0, 1.0), (20, 20))
+    radius = 0.63
+    fractions = region_fractions(mesh, [Annulus((0.0, 0.0), 0.0, radius)])[0]
+    volumes = mesh.volume[mesh.interior]
+    painted = np.sum(fractions * volumes)
+    # Planar: a quarter disc; rz (per radian): half a sphere, (2/3) r^3 / 2 per radian... i.e.
+    # the volume of revolution of the quarter disc about the x axis divided by 2 pi.
+    exact = np.pi * radius**2 / 4 if geometry == "planar" else radius**3 / 3
+    cut = np.count_nonzero((fractions > 0) & (fractions < 1))
+    assert abs(painted - exact) <= cut * 3 * volumes.max() / 16
+    assert abs(painted - exact) < 1e-3 * exact
