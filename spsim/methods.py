@@ -188,8 +188,9 @@ class GridHydro:
                 g, nx, ny, w.kinetic_loss, s.fraction, s.mat_density1, s.mat_energy1
             )
         if multi_material:
-            clean_fragments(
-                g, nx, ny, self.fraction_cutoff, m.volume, s.fraction, s.mat_density1, s.mat_energy1
-            )
+            clean_fragments(  # cells hold post_vol, not V, after the first sweep
+                g, nx, ny, self.fraction_cutoff, w.post_vol, s.fraction, s.mat_density1,
+                s.mat_energy1,
+            )  # fmt: skip
         self._fill(("fraction", s.fraction), ("mat_density", s.mat_density1))
         self._fill(("mat_energy", s.mat_energy1))

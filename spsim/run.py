@@ -161,6 +161,22 @@ class OutputSchedule:
         return due_by_cycle or due_by_time
 
 
+class DiagnosticSummary:
+    """Maximum, time of the maximum and last value of each [[diagnostic]] over a run."""
+
+    def __init__(self, diagnostics):
+        self.names = [d.name for d in diagnostics]
+        self.summary: dict[str, dict[str, float]] = {}
+
+    def add(self, row: dict[str, float]) -> None:
+        for name in self.names:
+            value = row[name]
+            entry = self.summary.setdefault(name, {"max": value, "time_of_max": row["time"]})
+            if value > entry["max"]:
+                entry.update(max=value, time_of_max=row["time"])
+            entry["final"] = value
+
+
 def time_steps(sim: Simulation, schedule: OutputSchedule):
     """Advance to t_end one cycle at a time, landing exactly on every snapshot time.
 
@@ -210,15 +226,19 @@ def execute(sim: Simulation, out_dir: Path, progress: str = "auto") -> dict:
     reporter = RunProgress(progress, t_end, deck.output.progress_every)
     started = time.perf_counter()
     status, message = "interrupted", "interrupted"
+    diagnostics = DiagnosticSummary(deck.diagnostic)
     try:
         snapshot(sim, fields)
-        history.append(history_row(sim))
+        row = history_row(sim)
+        history.append(row)
+        diagnostics.add(row)
         last_snapshot = state.time
         for dt, snapshot_due in time_steps(sim, schedule):
             row = history_row(sim)
             if not all(math.isfinite(v) for v in row.values()):
                 raise StepFailure("the state became non-finite (NaN or infinity)")
             history.append(row)
+            diagnostics.add(row)
             if snapshot_due:
                 snapshot(sim, fields)
                 last_snapshot = state.time
@@ -242,6 +262,7 @@ def execute(sim: Simulation, out_dir: Path, progress: str = "auto") -> dict:
             t_final=state.time,
             wall_seconds=wall,
             cell_updates_per_second=cells * state.cycle / wall if wall > 0 else None,
+            diagnostics=diagnostics.summary,
         )
         write_run_json(out_dir / "run.json", info)
     if status != "ok":

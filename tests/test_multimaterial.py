@@ -211,3 +211,41 @@ def test_painted_fractions_match_the_exact_volume(geometry):
     cut = np.count_nonzero((fractions > 0) & (fractions < 1))
     assert abs(painted - exact) <= cut * 3 * volumes.max() / 16
     assert abs(painted - exact) < 1e-3 * exact
+
+
+def test_eight_materials_in_a_box():
+    """Eight materials (stripes of different gammas and densities, a blast in one):
+    every material's mass and the total energy to round-off, fractions summing to one."""
+    names = [f"m{k}" for k in range(8)]
+    deck = {
+        "run": {"t_end": 100.0},
+        "mesh": {"x": [0.0, 1.0], "y": [0.0, 1.0], "cells": [24, 24]},
+        "material": [
+            {"name": n, "eos": {"kind": "ideal_gas", "gamma": 1.2 + 0.07 * k}}
+            for k, n in enumerate(names)
+        ],
+        "region": [
+            {"material": n, "rho": 1.0 + k,  "p": 0.1,
+             "shape": {"kind": "box", "x": [0.0, 1.0], "y": [k / 8, (k + 1) / 8]}}
+            for k, n in enumerate(names)
+        ] + [{"material": "m3", "shape": {"kind": "circle", "center": [0.5, 0.45], "radius": 0.1},
+              "rho": 4.0, "p": 10.0}],
+    }  # fmt: skip
+    start = history_row(run(deck, cycles=1))
+    sim = run(deck, cycles=200)
+    end = history_row(sim)
+    for name in [f"mass_{n}" for n in names] + ["total_energy"]:
+        assert end[name] == pytest.approx(start[name], rel=1e-12)
+    fractions = sim.state.fraction[(slice(None), *sim.mesh.interior)]
+    np.testing.assert_allclose(fractions.sum(axis=0), 1.0, rtol=1e-13)
+    assert fractions.min() >= 0.0
+
+
+def test_painted_shell_volume_in_rz():
+    """A spherical shell (annulus in rz) has its exact volume, to the sub-sampling bound."""
+    mesh = build_mesh("rz", (0.0, 1.1), (0.0, 1.1), (22, 22))
+    fractions = region_fractions(mesh, [Annulus((0.0, 0.0), 0.8, 1.0)])[0]
+    volumes = mesh.volume[mesh.interior]
+    exact = (1.0**3 - 0.8**3) / 3  # per radian, the quarter annulus revolved about the axis
+    cut = np.count_nonzero((fractions > 0) & (fractions < 1))
+    assert abs(np.sum(fractions * volumes) - exact) <= cut * 3 * volumes.max() / 16

@@ -113,3 +113,25 @@ def test_snapshots_every_n_cycles_and_the_final_state(tmp_path):
     if expected[-1] != info["cycles"]:
         expected.append(info["cycles"])
     assert cycles == expected
+
+
+def test_diagnostics_reach_history_and_run_json(tmp_path):
+    deck = tmp_path / "two.toml"
+    text = (CONFIGS / "two_gamma_tube.toml").read_text()
+    text += (
+        '\n[[diagnostic]]\nname = "right_mean_density"\nkind = "mean_density"\nmaterial = "right"\n'
+    )
+    deck.write_text(text)
+    out = tmp_path / "d"
+    result = spsim("run", deck, "--set", "mesh.cells=[50,2]", "--set", "mesh.y=[0.0,0.04]",
+                   "--out", out, "--quiet")  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    with open(out / "history.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert {"mass_left", "mass_right", "right_mean_density"} <= set(rows[0])
+    values = np.array([float(r["right_mean_density"]) for r in rows])
+    assert values[0] == pytest.approx(0.125, rel=1e-12)
+    summary = json.loads((out / "run.json").read_text())["diagnostics"]["right_mean_density"]
+    k = int(np.argmax(values))
+    assert summary["max"] == values[k] and summary["time_of_max"] == float(rows[k]["time"])
+    assert summary["final"] == values[-1] and summary["max"] > 0.125  # the right gas is shocked
