@@ -1,0 +1,150 @@
+"""Particle time series as XDMF + HDF5 (`particles.xdmf`, `particles.h5`) for ParaView.
+
+Layout (see the project's XDMF notes): one HDF5 file with one group per
+snapshot, `/step_00000`, `/step_00001`, ..., holding the particle cloud of that
+step: `geometry` (N, 2) float64 (x, y), `connectivity` (N,) int64 0..N-1, and
+one point array per particle quantity (`POINT_ARRAYS`), plus `cycle` (int64,
+shape (1,)); the group's attrs hold `time`, `cycle` and `count`. The .xdmf is a
+temporal collection of `Polyvertex` grids (one vertex cell per particle, with
+the explicit connectivity Xdmf3 needs) and `XY` geometry pointing into the .h5
+by a path relative to the .xdmf's folder. Every array is a Scalar (velocity as
+`velocity_x`, `velocity_y`, as in `fields.xdmf`). The particle count may change
+from step to step.
+
+A step without particles is written to the .h5 (`count` 0, empty datasets) but
+not listed in the .xdmf, where an XML comment stands in its place: ParaView
+5.11's XDMF2 reader (`XDMFReader`) fails on every empty-grid layout tried
+(zero-size HDF or XML DataItems: "Error in Update() of Topology", or a crash;
+no DataItems: Xdmf3 crashes; no Topology/Geometry or `NoTopology`: XDMF2
+crashes), and no layout worked in both readers. In ParaView the cloud of the
+previous listed step then stays on screen over such a time. For the same
+reason the .xdmf is not created until a step with particles has been written
+(an empty temporal collection crashes the XDMF2 reader).
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from spsim.io.runinfo import write_text_atomic
+from spsim.particles.store import ParticleStore
+
+# Point array name -> the store's values for it.
+POINT_ARRAYS = {
+    "material": lambda s: s.material,
+    "mass": lambda s: s.mass,
+    "volume": lambda s: s.volume,
+    "density": lambda s: s.density,
+    "specific_internal_energy": lambda s: s.energy,
+    "mother": lambda s: s.mother,
+    "daughter": lambda s: s.daughter.astype(np.int32),
+    "ident": lambda s: s.ident,
+    "x0": lambda s: s.x0,
+    "y0": lambda s: s.y0,
+    "peak_pressure": lambda s: s.peak_pressure,
+    "velocity_x": lambda s: s.u,
+    "velocity_y": lambda s: s.v,
+}
+
+
+class ParticleWriter:
+    """Write snapshots of a `ParticleStore`; the .xdmf is valid after every write."""
+
+    def __init__(
+        self,
+        out_dir: Path,
+        *,
+        h5_name: str = "particles.h5",
+        xdmf_name: str = "particles.xdmf",
+    ) -> None:
+        self._h5_name = h5_name
+        self.h5_path = Path(out_dir) / h5_name
+        self.xdmf_path = Path(out_dir) / xdmf_name
+        self.h5_path.parent.mkdir(parents=True, exist_ok=True)
+        h5py.File(self.h5_path, "w").close()
+        self._xdmf = ET.Element("Xdmf", Version="3.0")
+        self._series = ET.SubElement(
+            ET.SubElement(self._xdmf, "Domain"),
+            "Grid",
+            Name="particles",
+            GridType="Collection",
+            CollectionType="Temporal",
+        )
+        self._times: list[float] = []
+        self._closed = False
+
+    def write(self, time: float, cycle: int, store: ParticleStore) -> None:
+        """Append the particles of one snapshot and rewrite the .xdmf."""
+        if self._closed:
+            raise RuntimeError("ParticleWriter is closed")
+        time = float(time)
+        if self._times and not time > self._times[-1]:
+            raise ValueError(f"snapshot times must increase: {time!r} after {self._times[-1]!r}")
+        step = f"step_{len(self._times):05d}"
+        arrays = {
+            "cycle": np.array([cycle], dtype=np.int64),
+            "geometry": np.column_stack((store.x, store.y)),
+            "connectivity": np.arange(len(store), dtype=np.int64),
+        }
+        arrays |= {name: np.ascontiguousarray(get(store)) for name, get in POINT_ARRAYS.items()}
+        with h5py.File(self.h5_path, "a") as h5:
+            group = h5.create_group(step)
+            group.attrs["time"] = time
+            group.attrs["cycle"] = int(cycle)
+            group.attrs["count"] = len(store)
+            for name, data in arrays.items():
+                group[name] = data
+        self._times.append(time)
+        if len(store) == 0:
+            note = f" {step} (time {time!r}, cycle {int(cycle)}): no particles, not listed "
+            self._series.append(ET.Comment(note))
+        else:
+            self._add_grid(step, time, arrays)
+        if self._series.find("Grid") is not None:
+            ET.indent(self._xdmf)
+            text = ET.tostring(self._xdmf, encoding="unicode") + "\n"
+            write_text_atomic(self.xdmf_path, text)
+
+    def close(self) -> None:
+        """Finish the series; the files are already complete after each write."""
+        self._closed = True
+
+    def _add_grid(self, step: str, time: float, arrays: dict[str, np.ndarray]) -> None:
+        """Append the XDMF grid of one snapshot to the temporal collection."""
+        count = arrays["connectivity"].size
+        grid = ET.SubElement(self._series, "Grid", Name=step, GridType="Uniform")
+        ET.SubElement(grid, "Time", Value=repr(time))
+        topology = ET.SubElement(
+            grid,
+            "Topology",
+            TopologyType="Polyvertex",
+            NumberOfElements=str(count),
+            NodesPerElement="1",
+        )
+        self._data_item(topology, step, "connectivity", arrays["connectivity"])
+        geometry = ET.SubElement(grid, "Geometry", GeometryType="XY")
+        self._data_item(geometry, step, "geometry", arrays["geometry"])
+        for name, data in arrays.items():
+            if name in ("geometry", "connectivity"):
+                continue
+            center = "Grid" if name == "cycle" else "Node"
+            attribute = ET.SubElement(
+                grid, "Attribute", Name=name, AttributeType="Scalar", Center=center
+            )
+            self._data_item(attribute, step, name, data)
+
+    def _data_item(self, parent: ET.Element, step: str, name: str, data: np.ndarray) -> None:
+        """An HDF5 DataItem referencing dataset `name` of group `step` in the .h5."""
+        item = ET.SubElement(
+            parent,
+            "DataItem",
+            Format="HDF",
+            Dimensions=" ".join(str(n) for n in data.shape),
+            NumberType="Int" if data.dtype.kind == "i" else "Float",
+            Precision=str(data.dtype.itemsize),
+        )
+        item.text = f"{self._h5_name}:/{step}/{name}"

@@ -1,0 +1,56 @@
+"""Particle -> cell remap (paper section 9, eq. 19) and the PIC volume closure."""
+
+import numba
+
+
+@numba.njit(cache=True)
+def particles_to_cells(
+    g, nx, ny, pic, carried, volume, sum_volume, sum_mass, sum_energy,
+    fraction, mat_density, mat_energy, volume_scale,
+):  # fmt: skip
+    """Set the carried materials' cell state from their particles (eq. 19).
+
+    ``sum_*`` hold, per material and cell, the particles' volume, mass and
+    mass * energy.  Split particles already fill each cell's volume exactly
+    (eq. 16), so the fractions are the particles' volumes over the cell's.
+    Whole-particle (PIC) transport does not: there the materials' volumes are
+    scaled to fill the cell (the cell's density is its particles' mass over
+    its volume, the classical PIC density) and ``volume_scale`` receives, per
+    cell, the factor by which its particles' volumes must be divided.
+    """
+    nmat = fraction.shape[0]
+    for i in range(g, g + nx):
+        for j in range(g, g + ny):
+            for m in range(nmat):
+                if not carried[m]:
+                    continue
+                v_sum = sum_volume[m, i, j]
+                if v_sum <= 0.0:
+                    fraction[m, i, j] = 0.0
+                    mat_density[m, i, j] = 0.0
+                    mat_energy[m, i, j] = 0.0
+                    continue
+                fraction[m, i, j] = v_sum / volume[i, j]
+                mat_density[m, i, j] = sum_mass[m, i, j] / v_sum
+                mass = sum_mass[m, i, j]
+                mat_energy[m, i, j] = sum_energy[m, i, j] / mass if mass > 0.0 else 0.0
+            volume_scale[i, j] = 1.0
+            if pic:
+                total = 0.0
+                for m in range(nmat):
+                    total += fraction[m, i, j]
+                if total > 0.0:
+                    for m in range(nmat):
+                        fraction[m, i, j] /= total
+                        mat_density[m, i, j] *= total
+                    volume_scale[i, j] = total
+
+
+@numba.njit(cache=True)
+def scale_particle_volumes(cell_i, cell_j, volume_scale, density, volume):
+    """PIC: divide each particle's volume by its cell's factor and multiply its
+    density by it (masses kept), so the particles fill their material's volume (eq. 16)."""
+    for p in range(cell_i.size):
+        s = volume_scale[cell_i[p], cell_j[p]]
+        volume[p] /= s
+        density[p] *= s

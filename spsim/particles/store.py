@@ -1,0 +1,211 @@
+"""The particle store: a structure of plain numpy arrays that grows geometrically.
+
+A particle carries what the paper's sections 2, 3, 5.2, 7 and 8 need: position
+and velocity, its material and its thermodynamic state (density, specific
+internal energy, volume; the mass is density * volume), the logical cell
+(i, j) in the mesh index space (the split-particle sweeps move a particle to
+its acceptor cell independently of its true position), its lineage and user
+history fields.  Lineage follows section 5.2: a daughter carries the ``ident``
+of the original mother (daughters of daughters too) in ``mother`` and the
+``daughter`` flag; an original particle has ``mother = -1``.  ``ident`` is a
+unique id, assigned on append and never reused.
+"""
+
+import numba
+import numpy as np
+
+# Field name -> dtype.  Every field is a 1-D array of the live particles.
+FIELDS = {
+    "x": np.float64,
+    "y": np.float64,
+    "u": np.float64,
+    "v": np.float64,
+    "material": np.int32,
+    "cell_i": np.int32,
+    "cell_j": np.int32,
+    "density": np.float64,
+    "energy": np.float64,
+    "volume": np.float64,
+    "mother": np.int64,
+    "daughter": np.bool_,
+    "ident": np.int64,
+    "x0": np.float64,
+    "y0": np.float64,
+    "peak_pressure": np.float64,
+}
+
+# Value of a field that `append` is not given (x0 and y0 default to x and y).
+DEFAULTS = {name: 0 for name in FIELDS} | {"cell_i": -1, "cell_j": -1, "mother": -1}
+
+
+class ParticleStore:
+    """The live particles ``0 .. n-1`` of backing arrays of size ``capacity``.
+
+    Attribute ``store.<field>`` is a view of the live part of the field's
+    backing array (valid until the next append, remove, compact or sort);
+    assigning to it writes into the live part.  ``ident`` is read-only.
+    """
+
+    def __init__(self, capacity: int = 0) -> None:
+        self._data = {name: np.zeros(capacity, dtype=dtype) for name, dtype in FIELDS.items()}
+        self._n = 0
+        self._next_ident = 0
+
+    def __len__(self) -> int:
+        return self._n
+
+    @property
+    def capacity(self) -> int:
+        return self._data["x"].size
+
+    @property
+    def mass(self) -> np.ndarray:
+        """Particle masses, density * volume (a new array)."""
+        return self.density * self.volume
+
+    def append(self, **fields) -> slice:
+        """Append particles given as 1-D arrays of equal length (scalars broadcast;
+        values must cast to the field's dtype within their kind, e.g. no float
+        material).
+
+        A field not given takes its default (``DEFAULTS``; ``x0``/``y0`` the
+        position).  New particles get fresh idents.  Returns the slice of the
+        new particles.
+        """
+        if "ident" in fields:
+            raise ValueError("idents are assigned by the store")
+        for name, value in fields.items():
+            if name not in FIELDS:
+                raise ValueError(f"unknown particle field {name!r}")
+            dtype = np.asarray(value).dtype
+            if not np.can_cast(dtype, FIELDS[name], casting="same_kind"):
+                raise ValueError(f"field {name!r} of type {dtype} is not {FIELDS[name].__name__}")
+        lengths = {np.shape(value) for value in fields.values()} - {()}
+        if len(lengths) != 1 or len(next(iter(lengths))) != 1:
+            raise ValueError(f"append needs 1-D arrays of one length, got shapes {lengths}")
+        (count,) = lengths.pop()
+        fields.setdefault("x0", fields.get("x", DEFAULTS["x0"]))
+        fields.setdefault("y0", fields.get("y", DEFAULTS["y0"]))
+        fields["ident"] = np.arange(self._next_ident, self._next_ident + count)
+        start, stop = self._n, self._n + count
+        if stop > self.capacity:
+            self._grow(max(stop, 2 * self.capacity))
+        for name, array in self._data.items():
+            array[start:stop] = fields.get(name, DEFAULTS[name])
+        self._n = stop
+        self._next_ident += count
+        return slice(start, stop)
+
+    @property
+    def next_ident(self) -> int:
+        return self._next_ident
+
+    def reserve(self, extra: int) -> dict[str, np.ndarray]:
+        """Make room for ``extra`` more particles and return the backing arrays
+        (full capacity) for a kernel that appends; it reports the new count
+        and next ident through `set_count`."""
+        if self._n + extra > self.capacity:
+            self._grow(max(self._n + extra, 2 * self.capacity))
+        return self._data
+
+    def set_count(self, n: int, next_ident: int) -> None:
+        """The live count and next ident after a kernel appended particles."""
+        if not (self._n <= n <= self.capacity and next_ident >= self._next_ident):
+            raise ValueError(f"particle count {n} or ident {next_ident} is not an append")
+        self._n = n
+        self._next_ident = next_ident
+
+    def compact(self, keep: np.ndarray) -> np.ndarray:
+        """Keep the particles where ``keep`` is true, in their order.
+
+        Returns the map old index -> new index (-1 for a removed particle).
+        """
+        keep = np.asarray(keep, dtype=bool)
+        if keep.shape != (self._n,):
+            raise ValueError(f"keep mask has shape {keep.shape}, expected ({self._n},)")
+        new_index = np.where(keep, np.cumsum(keep) - 1, -1)
+        self._permute(np.flatnonzero(keep))
+        return new_index
+
+    def remove(self, mask: np.ndarray) -> np.ndarray:
+        """Remove the particles where ``mask`` is true; see `compact`."""
+        return self.compact(~np.asarray(mask, dtype=bool))
+
+    def sort_by_cell(self) -> np.ndarray:
+        """Sort stably by (cell_i, cell_j, ident); returns the permutation
+        (new position k holds the particle that was at ``perm[k]``)."""
+        perm = np.lexsort((self.ident, self.cell_j, self.cell_i))
+        self._permute(perm)
+        return perm
+
+    def cell_offsets(self, ni: int, nj: int) -> np.ndarray:
+        """CSR offsets of the sorted particles per cell: the particles of cell
+        (i, j) are ``offsets[c] .. offsets[c + 1] - 1`` with ``c = i * nj + j``."""
+        if np.any(
+            (self.cell_i < 0) | (self.cell_i >= ni) | (self.cell_j < 0) | (self.cell_j >= nj)
+        ):
+            raise ValueError(f"particle cell indices outside the ({ni}, {nj}) index space")
+        flat = self.cell_i.astype(np.int64) * nj + self.cell_j
+        if np.any(np.diff(flat) < 0):
+            raise ValueError("particles are not sorted by cell: call sort_by_cell first")
+        offsets = np.zeros(ni * nj + 1, dtype=np.int64)
+        np.cumsum(np.bincount(flat, minlength=ni * nj), out=offsets[1:])
+        return offsets
+
+    def _grow(self, capacity: int) -> None:
+        for name, array in self._data.items():
+            grown = np.zeros(capacity, dtype=array.dtype)
+            grown[: self._n] = array[: self._n]
+            self._data[name] = grown
+
+    def _permute(self, order: np.ndarray) -> None:
+        """The live particles become those at ``order`` (indices into the live part)."""
+        for array in self._data.values():
+            array[: order.size] = array[: self._n][order]
+        self._n = order.size
+
+
+def _field_property(name: str) -> property:
+    def get(store: ParticleStore) -> np.ndarray:
+        return store._data[name][: store._n]
+
+    def set_(store: ParticleStore, values) -> None:
+        store._data[name][: store._n] = values
+
+    return property(get, None if name == "ident" else set_, doc=f"Live part of {name!r}.")
+
+
+for _name in FIELDS:
+    setattr(ParticleStore, _name, _field_property(_name))
+del _name
+
+
+@numba.njit(cache=True)
+def cell_sums(
+    cell_i,
+    cell_j,
+    material,
+    density,
+    volume,
+    energy,
+    nmat,
+    ni,
+    nj,
+    out_volume,
+    out_mass,
+    out_energy,
+):
+    """Per (material, i, j): the particles' volume, mass and internal energy
+    (mass * specific energy), written into (nmat, ni, nj) arrays.  These are the
+    particle sides of the paper's eq. 8 and eq. 16."""
+    out_volume[:] = 0.0
+    out_mass[:] = 0.0
+    out_energy[:] = 0.0
+    for p in range(cell_i.size):
+        m, i, j = material[p], cell_i[p], cell_j[p]
+        if not (0 <= m < nmat and 0 <= i < ni and 0 <= j < nj):
+            raise ValueError("particle material or cell index out of range")
+        mass = density[p] * volume[p]
+        out_volume[m, i, j] += volume[p]
+        out_mass[m, i, j] += mass
+        out_energy[m, i, j] += mass * energy[p]

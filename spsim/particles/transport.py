@@ -1,0 +1,251 @@
+"""Particle transport through the faces of one directional sweep: the
+monotonic split-particle algorithm (paper sections 5, 6) and, with splitting
+off, the classical PIC transport it is compared with.
+
+A particle crosses a face when its coordinate along the sweep lies beyond the
+face of its logical cell on the side the face's flux leaves through; it then
+changes logical cell (its true position stays, section 5.2).  Per face, with
+grid volume flux dV and crossing volume S (eq. 11):
+
+* S >= dV: every crossing particle splits; the mother moves with
+  V dV / S (eq. 12), a daughter of the rest stays on the face (eq. 13);
+* S < dV: the crossing particles move whole, the particle-free materials of
+  the donor give the rest as far as their PLIC parts of the swept strip go
+  (section 6), and what they do not give is taken from the donor's particles
+  nearest to the face (those of the acceptor's material first when the
+  acceptor is pure, section 5.1), split as needed: a daughter of the missing
+  volume moves onto the face.
+
+PIC moves crossing particles whole and lets the particle-free materials fill
+what is missing as far as they can.  A particle leaving the grid is removed;
+material entering from a particle-free donor (an inflow) becomes a new
+particle on the face (section 7, fig. 6b) that the combination step merges.
+Daughters carry the ident of the original mother (section 5.2).
+"""
+
+import numba
+import numpy as np
+
+CREATED = -2  # ``mother`` of a particle made from a particle-free donor's flux
+REMOVED = -1  # ``cell_i`` of a particle that left the grid
+
+
+@numba.njit(cache=True)
+def _append_daughter(p, n, next_ident, volume_new, at_x, at_y, ci, cj, x, y, u, v, material,
+                     cell_i, cell_j, density, energy, volume, mother, daughter, ident,
+                     x0, y0, peak_pressure):  # fmt: skip
+    """Append a daughter of particle p: its state, ``volume_new``, at (at_x, at_y) in cell
+    (ci, cj); it remembers the original mother (section 5.2).  Returns n, next_ident."""
+    x[n], y[n], u[n], v[n] = at_x, at_y, u[p], v[p]
+    material[n] = material[p]
+    cell_i[n], cell_j[n] = ci, cj
+    density[n], energy[n], volume[n] = density[p], energy[p], volume_new
+    mother[n] = mother[p] if daughter[p] and mother[p] >= 0 else ident[p]
+    daughter[n] = True
+    ident[n] = next_ident
+    x0[n], y0[n], peak_pressure[n] = x0[p], y0[p], peak_pressure[p]
+    return n + 1, next_ident + 1
+
+
+@numba.njit(cache=True)
+def _move(p, a_i, a_j, inside, material, cell_i, cell_j, density, energy, volume, moved,
+          given, mass_flux, energy_flux):  # fmt: skip
+    """Particle p crosses into cell (a_i, a_j) (or leaves the grid); tally what it carries."""
+    k = material[p]
+    mass = density[p] * volume[p]
+    given[k] += volume[p]
+    mass_flux[k] += mass
+    energy_flux[k] += mass * energy[p]
+    moved[p] = True
+    if inside:
+        cell_i[p], cell_j[p] = a_i, a_j
+    else:
+        cell_i[p], cell_j[p] = REMOVED, REMOVED
+
+
+@numba.njit(cache=True, inline="always")
+def _face_centre(di, face, x_all, y_all, i, j):
+    """The centre of the sweep's face at ``face`` of cell (i, j): where daughters sit
+    ("coordinates on the cell side", section 5.1)."""
+    if di == 1:
+        return face, 0.5 * (y_all[j] + y_all[j + 1])
+    return 0.5 * (x_all[i] + x_all[i + 1]), face
+
+
+@numba.njit(cache=True, inline="always")
+def _beyond(p, di, x, y, face, sign):
+    """Whether particle p lies beyond ``face`` on the side ``sign`` points to."""
+    coordinate = x[p] if di == 1 else y[p]
+    return sign * (coordinate - face) > 0.0
+
+
+@numba.njit(cache=True)
+def transport_sweep(
+    di, dj, split, g, nx, ny, x_all, y_all, pre_vol, volume_flux, fraction, carried,
+    pure_material, mat_density, mat_energy, offsets, nj,
+    x, y, u, v, material, cell_i, cell_j, density, energy, volume, mother, daughter, ident,
+    x0, y0, peak_pressure, moved, n, next_ident,
+    mat_volume_flux, particle_mass_flux, particle_energy_flux, particle_face,
+):  # fmt: skip
+    """Move particle volume through every face of the sweep with an interior cell beside it.
+
+    On entry ``mat_volume_flux`` holds the grid's (PLIC) split of each face's
+    flux; on particle faces (marked in ``particle_face``) it is replaced by
+    what the particles and the particle-free materials carry, and
+    ``particle_mass_flux`` / ``particle_energy_flux`` receive the carried
+    materials' mass and energy fluxes.  Particles are sorted by cell
+    (``offsets``: CSR over the flat cell index i*nj + j) and the arrays have
+    room for one new particle per particle and per face after ``n``.
+    Returns the new ``n`` and ``next_ident``.
+    """
+    nmat = fraction.shape[0]
+    for p in range(n):
+        moved[p] = False
+    given = np.zeros(nmat)
+    mass_flux = np.zeros(nmat)
+    energy_flux = np.zeros(nmat)
+    hi_i = g + nx + 1 if di == 1 else g + nx
+    hi_j = g + ny + 1 if dj == 1 else g + ny
+    for i in range(g, hi_i):
+        for j in range(g, hi_j):
+            particle_face[i, j] = True
+            given[:] = 0.0
+            mass_flux[:] = 0.0
+            energy_flux[:] = 0.0
+            flux = volume_flux[i, j]
+            sign = 1.0 if flux > 0.0 else -1.0
+            if flux > 0.0:
+                d_i, d_j, a_i, a_j = i - di, j - dj, i, j
+            else:
+                d_i, d_j, a_i, a_j = i, j, i - di, j - dj
+            face = x_all[i] if di == 1 else y_all[j]
+            donor_inside = g <= d_i < g + nx and g <= d_j < g + ny
+            acceptor_inside = g <= a_i < g + nx and g <= a_j < g + ny
+            if flux == 0.0:
+                pass
+            elif not donor_inside:
+                # Matter entering from outside the grid: carried materials become particles.
+                for m in range(nmat):
+                    share = abs(mat_volume_flux[m, i, j])
+                    given[m] = share
+                    if not carried[m] or share == 0.0:
+                        continue
+                    at_x, at_y = _face_centre(di, face, x_all, y_all, a_i, a_j)
+                    x[n], y[n], u[n], v[n] = at_x, at_y, 0.0, 0.0
+                    material[n] = m
+                    cell_i[n], cell_j[n] = a_i, a_j
+                    density[n] = mat_density[m, d_i, d_j]
+                    energy[n] = mat_energy[m, d_i, d_j]
+                    volume[n] = share
+                    mother[n] = CREATED
+                    daughter[n] = False
+                    ident[n] = next_ident
+                    x0[n], y0[n], peak_pressure[n] = at_x, at_y, 0.0
+                    moved[n] = True
+                    mass_flux[m] = share * density[n]
+                    energy_flux[m] = mass_flux[m] * energy[n]
+                    n += 1
+                    next_ident += 1
+            else:
+                n, next_ident = _through_face(
+                    abs(flux), di, dj, split, face, sign, d_i, d_j, a_i, a_j, acceptor_inside,
+                    i, j, offsets[d_i * nj + d_j], offsets[d_i * nj + d_j + 1], x_all, y_all,
+                    pre_vol,
+                    fraction, carried, pure_material, mat_volume_flux, x, y, u, v, material,
+                    cell_i, cell_j, density, energy, volume, mother, daughter, ident,
+                    x0, y0, peak_pressure, moved, n, next_ident, given, mass_flux, energy_flux,
+                )  # fmt: skip
+            for m in range(nmat):
+                mat_volume_flux[m, i, j] = sign * given[m]
+                particle_mass_flux[m, i, j] = sign * mass_flux[m]
+                particle_energy_flux[m, i, j] = sign * energy_flux[m]
+    return n, next_ident
+
+
+@numba.njit(cache=True)
+def _through_face(
+    size, di, dj, split, face, sign, d_i, d_j, a_i, a_j, acceptor_inside, i, j, start, stop,
+    x_all, y_all,
+    pre_vol, fraction, carried, pure_material, mat_volume_flux, x, y, u, v, material,
+    cell_i, cell_j, density, energy, volume, mother, daughter, ident, x0, y0, peak_pressure,
+    moved, n, next_ident, given, mass_flux, energy_flux,
+):  # fmt: skip
+    """Volume ``size`` leaves interior donor (d_i, d_j) through face (i, j): sections 5.1, 6."""
+    nmat = fraction.shape[0]
+    crossing = 0.0
+    for p in range(start, stop):
+        if not moved[p] and _beyond(p, di, x, y, face, sign):
+            crossing += volume[p]
+    if split and crossing >= size:
+        # delta V <= 0: every crossing particle splits (eqs. 12, 13).
+        ratio = size / crossing
+        for p in range(start, stop):
+            if moved[p] or not _beyond(p, di, x, y, face, sign):
+                continue
+            stay = volume[p] * (1.0 - ratio)
+            if stay > 0.0:
+                at_x, at_y = _face_centre(di, face, x_all, y_all, d_i, d_j)
+                n, next_ident = _append_daughter(
+                    p, n, next_ident, stay, at_x, at_y, d_i, d_j, x, y, u, v, material,
+                    cell_i, cell_j, density, energy, volume, mother, daughter, ident,
+                    x0, y0, peak_pressure,
+                )  # fmt: skip
+                moved[n - 1] = True
+                volume[p] -= stay
+            _move(p, a_i, a_j, acceptor_inside, material, cell_i, cell_j, density, energy,
+                  volume, moved, given, mass_flux, energy_flux)  # fmt: skip
+        return n, next_ident
+    for p in range(start, stop):
+        if not moved[p] and _beyond(p, di, x, y, face, sign):
+            _move(p, a_i, a_j, acceptor_inside, material, cell_i, cell_j, density, energy,
+                  volume, moved, given, mass_flux, energy_flux)  # fmt: skip
+    # Particle-free materials give what is missing, as far as their own (PLIC) parts of
+    # the swept strip go (section 6): a free material away from the face gives nothing.
+    missing = size - crossing
+    shares = 0.0
+    for m in range(nmat):
+        if not carried[m]:
+            shares += abs(mat_volume_flux[m, i, j])
+    free_total = min(max(missing, 0.0), shares)
+    for m in range(nmat):
+        if not carried[m] and free_total > 0.0:
+            given[m] += free_total * abs(mat_volume_flux[m, i, j]) / shares
+    missing -= free_total
+    if not split:
+        return n, next_ident
+    # delta V > 0: the particles nearest the face make up the rest, those of the
+    # acceptor's material first when the acceptor is pure (section 5.1).
+    preferred = pure_material[a_i, a_j] if acceptor_inside else -1
+    while missing > 0.0:
+        best = -1
+        best_distance = 0.0
+        best_preferred = False
+        for p in range(start, stop):
+            if moved[p]:
+                continue
+            distance = abs((x[p] if di == 1 else y[p]) - face)
+            is_preferred = material[p] == preferred
+            better = (is_preferred and not best_preferred) or (
+                is_preferred == best_preferred and distance < best_distance
+            )
+            if best < 0 or better:
+                best, best_distance, best_preferred = p, distance, is_preferred
+        if best < 0:
+            break  # the donor has no particle left: its volume cannot be made up
+        at_x, at_y = _face_centre(di, face, x_all, y_all, d_i, d_j)
+        if volume[best] <= missing:
+            missing -= volume[best]
+            x[best], y[best] = at_x, at_y
+            _move(best, a_i, a_j, acceptor_inside, material, cell_i, cell_j, density, energy,
+                  volume, moved, given, mass_flux, energy_flux)  # fmt: skip
+        else:
+            n, next_ident = _append_daughter(
+                best, n, next_ident, missing, at_x, at_y, a_i, a_j, x, y, u, v, material,
+                cell_i, cell_j, density, energy, volume, mother, daughter, ident,
+                x0, y0, peak_pressure,
+            )  # fmt: skip
+            volume[best] -= missing
+            _move(n - 1, a_i, a_j, acceptor_inside, material, cell_i, cell_j, density, energy,
+                  volume, moved, given, mass_flux, energy_flux)  # fmt: skip
+            missing = 0.0
+    return n, next_ident
