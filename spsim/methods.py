@@ -15,6 +15,12 @@ from spsim.hydro.mixture import mix_density, mix_pressure, mix_state
 from spsim.hydro.timestep import stable_timestep
 from spsim.hydro.viscosity import artificial_viscosity
 from spsim.mesh import GHOSTS, Mesh
+from spsim.particles.combine import combine_particles
+from spsim.particles.lagrange import move_particles
+from spsim.particles.remap import particles_to_cells, scale_particle_volumes
+from spsim.particles.seeding import seed_particles
+from spsim.particles.store import ParticleStore, cell_sums
+from spsim.particles.transport import REMOVED, transport_sweep
 from spsim.remap.advection import (
     advect_materials,
     advect_momentum,
@@ -52,7 +58,9 @@ class GridHydro:
         self.dt_growth = run.dt_growth
         self.dt_min = 1e-12 * run.t_end
         self.work = RemapWork(len(eos_list), mesh.shape)
+        self.carried = np.zeros(len(eos_list), dtype=np.bool_)  # materials particles carry
         self.limiting_cell = (0, 0)
+        self.dt_unclipped = 0.0
         self.update_thermodynamics()
 
     def _fill(self, *pairs) -> None:
@@ -91,8 +99,13 @@ class GridHydro:
         if s.cycle == 0:
             dt = min(dt, self.dt_initial) if self.dt_initial is not None else 0.1 * dt
         else:
-            dt = min(dt, self.dt_growth * s.dt)
-        dt = min(dt, self.dt_max, dt_limit)
+            dt = min(dt, self.dt_growth * self.dt_unclipped)
+        dt = min(dt, self.dt_max)
+        # Growth is limited from the last dt the scheme chose, not from one clipped
+        # to land on an output time; and no round-off sliver is left before one.
+        self.dt_unclipped = dt
+        if dt_limit <= dt * (1.0 + 1e-6):
+            dt = dt_limit
         if not (dt >= self.dt_min or dt == dt_limit):
             raise StepFailure(f"time step collapsed to {dt:.3g} (limit {self.dt_min:.3g})")
         return dt
@@ -134,6 +147,7 @@ class GridHydro:
         if not min_ratio > 0.0:
             raise StepFailure(f"a cell's volume became non-positive (ratio {min_ratio:.3g})")
         self._fill(("mat_density", s.mat_density1), ("mat_energy", s.mat_energy1))
+        self.after_lagrange(dt)
 
         # Remap back to the grid, one direction at a time.
         volume_fluxes(
@@ -143,6 +157,7 @@ class GridHydro:
         directions = ((1, 0), (0, 1)) if s.cycle % 2 == 0 else ((0, 1), (1, 0))
         for sweep, (di, dj) in enumerate(directions):
             self._sweep(di, dj, sweep == 0)
+        self.after_remap()
 
         s.end_step()
         s.dt = dt
@@ -174,9 +189,11 @@ class GridHydro:
             mat_volume_flux = w.mat_volume_flux
         else:
             mat_volume_flux = volume_flux[np.newaxis]
+        mat_volume_flux = self.particle_fluxes(di, dj, volume_flux, mat_volume_flux)
         advect_materials(
             g, nx, ny, di, dj, self.order, w.pre_vol, w.post_vol, s.fraction, mat_volume_flux,
             s.mat_density1, s.mat_energy1, w.mat_mass_flux, w.mat_energy_flux, w.mass_flux,
+            self.carried, w.particle_face, w.particle_mass_flux, w.particle_energy_flux,
         )  # fmt: skip
         advect_momentum(
             g, nx, ny, di, dj, self.order, w.mass_flux, w.node_mass_pre, s.xvel1, s.yvel1,
@@ -185,12 +202,116 @@ class GridHydro:
         self._fill(("xvel", s.xvel1), ("yvel", s.yvel1))
         if self.conserve_total_energy:
             deposit_kinetic_loss(
-                g, nx, ny, w.kinetic_loss, s.fraction, s.mat_density1, s.mat_energy1
-            )
+                g, nx, ny, w.kinetic_loss, s.fraction, s.mat_density1, s.mat_energy1,
+                w.energy_gain,
+            )  # fmt: skip
+            self.particles_gain_energy()
         if multi_material:
             clean_fragments(  # cells hold post_vol, not V, after the first sweep
                 g, nx, ny, self.fraction_cutoff, w.post_vol, s.fraction, s.mat_density1,
-                s.mat_energy1,
+                s.mat_energy1, self.carried,
             )  # fmt: skip
+        self._fill(("fraction", s.fraction), ("mat_density", s.mat_density1))
+        self._fill(("mat_energy", s.mat_energy1))
+
+    # Hooks of the particle pipelines; the grid-only pipeline has no particles.
+    def after_lagrange(self, dt: float) -> None:
+        """Particles' own Lagrangian step (paper section 3)."""
+
+    def particle_fluxes(self, di: int, dj: int, volume_flux, mat_volume_flux):
+        """Particle transport of a sweep; returns the material volume fluxes to remap."""
+        return mat_volume_flux
+
+    def particles_gain_energy(self) -> None:
+        """The remap's returned kinetic energy, given to the particles too."""
+
+    def after_remap(self) -> None:
+        """Combination and particle -> cell remap (paper sections 8, 9)."""
+
+
+class ParticleHydro(GridHydro):
+    """The ``sp`` (split particles) and ``pic`` pipelines: the grid hydro, with the
+    materials that have ``particles`` carried by them (paper sections 3-9)."""
+
+    def __init__(self, mesh, state, eos_list, boundaries, hydro, run, materials, split: bool):
+        super().__init__(mesh, state, eos_list, boundaries, hydro, run)
+        self.split = split
+        options = [material.particles for material in materials]
+        self.carried = np.array([o is not None for o in options], dtype=np.bool_)
+        self.merge_distance = np.array([o.merge_distance if o else 0.0 for o in options])
+        self.small_volume = np.array([o.small_volume if o else 0.0 for o in options])
+        self.max_per_cell = np.array([o.max_per_cell if o else 0 for o in options], np.int64)
+        self.store = ParticleStore()
+        per_cell = {m: o.per_cell for m, o in enumerate(options) if o is not None}
+        seed_particles(
+            mesh, state.fraction, state.mat_density0, state.mat_energy0,
+            state.xvel0, state.yvel0, per_cell, self.store,
+        )  # fmt: skip
+        self.moved = np.zeros(0, dtype=np.bool_)
+        self.volume_scale = np.ones(mesh.shape)
+        self.sums = [np.zeros((len(eos_list), *mesh.shape)) for _ in range(3)]
+
+    def _offsets(self) -> np.ndarray:
+        self.store.sort_by_cell()
+        return self.store.cell_offsets(*self.mesh.shape)
+
+    def after_lagrange(self, dt: float) -> None:
+        m, s, p = self.mesh, self.state, self.store
+        move_particles(
+            dt, m.x_all, m.y_all, self._offsets(), m.shape[1], s.xvel0, s.yvel0, s.xvel1,
+            s.yvel1, s.fraction, s.mat_density0, s.mat_density1, s.mat_energy0, s.mat_energy1,
+            s.mat_pressure, p.x, p.y, p.u, p.v, p.material, p.density, p.energy, p.volume,
+            p.peak_pressure,
+        )  # fmt: skip
+
+    def particle_fluxes(self, di: int, dj: int, volume_flux, mat_volume_flux):
+        m, s, w, store = self.mesh, self.state, self.work, self.store
+        if mat_volume_flux is not w.mat_volume_flux:  # one material: no PLIC split was made
+            w.mat_volume_flux[0] = volume_flux
+            w.pure_material[...] = 0
+        offsets = self._offsets()
+        n = len(store)
+        faces = (m.nx + 1) * (m.ny + 1)
+        a = store.reserve(n + faces * len(self.eos_list))
+        if self.moved.size < store.capacity:
+            self.moved = np.zeros(store.capacity, dtype=np.bool_)
+        w.particle_face[...] = False
+        n, next_ident = transport_sweep(
+            di, dj, self.split, GHOSTS, m.nx, m.ny, m.x_all, m.y_all, w.pre_vol, volume_flux,
+            s.fraction, self.carried, w.pure_material, s.mat_density1, s.mat_energy1,
+            offsets, m.shape[1], a["x"], a["y"], a["u"], a["v"], a["material"], a["cell_i"],
+            a["cell_j"], a["density"], a["energy"], a["volume"], a["mother"], a["daughter"],
+            a["ident"], a["x0"], a["y0"], a["peak_pressure"], self.moved, n, store.next_ident,
+            w.mat_volume_flux, w.particle_mass_flux, w.particle_energy_flux, w.particle_face,
+        )  # fmt: skip
+        store.set_count(n, next_ident)
+        store.remove(store.cell_i == REMOVED)  # particles that left the grid
+        return w.mat_volume_flux
+
+    def particles_gain_energy(self) -> None:
+        store = self.store
+        store.energy += self.work.energy_gain[store.cell_i, store.cell_j]
+
+    def after_remap(self) -> None:
+        m, s, p = self.mesh, self.state, self.store
+        offsets = self._offsets()
+        combine_particles(
+            offsets, m.volume.ravel(), min(m.dx, m.dy), self.merge_distance, self.small_volume,
+            self.max_per_cell, p.x, p.y, p.u, p.v, p.material, p.cell_i, p.density, p.energy,
+            p.volume, p.mother, p.daughter, p.ident, p.x0, p.y0, p.peak_pressure,
+        )  # fmt: skip
+        p.remove(p.cell_i == REMOVED)
+        nmat = len(self.eos_list)
+        sum_volume, sum_mass, sum_energy = self.sums
+        cell_sums(
+            p.cell_i, p.cell_j, p.material, p.density, p.volume, p.energy, nmat,
+            m.shape[0], m.shape[1], sum_volume, sum_mass, sum_energy,
+        )  # fmt: skip
+        particles_to_cells(
+            GHOSTS, m.nx, m.ny, not self.split, self.carried, m.volume, sum_volume, sum_mass,
+            sum_energy, s.fraction, s.mat_density1, s.mat_energy1, self.volume_scale,
+        )  # fmt: skip
+        if not self.split:
+            scale_particle_volumes(p.cell_i, p.cell_j, self.volume_scale, p.density, p.volume)
         self._fill(("fraction", s.fraction), ("mat_density", s.mat_density1))
         self._fill(("mat_energy", s.mat_energy1))

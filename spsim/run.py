@@ -20,7 +20,7 @@ from spsim.io.fields import FieldWriter
 from spsim.io.history import HistoryWriter
 from spsim.io.runinfo import write_run_json
 from spsim.mesh import GHOSTS, Mesh, build_mesh
-from spsim.methods import GridHydro, StepFailure
+from spsim.methods import GridHydro, ParticleHydro, StepFailure
 from spsim.progress import RunProgress
 from spsim.setup import UncoveredCells, initial_state
 from spsim.totals import conserved_totals, material_volumes
@@ -68,7 +68,13 @@ def prepare(deck: Deck, deck_path: Path) -> Simulation:
         state = initial_state(mesh, deck.region, names, eos_list)
     except UncoveredCells as error:
         raise DeckError([f"{deck_path.name}: {error}"]) from None
-    solver = GridHydro(mesh, state, eos_list, boundaries, deck.hydro, deck.run)
+    if deck.run.method == "egak":
+        solver = GridHydro(mesh, state, eos_list, boundaries, deck.hydro, deck.run)
+    else:
+        solver = ParticleHydro(
+            mesh, state, eos_list, boundaries, deck.hydro, deck.run, deck.material,
+            split=deck.run.method == "sp",
+        )  # fmt: skip
     return Simulation(deck=deck, deck_path=deck_path, mesh=mesh, solver=solver)
 
 

@@ -78,6 +78,10 @@ class RemapWork:
     momentum_flux_y: np.ndarray = field(init=False)
     kinetic_flux: np.ndarray = field(init=False)
     kinetic_loss: np.ndarray = field(init=False)
+    energy_gain: np.ndarray = field(init=False)
+    particle_face: np.ndarray = field(init=False)
+    particle_mass_flux: np.ndarray = field(init=False)
+    particle_energy_flux: np.ndarray = field(init=False)
     mat_volume_flux: np.ndarray = field(init=False)
     mat_mass_flux: np.ndarray = field(init=False)
     mat_energy_flux: np.ndarray = field(init=False)
@@ -88,9 +92,11 @@ class RemapWork:
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            if f.name.startswith(("mat_", "normal_", "line_")):
+            if f.name.startswith(("mat_", "normal_", "line_", "particle_mass", "particle_energy")):
                 setattr(self, f.name, np.zeros((self.nmat, *self.shape)))
             elif f.name == "pure_material":
                 self.pure_material = np.zeros(self.shape, dtype=np.int64)
+            elif f.name == "particle_face":
+                self.particle_face = np.zeros(self.shape, dtype=np.bool_)
             elif f.name not in ("nmat", "shape"):
                 setattr(self, f.name, np.zeros(self.shape))

@@ -34,14 +34,17 @@ def limited_face_value(upwind, donor, downwind, sigma, order):
 def advect_materials(
     g, nx, ny, di, dj, order, pre_vol, post_vol, fraction, mat_volume_flux,
     mat_density, mat_energy, mat_mass_flux, mat_energy_flux, mass_flux,
+    carried, particle_face, particle_mass_flux, particle_energy_flux,
 ):  # fmt: skip
     """Remap every material's volume, mass and energy through the faces of one sweep.
 
     A material's density and energy at a face are second order (van Leer) when
     the donor and its two neighbours along the sweep are pure in it, else the
-    donor's own values.  Fluxes are computed on every face with cells on both
-    sides (ghost rows too: the momentum sweep needs ``mass_flux``, their sum);
-    interior cells are updated conservatively, material by material.
+    donor's own values; a material carried by particles takes, on the faces
+    the particles crossed (``particle_face``), the mass and energy they carried.
+    Fluxes are computed on every face with cells on both sides (ghost rows
+    too: the momentum sweep needs ``mass_flux``, their sum); interior cells are
+    updated conservatively, material by material.
     """
     nmat = fraction.shape[0]
     ni = nx + 2 * g
@@ -51,6 +54,11 @@ def advect_materials(
             total_mass = 0.0
             for m in range(nmat):
                 flux = mat_volume_flux[m, i, j]
+                if carried[m] and particle_face[i, j]:
+                    mat_mass_flux[m, i, j] = particle_mass_flux[m, i, j]
+                    mat_energy_flux[m, i, j] = particle_energy_flux[m, i, j]
+                    total_mass += particle_mass_flux[m, i, j]
+                    continue
                 if flux == 0.0:
                     mat_mass_flux[m, i, j] = 0.0
                     mat_energy_flux[m, i, j] = 0.0
@@ -187,21 +195,22 @@ def advect_momentum(
 
 
 @numba.njit(cache=True)
-def deposit_kinetic_loss(g, nx, ny, kinetic_loss, fraction, mat_density, mat_energy):
+def deposit_kinetic_loss(g, nx, ny, kinetic_loss, fraction, mat_density, mat_energy, gain):
     """Add the remap's kinetic-energy loss to the cells' internal energy.
 
     Each node's loss is shared by its cells in proportion to the quarter-cell
     masses that make up its dual cell, so a cell gains a quarter of the
-    specific loss of each of its four nodes, every material with mass alike,
-    and total energy is conserved.
+    specific loss of each of its four nodes, every material with mass alike
+    (``gain``, per cell: the particles of the cell gain it too), and total
+    energy is conserved.
     """
     nmat = fraction.shape[0]
     for i in range(g, g + nx):
         for j in range(g, g + ny):
-            gain = 0.25 * (
+            gain[i, j] = 0.25 * (
                 kinetic_loss[i, j] + kinetic_loss[i + 1, j]
                 + kinetic_loss[i, j + 1] + kinetic_loss[i + 1, j + 1]
             )  # fmt: skip
             for m in range(nmat):
                 if fraction[m, i, j] > 0.0 and mat_density[m, i, j] > 0.0:
-                    mat_energy[m, i, j] += gain
+                    mat_energy[m, i, j] += gain[i, j]

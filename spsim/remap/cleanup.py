@@ -4,15 +4,16 @@ import numba
 
 
 @numba.njit(cache=True)
-def clean_fragments(g, nx, ny, cutoff, volume, fraction, mat_density, mat_energy):
+def clean_fragments(g, nx, ny, cutoff, volume, fraction, mat_density, mat_energy, carried):
     """Move material fragments with 0 < beta < cutoff into the neighbour holding most of it.
 
     The fragment's mass and internal energy join the same material in the
     face neighbour with the largest fraction (at least ``cutoff``), so every
     material's mass and the total energy are conserved; its volume goes to the
     other materials of its cell, whose densities drop to keep their masses.
-    Fragments with no such neighbour stay.  Fractions are also renormalised
-    to sum to one (round-off of the sweep), masses kept.
+    Fragments with no such neighbour stay, and so do those of materials
+    carried by particles (their particles hold them).  Fractions are also
+    renormalised to sum to one (round-off of the sweep), masses kept.
     """
     nmat = fraction.shape[0]
     for i in range(g, g + nx):
@@ -26,7 +27,7 @@ def clean_fragments(g, nx, ny, cutoff, volume, fraction, mat_density, mat_energy
                     mat_density[m, i, j] *= total
             for m in range(nmat):
                 beta = fraction[m, i, j]
-                if beta <= 0.0 or beta >= cutoff or beta >= 1.0:
+                if carried[m] or beta <= 0.0 or beta >= cutoff or beta >= 1.0:
                     continue
                 best_i, best_j, best = -1, -1, cutoff
                 for a, b in ((i - 1, j), (i + 1, j), (i, j - 1), (i, j + 1)):

@@ -1,0 +1,56 @@
+"""Particle pipelines (sp, pic): the paper's invariants, checked every cycle.
+
+Per cell and carried material, the particles' volume, mass and energy equal
+the material's (eqs. 8, 16); each material's mass is conserved (inflow and
+outflow aside).  The methods themselves are still being verified against the
+paper's tests (the CLI refuses them until then); these are the conservation
+laws their bookkeeping must keep.
+"""
+
+import numpy as np
+import pytest
+from simulate import CONFIGS, load
+
+from spsim.particles.store import cell_sums
+from spsim.run import OutputSchedule, history_row, prepare, time_steps
+
+
+def particle_invariants(sim):
+    """Largest relative mismatch of volume, mass and energy between particles and cells."""
+    s, m, store = sim.state, sim.mesh, sim.solver.store
+    nmat = s.fraction.shape[0]
+    sums = [np.zeros((nmat, *m.shape)) for _ in range(3)]
+    cell_sums(store.cell_i, store.cell_j, store.material, store.density, store.volume,
+              store.energy, nmat, *m.shape, *sums)  # fmt: skip
+    cells = (slice(None), *m.interior)
+    grid_volume = (s.fraction * m.volume)[cells]
+    grid_mass = grid_volume * s.mat_density0[cells]
+    grid_energy = grid_mass * s.mat_energy0[cells]
+    worst = []
+    for k in np.flatnonzero(sim.solver.carried):
+        for particle, grid in zip(sums, (grid_volume, grid_mass, grid_energy), strict=True):
+            mismatch = np.abs(particle[cells][k] - grid[k]).max()
+            scale = np.abs(grid[k]).max()
+            worst.append(mismatch / scale if scale > 0 else mismatch)
+    return max(worst)
+
+
+@pytest.mark.parametrize("method", ["sp", "pic"])
+@pytest.mark.parametrize(
+    ("deck", "overrides"),
+    [
+        ("paper/test1_cruciform.toml", ["mesh.cells=[30,30]", "run.t_end=2.0"]),
+        ("paper/test2_steady_shock.toml", ["mesh.cells=[50,2]", "mesh.y=[0.0,2.0]"]),
+    ],
+)
+def test_particles_match_their_cells_every_cycle(method, deck, overrides):
+    deck = load(CONFIGS / deck, [*overrides, f"run.method={method}"])
+    sim = prepare(deck, CONFIGS / "deck.toml")
+    assert particle_invariants(sim) < 1e-14
+    start = history_row(sim)
+    for _ in time_steps(sim, OutputSchedule(deck.output, deck.run.t_end)):
+        assert particle_invariants(sim) < 1e-12
+        cells = sim.mesh.shape[0] * sim.mesh.shape[1]
+        assert len(sim.solver.store) <= cells * 16  # max_per_cell bounds the count
+    if "mass_cross" in start:  # test 1 keeps the cross inside the box
+        assert history_row(sim)["mass_cross"] == pytest.approx(start["mass_cross"], rel=1e-12)
