@@ -30,7 +30,7 @@ def sod_l1_density_error(cells: int) -> float:
 def test_sod_converges_to_the_exact_solution():
     """Observed order >= 0.8 between 100/200/400 cells; < 0.006 at the shipped 200.
 
-    Measured (scripts/verify.py): 0.00399, 0.00223, 0.00113 -> orders 0.84, 0.98.
+    Measured (scripts/verify.py): 0.00393, 0.00222, 0.00112 -> orders 0.83, 0.98.
     Discontinuities limit any scheme to order 1 in L1; the contact, smeared
     without compression, pulls it below that.
     """

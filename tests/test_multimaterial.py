@@ -23,7 +23,7 @@ def test_two_gamma_tube():
     """Contact within 1.5 cells of exact, pressure plateau within 1 %, masses to round-off.
 
     Measured (scripts/verify_multimaterial.py): contact 0.68009 (exact 0.68028,
-    0.04 cells), two mixed cells, plateau within 0.065 %, masses to 3e-15.
+    0.04 cells), one mixed cell, plateau within 0.035 %, masses to 5e-15.
     """
     deck = CONFIGS / "two_gamma_tube.toml"
     start = history_row(run(deck, cycles=1))
@@ -62,8 +62,8 @@ def cross_fraction(x_nodes, y_nodes, shift):
 def test_translation_of_the_cross():
     """Paper test 1 (egak): fractions in [0, 1], density in [1, 10], L1 error decreasing.
 
-    Measured (scripts/verify_multimaterial.py) L1 (fraction x area): 1.700,
-    0.604, 0.307 at 30^2, 60^2, 120^2 (orders 1.49, 0.98); the test runs the
+    Measured (scripts/verify_multimaterial.py) L1 (fraction x area): 1.675,
+    0.590, 0.305 at 30^2, 60^2, 120^2 (orders 1.51, 0.95); the test runs the
     first two and asks for order 0.9.
     """
     errors = []
