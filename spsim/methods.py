@@ -11,7 +11,7 @@ import numpy as np
 
 from spsim.hydro.boundary import Boundaries
 from spsim.hydro.lagrange import accelerate, extend_velocity_into_void, pdv
-from spsim.hydro.mixture import mix_density, mix_pressure, mix_state
+from spsim.hydro.mixture import fraction_weighted_sum, mix_state
 from spsim.hydro.timestep import stable_timestep
 from spsim.hydro.viscosity import artificial_viscosity
 from spsim.mesh import GHOSTS, Mesh
@@ -134,7 +134,7 @@ class GridHydro:
         self._pdv(0.5 * dt, s.xvel0, s.yvel0)
         self._fill(("mat_density", s.mat_density1), ("mat_energy", s.mat_energy1))
         self._material_eos(s.mat_density1, s.mat_energy1)
-        mix_pressure(s.fraction, s.mat_pressure, s.pressure)
+        fraction_weighted_sum(s.fraction, s.mat_pressure, s.pressure)
         self._fill(("pressure", s.pressure))
         accelerate(
             g, nx, ny, dt, m.xarea, m.yarea, m.volume, s.density0, s.pressure, s.viscosity,
@@ -174,7 +174,7 @@ class GridHydro:
         sweep_volumes(
             di, dj, first_sweep, m.volume, w.volume_flux_x, w.volume_flux_y, w.pre_vol, w.post_vol
         )
-        mix_density(s.fraction, s.mat_density1, s.density1)
+        fraction_weighted_sum(s.fraction, s.mat_density1, s.density1)
         node_mass(s.density1, w.pre_vol, w.node_mass_pre)
         multi_material = len(self.eos_list) > 1
         if multi_material:

@@ -9,27 +9,16 @@ import numba
 
 
 @numba.njit(cache=True)
-def mix_density(fraction, mat_density, density):
-    """Cell density sum_m beta_m rho_m, every cell."""
+def fraction_weighted_sum(fraction, mat_field, cell_field):
+    """sum_m beta_m q_m in every cell: the cell density from the materials' densities,
+    or the cell pressure from their pressures."""
     nmat, ni, nj = fraction.shape
     for i in range(ni):
         for j in range(nj):
             total = 0.0
             for m in range(nmat):
-                total += fraction[m, i, j] * mat_density[m, i, j]
-            density[i, j] = total
-
-
-@numba.njit(cache=True)
-def mix_pressure(fraction, mat_pressure, pressure):
-    """Cell pressure sum_m beta_m P_m, every cell."""
-    nmat, ni, nj = fraction.shape
-    for i in range(ni):
-        for j in range(nj):
-            total = 0.0
-            for m in range(nmat):
-                total += fraction[m, i, j] * mat_pressure[m, i, j]
-            pressure[i, j] = total
+                total += fraction[m, i, j] * mat_field[m, i, j]
+            cell_field[i, j] = total
 
 
 @numba.njit(cache=True)

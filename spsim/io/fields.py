@@ -25,7 +25,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from spsim.io.runinfo import write_text_atomic
+from spsim.io.xdmf import TemporalSeries
 
 
 def _coordinates(name: str, nodes: np.ndarray) -> np.ndarray:
@@ -49,8 +49,11 @@ def _file_order(name: str, values: np.ndarray, shape: tuple[int, int]) -> np.nda
 class FieldWriter:
     """Write snapshots of cell and node fields; the .xdmf is valid after every write.
 
-    Fields are written as given, each a Scalar (no derived vectors; see the
-    module docstring).
+    Node fields are written as scalars only (e.g. `velocity_x`, `velocity_y`):
+    ParaView 5.11's XDMF2 reader (`XDMFReader`) cannot read node vectors on 2D
+    meshes (it logs `XDMF Error` / "Failed to read attribute data"), and the
+    files must load cleanly in both readers. Build a vector in ParaView with the
+    Calculator filter: `velocity_x*iHat+velocity_y*jHat`.
     """
 
     def __init__(
@@ -65,23 +68,11 @@ class FieldWriter:
         self._x = _coordinates("x_nodes", x_nodes)
         self._y = _coordinates("y_nodes", y_nodes)
         self._nx, self._ny = self._x.size - 1, self._y.size - 1
-        self._h5_name = h5_name
-        self.h5_path = Path(out_dir) / h5_name
-        self.xdmf_path = Path(out_dir) / xdmf_name
-        self.h5_path.parent.mkdir(parents=True, exist_ok=True)
-        with h5py.File(self.h5_path, "w") as h5:
+        self._series = TemporalSeries(out_dir, h5_name, xdmf_name, "fields")
+        self.h5_path, self.xdmf_path = self._series.h5_path, self._series.xdmf_path
+        with h5py.File(self.h5_path, "a") as h5:
             h5["x"] = self._x
             h5["y"] = self._y
-        self._xdmf = ET.Element("Xdmf", Version="3.0")
-        self._series = ET.SubElement(
-            ET.SubElement(self._xdmf, "Domain"),
-            "Grid",
-            Name="fields",
-            GridType="Collection",
-            CollectionType="Temporal",
-        )
-        self._times: list[float] = []
-        self._closed = False
 
     def write(
         self,
@@ -91,27 +82,22 @@ class FieldWriter:
         node_fields: Mapping[str, np.ndarray],
     ) -> None:
         """Append one snapshot (arrays in solver order [i, j]) and rewrite the .xdmf."""
-        if self._closed:
-            raise RuntimeError("FieldWriter is closed")
         time = float(time)
-        if self._times and not time > self._times[-1]:
-            raise ValueError(f"snapshot times must increase: {time!r} after {self._times[-1]!r}")
         arrays = self._arrays(cycle, cell_fields, node_fields)
-        step = f"step_{len(self._times):05d}"
-        with h5py.File(self.h5_path, "a") as h5:
-            group = h5.create_group(step)
-            group.attrs["time"] = time
-            group.attrs["cycle"] = int(cycle)
-            for name, (_, data) in arrays.items():
-                group[name] = data
-        self._add_grid(step, time, arrays)
-        self._times.append(time)
-        ET.indent(self._xdmf)
-        write_text_atomic(self.xdmf_path, ET.tostring(self._xdmf, encoding="unicode") + "\n")
+        step = self._series.write_group(time, cycle, {n: d for n, (_, d) in arrays.items()})
+        nx, ny = self._nx, self._ny
+        grid = self._series.grid(step, time)
+        ET.SubElement(grid, "Topology", TopologyType="2DRectMesh", Dimensions=f"{ny + 1} {nx + 1}")
+        geometry = ET.SubElement(grid, "Geometry", GeometryType="VXVY")
+        self._series.data_item(geometry, "/x", self._x)
+        self._series.data_item(geometry, "/y", self._y)
+        for name, (center, data) in arrays.items():
+            self._series.attribute(grid, step, name, center, data)
+        self._series.save()
 
     def close(self) -> None:
         """Finish the series; the files are already complete after each write."""
-        self._closed = True
+        self._series.close()
 
     def _arrays(
         self,
@@ -133,30 +119,3 @@ class FieldWriter:
         for name, values in node_fields.items():
             add(name, "Node", _file_order(name, values, (nx + 1, ny + 1)))
         return arrays
-
-    def _add_grid(self, step: str, time: float, arrays: dict[str, tuple[str, np.ndarray]]) -> None:
-        """Append the XDMF grid of one snapshot to the temporal collection."""
-        nx, ny = self._nx, self._ny
-        grid = ET.SubElement(self._series, "Grid", Name=step, GridType="Uniform")
-        ET.SubElement(grid, "Time", Value=repr(time))
-        ET.SubElement(grid, "Topology", TopologyType="2DRectMesh", Dimensions=f"{ny + 1} {nx + 1}")
-        geometry = ET.SubElement(grid, "Geometry", GeometryType="VXVY")
-        self._data_item(geometry, "/x", self._x)
-        self._data_item(geometry, "/y", self._y)
-        for name, (center, data) in arrays.items():
-            attribute = ET.SubElement(
-                grid, "Attribute", Name=name, AttributeType="Scalar", Center=center
-            )
-            self._data_item(attribute, f"/{step}/{name}", data)
-
-    def _data_item(self, parent: ET.Element, h5_path: str, data: np.ndarray) -> None:
-        """An HDF5 DataItem referencing `h5_path` (8-byte int or float `data`) in the .h5."""
-        item = ET.SubElement(
-            parent,
-            "DataItem",
-            Format="HDF",
-            Dimensions=" ".join(str(n) for n in data.shape),
-            NumberType="Int" if data.dtype.kind == "i" else "Float",
-            Precision=str(data.dtype.itemsize),
-        )
-        item.text = f"{self._h5_name}:{h5_path}"

@@ -27,10 +27,9 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-import h5py
 import numpy as np
 
-from spsim.io.runinfo import write_text_atomic
+from spsim.io.xdmf import TemporalSeries
 from spsim.particles.store import ParticleStore
 
 # Point array name -> the store's values for it.
@@ -61,90 +60,45 @@ class ParticleWriter:
         h5_name: str = "particles.h5",
         xdmf_name: str = "particles.xdmf",
     ) -> None:
-        self._h5_name = h5_name
-        self.h5_path = Path(out_dir) / h5_name
-        self.xdmf_path = Path(out_dir) / xdmf_name
-        self.h5_path.parent.mkdir(parents=True, exist_ok=True)
-        h5py.File(self.h5_path, "w").close()
-        self._xdmf = ET.Element("Xdmf", Version="3.0")
-        self._series = ET.SubElement(
-            ET.SubElement(self._xdmf, "Domain"),
-            "Grid",
-            Name="particles",
-            GridType="Collection",
-            CollectionType="Temporal",
-        )
-        self._times: list[float] = []
-        self._closed = False
+        self._series = TemporalSeries(out_dir, h5_name, xdmf_name, "particles")
+        self.h5_path, self.xdmf_path = self._series.h5_path, self._series.xdmf_path
 
     def write(self, time: float, cycle: int, store: ParticleStore) -> None:
         """Append the particles of one snapshot and rewrite the .xdmf."""
-        if self._closed:
-            raise RuntimeError("ParticleWriter is closed")
         time = float(time)
-        if self._times and not time > self._times[-1]:
-            raise ValueError(f"snapshot times must increase: {time!r} after {self._times[-1]!r}")
-        step = f"step_{len(self._times):05d}"
         arrays = {
             "cycle": np.array([cycle], dtype=np.int64),
             "geometry": np.column_stack((store.x, store.y)),
             "connectivity": np.arange(len(store), dtype=np.int64),
         }
         arrays |= {name: np.ascontiguousarray(get(store)) for name, get in POINT_ARRAYS.items()}
-        with h5py.File(self.h5_path, "a") as h5:
-            group = h5.create_group(step)
-            group.attrs["time"] = time
-            group.attrs["cycle"] = int(cycle)
-            group.attrs["count"] = len(store)
-            for name, data in arrays.items():
-                group[name] = data
-        self._times.append(time)
+        step = self._series.write_group(time, cycle, arrays, count=len(store))
         if len(store) == 0:
             note = f" {step} (time {time!r}, cycle {int(cycle)}): no particles, not listed "
-            self._series.append(ET.Comment(note))
+            self._series.series.append(ET.Comment(note))
         else:
             self._add_grid(step, time, arrays)
-        if self._series.find("Grid") is not None:
-            ET.indent(self._xdmf)
-            text = ET.tostring(self._xdmf, encoding="unicode") + "\n"
-            write_text_atomic(self.xdmf_path, text)
+        if self._series.series.find("Grid") is not None:
+            self._series.save()
 
     def close(self) -> None:
         """Finish the series; the files are already complete after each write."""
-        self._closed = True
+        self._series.close()
 
     def _add_grid(self, step: str, time: float, arrays: dict[str, np.ndarray]) -> None:
         """Append the XDMF grid of one snapshot to the temporal collection."""
-        count = arrays["connectivity"].size
-        grid = ET.SubElement(self._series, "Grid", Name=step, GridType="Uniform")
-        ET.SubElement(grid, "Time", Value=repr(time))
+        grid = self._series.grid(step, time)
         topology = ET.SubElement(
             grid,
             "Topology",
             TopologyType="Polyvertex",
-            NumberOfElements=str(count),
+            NumberOfElements=str(arrays["connectivity"].size),
             NodesPerElement="1",
         )
-        self._data_item(topology, step, "connectivity", arrays["connectivity"])
+        self._series.data_item(topology, f"/{step}/connectivity", arrays["connectivity"])
         geometry = ET.SubElement(grid, "Geometry", GeometryType="XY")
-        self._data_item(geometry, step, "geometry", arrays["geometry"])
+        self._series.data_item(geometry, f"/{step}/geometry", arrays["geometry"])
         for name, data in arrays.items():
-            if name in ("geometry", "connectivity"):
-                continue
-            center = "Grid" if name == "cycle" else "Node"
-            attribute = ET.SubElement(
-                grid, "Attribute", Name=name, AttributeType="Scalar", Center=center
-            )
-            self._data_item(attribute, step, name, data)
-
-    def _data_item(self, parent: ET.Element, step: str, name: str, data: np.ndarray) -> None:
-        """An HDF5 DataItem referencing dataset `name` of group `step` in the .h5."""
-        item = ET.SubElement(
-            parent,
-            "DataItem",
-            Format="HDF",
-            Dimensions=" ".join(str(n) for n in data.shape),
-            NumberType="Int" if data.dtype.kind == "i" else "Float",
-            Precision=str(data.dtype.itemsize),
-        )
-        item.text = f"{self._h5_name}:/{step}/{name}"
+            if name not in ("geometry", "connectivity"):
+                center = "Grid" if name == "cycle" else "Node"
+                self._series.attribute(grid, step, name, center, data)

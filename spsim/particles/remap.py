@@ -2,6 +2,8 @@
 
 import numba
 
+from spsim.remap.advection import set_material_state
+
 
 @numba.njit(cache=True)
 def particles_to_cells(
@@ -22,18 +24,11 @@ def particles_to_cells(
     for i in range(g, g + nx):
         for j in range(g, g + ny):
             for m in range(nmat):
-                if not carried[m]:
-                    continue
-                v_sum = sum_volume[m, i, j]
-                if v_sum <= 0.0:
-                    fraction[m, i, j] = 0.0
-                    mat_density[m, i, j] = 0.0
-                    mat_energy[m, i, j] = 0.0
-                    continue
-                fraction[m, i, j] = v_sum / volume[i, j]
-                mat_density[m, i, j] = sum_mass[m, i, j] / v_sum
-                mass = sum_mass[m, i, j]
-                mat_energy[m, i, j] = sum_energy[m, i, j] / mass if mass > 0.0 else 0.0
+                if carried[m]:
+                    set_material_state(
+                        m, i, j, sum_volume[m, i, j], sum_mass[m, i, j], sum_energy[m, i, j],
+                        volume[i, j], fraction, mat_density, mat_energy,
+                    )  # fmt: skip
             volume_scale[i, j] = 1.0
             if pic:
                 total = 0.0

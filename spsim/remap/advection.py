@@ -30,6 +30,22 @@ def limited_face_value(upwind, donor, downwind, sigma, order):
     return donor + (1.0 - sigma) * slope
 
 
+@numba.njit(cache=True, inline="always")
+def set_material_state(
+    m, i, j, volume, mass, energy, cell_volume, fraction, mat_density, mat_energy
+):  # fmt: skip
+    """Material m's fraction, density and specific energy in cell (i, j) from its
+    volume, mass and internal energy there (none left: all zero)."""
+    if volume <= 0.0:
+        fraction[m, i, j] = 0.0
+        mat_density[m, i, j] = 0.0
+        mat_energy[m, i, j] = 0.0
+        return
+    fraction[m, i, j] = volume / cell_volume
+    mat_density[m, i, j] = mass / volume
+    mat_energy[m, i, j] = energy / mass if mass > 0.0 else 0.0
+
+
 @numba.njit(cache=True)
 def advect_materials(
     g, nx, ny, di, dj, order, pre_vol, post_vol, fraction, mat_volume_flux,
@@ -107,14 +123,10 @@ def advect_materials(
                     mat_energy[m, i, j] * pre_mass
                     + mat_energy_flux[m, i, j] - mat_energy_flux[m, i + di, j + dj]
                 )  # fmt: skip
-                if post_volume <= 0.0:
-                    fraction[m, i, j] = 0.0
-                    mat_density[m, i, j] = 0.0
-                    mat_energy[m, i, j] = 0.0
-                    continue
-                fraction[m, i, j] = post_volume / post_vol[i, j]
-                mat_density[m, i, j] = post_mass / post_volume
-                mat_energy[m, i, j] = post_energy / post_mass if post_mass > 0.0 else 0.0
+                set_material_state(
+                    m, i, j, post_volume, post_mass, post_energy, post_vol[i, j],
+                    fraction, mat_density, mat_energy,
+                )  # fmt: skip
 
 
 @numba.njit(cache=True)

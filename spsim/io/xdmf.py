@@ -1,0 +1,90 @@
+"""An XDMF temporal collection over one HDF5 file, the part the field and
+particle writers share: one HDF5 group per snapshot (``/step_00000``, ...,
+with attributes ``time`` and ``cycle``) and an .xdmf rewritten atomically
+after every snapshot, its paths relative to its own folder."""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from collections.abc import Mapping
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from spsim.io.runinfo import write_text_atomic
+
+
+class TemporalSeries:
+    """Snapshots at increasing times: HDF5 groups plus the XDMF grids that point into them."""
+
+    def __init__(self, out_dir: Path, h5_name: str, xdmf_name: str, name: str) -> None:
+        self.h5_name = h5_name
+        self.h5_path = Path(out_dir) / h5_name
+        self.xdmf_path = Path(out_dir) / xdmf_name
+        self.h5_path.parent.mkdir(parents=True, exist_ok=True)
+        h5py.File(self.h5_path, "w").close()
+        self._xdmf = ET.Element("Xdmf", Version="3.0")
+        self.series = ET.SubElement(
+            ET.SubElement(self._xdmf, "Domain"),
+            "Grid",
+            Name=name,
+            GridType="Collection",
+            CollectionType="Temporal",
+        )
+        self.times: list[float] = []
+        self.closed = False
+
+    def write_group(
+        self, time: float, cycle: int, datasets: Mapping[str, np.ndarray], **attrs
+    ) -> str:
+        """Store one snapshot's datasets in a new group; returns the group's name."""
+        if self.closed:
+            raise RuntimeError(f"the series {self.xdmf_path.name} is closed")
+        if self.times and not time > self.times[-1]:
+            raise ValueError(f"snapshot times must increase: {time!r} after {self.times[-1]!r}")
+        step = f"step_{len(self.times):05d}"
+        with h5py.File(self.h5_path, "a") as h5:
+            group = h5.create_group(step)
+            group.attrs["time"] = time
+            group.attrs["cycle"] = int(cycle)
+            for key, value in attrs.items():
+                group.attrs[key] = value
+            for key, data in datasets.items():
+                group[key] = data
+        self.times.append(time)
+        return step
+
+    def grid(self, step: str, time: float) -> ET.Element:
+        """A new uniform grid of the collection at ``time``."""
+        grid = ET.SubElement(self.series, "Grid", Name=step, GridType="Uniform")
+        ET.SubElement(grid, "Time", Value=repr(time))
+        return grid
+
+    def data_item(self, parent: ET.Element, h5_path: str, data: np.ndarray) -> None:
+        """An HDF5 DataItem referencing dataset ``h5_path`` (8-byte int or float ``data``)."""
+        item = ET.SubElement(
+            parent,
+            "DataItem",
+            Format="HDF",
+            Dimensions=" ".join(str(n) for n in data.shape),
+            NumberType="Int" if data.dtype.kind == "i" else "Float",
+            Precision=str(data.dtype.itemsize),
+        )
+        item.text = f"{self.h5_name}:{h5_path}"
+
+    def attribute(self, grid: ET.Element, step: str, name: str, center: str, data) -> None:
+        """A scalar attribute of ``grid`` read from dataset ``name`` of group ``step``."""
+        attribute = ET.SubElement(
+            grid, "Attribute", Name=name, AttributeType="Scalar", Center=center
+        )
+        self.data_item(attribute, f"/{step}/{name}", data)
+
+    def save(self) -> None:
+        """Rewrite the .xdmf (atomically: a reader never sees a half-written file)."""
+        ET.indent(self._xdmf)
+        write_text_atomic(self.xdmf_path, ET.tostring(self._xdmf, encoding="unicode") + "\n")
+
+    def close(self) -> None:
+        """Finish the series; the files are already complete after each snapshot."""
+        self.closed = True
