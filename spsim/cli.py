@@ -5,6 +5,7 @@ Exit codes: 0 ok, 1 the simulation failed, 2 bad input (deck, options, output fo
 
 import json
 import shutil
+import traceback
 from pathlib import Path
 from typing import Annotated, NoReturn
 
@@ -124,6 +125,12 @@ def run(
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)
         raise typer.Exit(EXIT_INTERRUPTED) from None
+    except Exception as error:  # a bug, not bad input: say so, keep the trace for a report
+        trace = out_dir / "crash.txt" if out_dir.is_dir() else None
+        if trace is not None:
+            trace.write_text(traceback.format_exc())
+        where = f"; traceback in {trace}" if trace is not None else ""
+        _fail([f"internal error ({type(error).__name__}: {error}){where}"], EXIT_FAILED)
 
 
 # `spsim compare DECK [--methods sp,pic,egak]` (a later issue) is registered here.

@@ -135,3 +135,30 @@ def test_diagnostics_reach_history_and_run_json(tmp_path):
     k = int(np.argmax(values))
     assert summary["max"] == values[k] and summary["time_of_max"] == float(rows[k]["time"])
     assert summary["final"] == values[-1] and summary["max"] > 0.125  # the right gas is shocked
+
+
+def test_internal_error_exits_1_with_a_traceback_file(tmp_path, monkeypatch):
+    """A bug (not bad input, not a failed run) is reported in one line, exit 1,
+    with the traceback kept in the output folder for a bug report."""
+    from typer.testing import CliRunner
+
+    import spsim.run
+    from spsim.cli import app
+
+    def broken(*args, **kwargs):
+        raise ZeroDivisionError("a bug")
+
+    monkeypatch.setattr(spsim.run, "execute", broken)
+    out = tmp_path / "o"
+    result = CliRunner().invoke(app, ["run", str(CONFIGS / "sod.toml"), "--out", str(out)])
+    assert result.exit_code == 1
+    assert "internal error (ZeroDivisionError: a bug)" in result.output
+    assert "ZeroDivisionError" in (out / "crash.txt").read_text()
+
+
+def test_vacuum_regions_have_no_mass(tmp_path):
+    deck = tmp_path / "v.toml"
+    text = (CONFIGS / "paper" / "test4_converging_shell.toml").read_text()
+    deck.write_text(text.replace("\nrho = 0.0\n", "\nrho = 1.0\n", 1))
+    result = spsim("validate", deck)
+    assert result.returncode == 2 and "region[0].rho = 1.0: must be 0 for a vacuum" in result.stderr

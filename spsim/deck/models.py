@@ -464,7 +464,10 @@ class Deck(_Model):
             eos = eos_of.get(region.material)
             if eos is None:
                 problems.append((("region", i, "material"), unknown))
-            elif not isinstance(eos, Vacuum):
+            elif isinstance(eos, Vacuum):
+                if region.rho != 0:
+                    problems.append((("region", i, "rho"), "must be 0 for a vacuum material"))
+            else:
                 if region.rho <= 0:
                     reason = "must be greater than 0 (only a vacuum material may have rho = 0)"
                     problems.append((("region", i, "rho"), reason))
