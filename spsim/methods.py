@@ -107,7 +107,12 @@ class GridHydro:
         if dt_limit <= dt * (1.0 + 1e-6):
             dt = dt_limit
         if not (dt >= self.dt_min or dt == dt_limit):
-            raise StepFailure(f"time step collapsed to {dt:.3g} (limit {self.dt_min:.3g})")
+            i, j = self.limiting_cell
+            raise StepFailure(
+                f"time step collapsed to {dt:.3g} (limit {self.dt_min:.3g}), set by the cell at "
+                f"x = {0.5 * (m.x_all[i] + m.x_all[i + 1]):.6g}, "
+                f"y = {0.5 * (m.y_all[j] + m.y_all[j + 1]):.6g}"
+            )
         return dt
 
     def _pdv(self, dt, xvel_end, yvel_end) -> float:

@@ -7,7 +7,7 @@ writes the output folder.
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -41,7 +41,6 @@ class Simulation:
     deck_path: Path
     mesh: Mesh
     solver: GridHydro
-    outputs: list[str] = field(default_factory=list)
 
     @property
     def state(self):

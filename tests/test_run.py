@@ -162,3 +162,13 @@ def test_vacuum_regions_have_no_mass(tmp_path):
     deck.write_text(text.replace("\nrho = 0.0\n", "\nrho = 1.0\n", 1))
     result = spsim("validate", deck)
     assert result.returncode == 2 and "region[0].rho = 1.0: must be 0 for a vacuum" in result.stderr
+
+
+def test_collapsed_time_step_names_the_cell(tmp_path):
+    """A run whose dt collapses fails (exit 1) and says where the limiting cell is."""
+    out = tmp_path / "collapse"
+    # dt_max far below 1e-12 t_end forces the collapse on the first step.
+    result = spsim("run", CONFIGS / "sod.toml", *SMALL_SOD, "--set", "run.dt_max=1e-20",
+                   "--out", out, "--quiet")  # fmt: skip
+    assert result.returncode == 1
+    assert "time step collapsed" in result.stderr and "set by the cell at x = " in result.stderr
