@@ -10,6 +10,7 @@ excluded by a short warm-up run first.
     python scripts/bench.py                    # 256^2 and 512^2, 50 cycles each
     python scripts/bench.py --cells 960 --cycles 87   # CloverLeaf's own size
     python scripts/bench.py --materials 2      # the block as a second material
+    python scripts/bench.py --method sp        # split particles, 4 per cell in every material
 
 With two materials the block is its own material (same EOS), so its edge is
 a moving interface of mixed cells remapped by PLIC.
@@ -26,15 +27,21 @@ from spsim.deck import Deck  # noqa: E402
 from spsim.run import history_row, prepare  # noqa: E402
 
 
-def clover_deck(cells: int, materials: int) -> Deck:
+def clover_deck(cells: int, materials: int, method: str) -> Deck:
     gas = {"kind": "ideal_gas", "gamma": 1.4}
     names = ["gas", "block"][:materials]
+    particles = None if method == "egak" else {"per_cell": 4}
     block = {"kind": "box", "x": [0.0, 5.0], "y": [0.0, 2.0]}
     return Deck.model_validate(
         {
-            "run": {"title": "CloverLeaf benchmark", "t_end": 0.5, "dt_initial": 0.04},
+            "run": {
+                "title": "CloverLeaf benchmark",
+                "t_end": 0.5,
+                "dt_initial": 0.04,
+                "method": method,
+            },  # fmt: skip
             "mesh": {"x": [0.0, 10.0], "y": [0.0, 10.0], "cells": [cells, cells]},
-            "material": [{"name": name, "eos": gas} for name in names],
+            "material": [{"name": n, "eos": gas, "particles": particles} for n in names],
             "region": [
                 {"material": "gas", "shape": {"kind": "everywhere"}, "rho": 0.2, "e": 1.0},
                 {"material": names[-1], "shape": block, "rho": 1.0, "e": 2.5},
@@ -43,15 +50,19 @@ def clover_deck(cells: int, materials: int) -> Deck:
     )
 
 
-def measure(cells: int, cycles: int, materials: int) -> tuple[float, dict]:
-    """Cell-updates per second over ``cycles`` cycles on a cells x cells grid."""
-    sim = prepare(clover_deck(cells, materials), Path("bench"))
+def measure(cells: int, cycles: int, materials: int, method: str) -> tuple[float, float, dict]:
+    """Cell-updates and particle-updates per second over ``cycles`` cycles on a
+    cells x cells grid (particle-updates: particles alive each cycle, summed)."""
+    sim = prepare(clover_deck(cells, materials, method), Path("bench"))
+    store = getattr(sim.solver, "store", None)
+    particle_updates = 0
     started = time.perf_counter()
     for _ in range(cycles):
+        particle_updates += len(store) if store is not None else 0
         sim.solver.step(float("inf"))
         sim.state.time += sim.state.dt
     wall = time.perf_counter() - started
-    return cells * cells * cycles / wall, history_row(sim)
+    return cells * cells * cycles / wall, particle_updates / wall, history_row(sim)
 
 
 def main() -> None:
@@ -59,13 +70,15 @@ def main() -> None:
     parser.add_argument("--cells", type=int, nargs="+", default=[256, 512])
     parser.add_argument("--cycles", type=int, default=50)
     parser.add_argument("--materials", type=int, choices=(1, 2), default=1)
+    parser.add_argument("--method", choices=("egak", "pic", "sp"), default="egak")
     args = parser.parse_args()
-    measure(16, 3, args.materials)  # compile (or load the numba cache) outside the timing
+    measure(16, 3, args.materials, args.method)  # compile / load the numba cache first
     for cells in args.cells:
-        rate, row = measure(cells, args.cycles, args.materials)
+        rate, particle_rate, row = measure(cells, args.cycles, args.materials, args.method)
+        particles = f", {particle_rate / 1e6:.2f} M particle-updates/s" if particle_rate else ""
         print(
-            f"{args.materials} material(s), grid {cells}x{cells}: {args.cycles} cycles, "
-            f"{rate / 1e6:.2f} M cell-updates/s "
+            f"{args.method}, {args.materials} material(s), grid {cells}x{cells}: "
+            f"{args.cycles} cycles, {rate / 1e6:.2f} M cell-updates/s{particles} "
             f"(t = {row['time']:.4f}, kinetic energy {row['kinetic_energy']:.4f})"
         )
 
