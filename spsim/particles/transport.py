@@ -4,20 +4,22 @@ off, the classical PIC transport it is compared with.
 
 A particle crosses a face when its coordinate along the sweep lies beyond the
 face of its logical cell on the side the face's flux leaves through; it then
-changes logical cell (its true position stays, section 5.2).  Per face, with
-grid volume flux dV and crossing volume S (eq. 11):
+changes logical cell (its true position stays, section 5.2).  Per face, the grid's volume flux dV is shared as the standard (PLIC)
+scheme shares it: the particle-free materials of the donor give their PLIC
+parts of the swept strip (section 6), and the particles must give the rest,
+dV_p (all of dV in a cell of particle materials only) -- "the volume of matter
+flowing out of the cell corresponds to the volume calculated according to
+standard schemes" (the paper's abstract).  With crossing volume S (eq. 11):
 
-* S >= dV: every crossing particle splits; the mother moves with
-  V dV / S (eq. 12), a daughter of the rest stays on the face (eq. 13);
-* S < dV: the crossing particles move whole, the particle-free materials of
-  the donor give the rest as far as their PLIC parts of the swept strip go
-  (section 6), and what they do not give is taken from the donor's particles
-  nearest to the face (those of the acceptor's material first when the
-  acceptor is pure, section 5.1), split as needed: a daughter of the missing
-  volume moves onto the face.
+* S >= dV_p: every crossing particle splits; the mother moves with
+  V dV_p / S (eq. 12), a daughter of the rest stays on the face (eq. 13);
+* S < dV_p: the crossing particles move whole, and the rest is taken from the
+  donor's particles nearest to the face (those of the acceptor's material
+  first when the acceptor is pure, section 5.1), split as needed: a daughter
+  of the missing volume moves onto the face.
 
-PIC moves crossing particles whole and lets the particle-free materials fill
-what is missing as far as they can.  A particle leaving the grid is removed;
+PIC moves crossing particles whole, whatever dV_p is, and the particle-free
+materials give their PLIC parts.  A particle leaving the grid is removed;
 material entering from a particle-free donor (an inflow) becomes a new
 particle on the face (section 7, fig. 6b) that the combination step merges.
 Daughters carry the ident of the original mother (section 5.2).
@@ -172,13 +174,21 @@ def _through_face(
 ):  # fmt: skip
     """Volume ``size`` leaves interior donor (d_i, d_j) through face (i, j): sections 5.1, 6."""
     nmat = fraction.shape[0]
+    # What the particle-free materials hold of the swept strip (their PLIC parts): they
+    # give exactly that, and the particles the rest (sections 5.1, 6).
+    free = 0.0
+    for m in range(nmat):
+        if not carried[m]:
+            free += abs(mat_volume_flux[m, i, j])
+            given[m] += abs(mat_volume_flux[m, i, j])
+    target = max(size - free, 0.0)
     crossing = 0.0
     for p in range(start, stop):
         if not moved[p] and _beyond(p, di, x, y, face, sign):
             crossing += volume[p]
-    if split and crossing >= size:
+    if split and crossing >= target:
         # delta V <= 0: every crossing particle splits (eqs. 12, 13).
-        ratio = size / crossing
+        ratio = target / crossing if crossing > 0.0 else 0.0
         for p in range(start, stop):
             if moved[p] or not _beyond(p, di, x, y, face, sign):
                 continue
@@ -192,25 +202,15 @@ def _through_face(
                 )  # fmt: skip
                 moved[n - 1] = True
                 volume[p] -= stay
-            _move(p, a_i, a_j, acceptor_inside, material, cell_i, cell_j, density, energy,
-                  volume, moved, given, mass_flux, energy_flux)  # fmt: skip
+            if volume[p] > 0.0:
+                _move(p, a_i, a_j, acceptor_inside, material, cell_i, cell_j, density, energy,
+                      volume, moved, given, mass_flux, energy_flux)  # fmt: skip
         return n, next_ident
     for p in range(start, stop):
         if not moved[p] and _beyond(p, di, x, y, face, sign):
             _move(p, a_i, a_j, acceptor_inside, material, cell_i, cell_j, density, energy,
                   volume, moved, given, mass_flux, energy_flux)  # fmt: skip
-    # Particle-free materials give what is missing, as far as their own (PLIC) parts of
-    # the swept strip go (section 6): a free material away from the face gives nothing.
-    missing = size - crossing
-    shares = 0.0
-    for m in range(nmat):
-        if not carried[m]:
-            shares += abs(mat_volume_flux[m, i, j])
-    free_total = min(max(missing, 0.0), shares)
-    for m in range(nmat):
-        if not carried[m] and free_total > 0.0:
-            given[m] += free_total * abs(mat_volume_flux[m, i, j]) / shares
-    missing -= free_total
+    missing = target - crossing
     if not split:
         return n, next_ident
     # delta V > 0: the particles nearest the face make up the rest, those of the
