@@ -4,8 +4,10 @@ off, the classical PIC transport it is compared with.
 
 A particle crosses a face when its coordinate along the sweep lies beyond the
 face of its logical cell on the side the face's flux leaves through; it then
-changes logical cell (its true position stays, section 5.2).  Per face, the grid's volume flux dV is shared as the standard (PLIC)
-scheme shares it: the particle-free materials of the donor give their PLIC
+changes logical cell (its true position stays, section 5.2).
+
+Per face, the grid's volume flux dV is shared as the standard (PLIC) scheme
+shares it: the particle-free materials of the donor give their PLIC
 parts of the swept strip (section 6), and the particles must give the rest,
 dV_p (all of dV in a cell of particle materials only) -- "the volume of matter
 flowing out of the cell corresponds to the volume calculated according to
