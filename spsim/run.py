@@ -18,6 +18,7 @@ from spsim.eos import eos_from_deck
 from spsim.hydro.boundary import Boundaries
 from spsim.io.fields import FieldWriter
 from spsim.io.history import HistoryWriter
+from spsim.io.particles import ParticleWriter
 from spsim.io.runinfo import write_run_json
 from spsim.mesh import GHOSTS, Mesh, build_mesh
 from spsim.methods import GridHydro, ParticleHydro, StepFailure
@@ -77,9 +78,15 @@ def prepare(deck: Deck, deck_path: Path) -> Simulation:
     return Simulation(deck=deck, deck_path=deck_path, mesh=mesh, solver=solver)
 
 
+def carries_particles(deck: Deck) -> bool:
+    """Whether the deck's method moves matter with particles (pic, sp)."""
+    return deck.run.method != "egak"
+
+
 def history_columns(deck: Deck) -> list[str]:
-    """Columns of history.csv: totals, then each material's, then the deck's diagnostics."""
-    columns = list(HISTORY_COLUMNS)
+    """Columns of history.csv: totals, the particle count (pic, sp), each material's
+    totals, then the deck's diagnostics."""
+    columns = list(HISTORY_COLUMNS) + (["particles"] if carries_particles(deck) else [])
     for material in deck.material:
         columns += [f"mass_{material.name}", f"internal_energy_{material.name}"]
     return columns + [d.name for d in deck.diagnostic]
@@ -97,6 +104,8 @@ def history_row(sim: Simulation) -> dict[str, float]:
         "momentum_x": px, "momentum_y": py, "internal_energy": internal,
         "kinetic_energy": kinetic, "total_energy": internal + kinetic,
     }  # fmt: skip
+    if carries_particles(deck):
+        row["particles"] = len(sim.solver.store)
     for k, material in enumerate(deck.material):
         row[f"mass_{material.name}"] = per_material[k, 0]
         row[f"internal_energy_{material.name}"] = per_material[k, 1]
@@ -119,7 +128,27 @@ def diagnostic_value(kind: str, mass_and_energy, volume: float) -> float:
     return volume
 
 
-def snapshot(sim: Simulation, writer: FieldWriter) -> None:
+class Snapshots:
+    """The run's snapshot files: fields.xdmf/h5, and particles.xdmf/h5 for pic and sp
+    (unless ``output.particles`` is false)."""
+
+    def __init__(self, sim: Simulation, out_dir: Path):
+        self.fields = FieldWriter(out_dir, sim.mesh.x_nodes, sim.mesh.y_nodes)
+        wanted = carries_particles(sim.deck) and sim.deck.output.particles
+        self.particles = ParticleWriter(out_dir) if wanted else None
+
+    def write(self, sim: Simulation) -> None:
+        write_fields(sim, self.fields)
+        if self.particles is not None:
+            self.particles.write(sim.state.time, sim.state.cycle, sim.solver.store)
+
+    def close(self) -> None:
+        self.fields.close()
+        if self.particles is not None:
+            self.particles.close()
+
+
+def write_fields(sim: Simulation, writer: FieldWriter) -> None:
     """Write the current grid state."""
     s, cells, nodes = sim.state, sim.mesh.interior, sim.mesh.nodes
     cell_fields = {
@@ -210,7 +239,8 @@ def run_in_memory(deck: Deck, deck_path: Path, cycles: int | None = None) -> Sim
 
 
 def execute(sim: Simulation, out_dir: Path, progress: str = "auto") -> dict:
-    """Run to t_end writing fields.xdmf/h5, history.csv and run.json into ``out_dir``.
+    """Run to t_end writing fields.xdmf/h5 (and particles.xdmf/h5), history.csv and
+    run.json into ``out_dir``.
 
     A failed run keeps what it wrote, adds a last snapshot of the state it
     failed in, records the failure in run.json and raises ``SimulationError``.
@@ -225,7 +255,7 @@ def execute(sim: Simulation, out_dir: Path, progress: str = "auto") -> dict:
         "status": "running",
     }
     write_run_json(out_dir / "run.json", info)
-    fields = FieldWriter(out_dir, sim.mesh.x_nodes, sim.mesh.y_nodes)
+    snapshots = Snapshots(sim, out_dir)
     history = HistoryWriter(out_dir / "history.csv", history_columns(deck))
     schedule = OutputSchedule(deck.output, t_end)
     reporter = RunProgress(progress, t_end, deck.output.progress_every)
@@ -233,7 +263,7 @@ def execute(sim: Simulation, out_dir: Path, progress: str = "auto") -> dict:
     status, message = "interrupted", "interrupted"
     diagnostics = DiagnosticSummary(deck.diagnostic)
     try:
-        snapshot(sim, fields)
+        snapshots.write(sim)
         row = history_row(sim)
         history.append(row)
         diagnostics.add(row)
@@ -245,7 +275,7 @@ def execute(sim: Simulation, out_dir: Path, progress: str = "auto") -> dict:
             history.append(row)
             diagnostics.add(row)
             if snapshot_due:
-                snapshot(sim, fields)
+                snapshots.write(sim)
                 last_snapshot = state.time
             reporter.update(state.time, state.cycle, dt)
         status, message = "ok", ""
@@ -253,10 +283,10 @@ def execute(sim: Simulation, out_dir: Path, progress: str = "auto") -> dict:
         reason = str(failure) if isinstance(failure, StepFailure) else repr(failure)
         status, message = "failed", f"cycle {state.cycle}, t = {state.time:.6g}: {reason}"
         if state.time > last_snapshot:
-            snapshot(sim, fields)
+            snapshots.write(sim)
     finally:
         reporter.close()
-        fields.close()
+        snapshots.close()
         history.close()
         wall = time.perf_counter() - started
         cells = sim.mesh.nx * sim.mesh.ny

@@ -54,3 +54,26 @@ def test_particles_match_their_cells_every_cycle(method, deck, overrides):
         assert len(sim.solver.store) <= cells * 16  # max_per_cell bounds the count
     if "mass_cross" in start:  # test 1 keeps the cross inside the box
         assert history_row(sim)["mass_cross"] == pytest.approx(start["mass_cross"], rel=1e-12)
+
+
+def test_particle_runs_write_particle_dumps(tmp_path):
+    """execute() of a particle deck writes particles.xdmf/h5 and a particle count column
+    (through the Python API: the CLI refuses pic / sp until they are verified)."""
+    import csv
+
+    import h5py
+
+    from spsim.run import execute
+
+    overrides = ["mesh.cells=[20,20]", "run.t_end=1.0", "output.every=0.5", "run.method=sp"]
+    deck = load(CONFIGS / "paper/test1_cruciform.toml", overrides)
+    sim = prepare(deck, CONFIGS / "deck.toml")
+    execute(sim, tmp_path, "quiet")
+    with open(tmp_path / "history.csv") as f:
+        counts = [int(row["particles"]) for row in csv.DictReader(f)]
+    assert counts[-1] == len(sim.solver.store) and counts[0] > 0
+    with h5py.File(tmp_path / "particles.h5") as h5:
+        steps = sorted(name for name in h5 if name.startswith("step_"))
+        assert [h5[s].attrs["time"] for s in steps] == pytest.approx([0.0, 0.5, 1.0])
+        assert h5[steps[-1]].attrs["count"] == counts[-1]
+    assert (tmp_path / "particles.xdmf").exists()
