@@ -124,7 +124,8 @@ class ParticleStore:
         if keep.shape != (self._n,):
             raise ValueError(f"keep mask has shape {keep.shape}, expected ({self._n},)")
         new_index = np.where(keep, np.cumsum(keep) - 1, -1)
-        self._permute(np.flatnonzero(keep))
+        if not keep.all():
+            self._permute(np.flatnonzero(keep))
         return new_index
 
     def remove(self, mask: np.ndarray) -> np.ndarray:
@@ -134,8 +135,16 @@ class ParticleStore:
     def sort_by_cell(self) -> np.ndarray:
         """Sort stably by (cell_i, cell_j, ident); returns the permutation
         (new position k holds the particle that was at ``perm[k]``)."""
-        perm = np.lexsort((self.ident, self.cell_j, self.cell_i))
-        self._permute(perm)
+        # One integer key and a stable sort: particles are mostly still in order
+        # from the last sort, which the stable (run-merging) sort exploits.
+        if self._n == 0:
+            return np.zeros(0, dtype=np.int64)
+        span_j = int(self.cell_j.max()) - int(self.cell_j.min()) + 1
+        span_ident = int(self.ident.max()) - int(self.ident.min()) + 1
+        cell = self.cell_i.astype(np.int64) * span_j + (self.cell_j - self.cell_j.min())
+        perm = np.argsort(cell * span_ident + (self.ident - self.ident.min()), kind="stable")
+        if np.any(perm != np.arange(perm.size)):
+            self._permute(perm)
         return perm
 
     def cell_offsets(self, ni: int, nj: int) -> np.ndarray:
