@@ -273,7 +273,6 @@ class ParticleHydro(GridHydro):
         m, s, w, store = self.mesh, self.state, self.work, self.store
         if mat_volume_flux is not w.mat_volume_flux:  # one material: no PLIC split was made
             w.mat_volume_flux[0] = volume_flux
-            w.pure_material[...] = 0
         offsets = self._offsets()
         n = len(store)
         faces = (m.nx + 1) * (m.ny + 1)
@@ -282,10 +281,10 @@ class ParticleHydro(GridHydro):
             self.moved = np.zeros(store.capacity, dtype=np.bool_)
         w.particle_face[...] = False
         n, next_ident = transport_sweep(
-            di, dj, self.split, GHOSTS, m.nx, m.ny, m.x_all, m.y_all, w.pre_vol, volume_flux,
-            s.fraction, self.carried, w.pure_material, s.mat_density1, s.mat_energy1,
-            offsets, m.shape[1], a["x"], a["y"], a["u"], a["v"], a["material"], a["cell_i"],
-            a["cell_j"], a["density"], a["energy"], a["volume"], a["mother"], a["daughter"],
+            di, dj, self.split, GHOSTS, m.nx, m.ny, m.x_all, m.y_all, volume_flux, self.carried,
+            s.mat_density1, s.mat_energy1, offsets, m.shape[1], a["x"], a["y"], a["u"], a["v"],
+            a["material"], a["cell_i"], a["cell_j"], a["density"], a["energy"], a["volume"],
+            a["mother"], a["daughter"],
             a["ident"], a["x0"], a["y0"], a["peak_pressure"], self.moved, n, store.next_ident,
             w.mat_volume_flux, w.particle_mass_flux, w.particle_energy_flux, w.particle_face,
         )  # fmt: skip

@@ -1,10 +1,11 @@
 """Particle pipelines (sp, pic): the paper's invariants, checked every cycle.
 
 Per cell and carried material, the particles' volume, mass and energy equal
-the material's (eqs. 8, 16); each material's mass is conserved (inflow and
-outflow aside).  The methods themselves are still being verified against the
-paper's tests (the CLI refuses them until then); these are the conservation
-laws their bookkeeping must keep.
+the material's (eqs. 8, 16), under sp the materials fill every cell, and each
+material's mass is conserved (inflow and outflow aside); on test 1, test 2
+(inflow) and test 4 (three materials, vacuum, rz).  The methods themselves
+are still being verified against the paper's tests (the CLI refuses them
+until then); these are the conservation laws their bookkeeping must keep.
 """
 
 import numpy as np
@@ -41,6 +42,7 @@ def particle_invariants(sim):
     [
         ("paper/test1_cruciform.toml", ["mesh.cells=[30,30]", "run.t_end=2.0"]),
         ("paper/test2_steady_shock.toml", ["mesh.cells=[50,2]", "mesh.y=[0.0,2.0]"]),
+        ("paper/test4_converging_shell.toml", ["mesh.cells=[22,22]", "run.t_end=0.2"]),
     ],
 )
 def test_particles_match_their_cells_every_cycle(method, deck, overrides):
@@ -50,6 +52,11 @@ def test_particles_match_their_cells_every_cycle(method, deck, overrides):
     start = history_row(sim)
     for _ in time_steps(sim, OutputSchedule(deck.output, deck.run.t_end)):
         assert particle_invariants(sim) < 1e-12
+        # Split pieces carry exactly the flux, so the materials fill every cell; whole
+        # particles (pic) can leave a cell empty, the classical method's defect.
+        if method == "sp":
+            fractions = sim.state.fraction[(slice(None), *sim.mesh.interior)]
+            assert np.abs(fractions.sum(axis=0) - 1.0).max() < 1e-9
         cells = sim.mesh.shape[0] * sim.mesh.shape[1]
         assert len(sim.solver.store) <= cells * 16  # max_per_cell bounds the count
     if "mass_cross" in start:  # test 1 keeps the cross inside the box

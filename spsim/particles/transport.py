@@ -52,6 +52,20 @@ def _append_daughter(p, n, next_ident, volume_new, at_x, at_y, ci, cj, x, y, u, 
 
 
 @numba.njit(cache=True)
+def _swap(a, b, x, y, u, v, material, cell_i, cell_j, density, energy, volume, mother,
+          daughter, ident, x0, y0, peak_pressure):  # fmt: skip
+    """Exchange the stored data of particles a and b."""
+    for field in (x, y, u, v, density, energy, volume, x0, y0, peak_pressure):
+        field[a], field[b] = field[b], field[a]
+    material[a], material[b] = material[b], material[a]
+    cell_i[a], cell_i[b] = cell_i[b], cell_i[a]
+    cell_j[a], cell_j[b] = cell_j[b], cell_j[a]
+    mother[a], mother[b] = mother[b], mother[a]
+    daughter[a], daughter[b] = daughter[b], daughter[a]
+    ident[a], ident[b] = ident[b], ident[a]
+
+
+@numba.njit(cache=True)
 def _move(p, a_i, a_j, inside, material, cell_i, cell_j, density, energy, volume, moved,
           given, mass_flux, energy_flux):  # fmt: skip
     """Particle p crosses into cell (a_i, a_j) (or leaves the grid); tally what it carries."""
@@ -85,8 +99,8 @@ def _beyond(p, di, x, y, face, sign):
 
 @numba.njit(cache=True)
 def transport_sweep(
-    di, dj, split, g, nx, ny, x_all, y_all, pre_vol, volume_flux, fraction, carried,
-    pure_material, mat_density, mat_energy, offsets, nj,
+    di, dj, split, g, nx, ny, x_all, y_all, volume_flux, carried, mat_density, mat_energy,
+    offsets, nj,
     x, y, u, v, material, cell_i, cell_j, density, energy, volume, mother, daughter, ident,
     x0, y0, peak_pressure, moved, n, next_ident,
     mat_volume_flux, particle_mass_flux, particle_energy_flux, particle_face,
@@ -102,7 +116,7 @@ def transport_sweep(
     room for one new particle per particle and per face after ``n``.
     Returns the new ``n`` and ``next_ident``.
     """
-    nmat = fraction.shape[0]
+    nmat = mat_volume_flux.shape[0]
     for p in range(n):
         moved[p] = False
     given = np.zeros(nmat)
@@ -154,10 +168,9 @@ def transport_sweep(
                 n, next_ident = _through_face(
                     abs(flux), di, dj, split, face, sign, d_i, d_j, a_i, a_j, acceptor_inside,
                     i, j, offsets[d_i * nj + d_j], offsets[d_i * nj + d_j + 1], x_all, y_all,
-                    pre_vol,
-                    fraction, carried, pure_material, mat_volume_flux, x, y, u, v, material,
-                    cell_i, cell_j, density, energy, volume, mother, daughter, ident,
-                    x0, y0, peak_pressure, moved, n, next_ident, given, mass_flux, energy_flux,
+                    carried, mat_volume_flux, x, y, u, v, material, cell_i, cell_j, density,
+                    energy, volume, mother, daughter, ident, x0, y0, peak_pressure, moved,
+                    n, next_ident, given, mass_flux, energy_flux,
                 )  # fmt: skip
             for m in range(nmat):
                 mat_volume_flux[m, i, j] = sign * given[m]
@@ -169,32 +182,57 @@ def transport_sweep(
 @numba.njit(cache=True)
 def _through_face(
     size, di, dj, split, face, sign, d_i, d_j, a_i, a_j, acceptor_inside, i, j, start, stop,
-    x_all, y_all,
-    pre_vol, fraction, carried, pure_material, mat_volume_flux, x, y, u, v, material,
-    cell_i, cell_j, density, energy, volume, mother, daughter, ident, x0, y0, peak_pressure,
-    moved, n, next_ident, given, mass_flux, energy_flux,
+    x_all, y_all, carried, mat_volume_flux, x, y, u, v, material, cell_i, cell_j, density,
+    energy, volume, mother, daughter, ident, x0, y0, peak_pressure, moved, n, next_ident,
+    given, mass_flux, energy_flux,
 ):  # fmt: skip
-    """Volume ``size`` leaves interior donor (d_i, d_j) through face (i, j): sections 5.1, 6."""
-    nmat = fraction.shape[0]
-    # What the particle-free materials hold of the swept strip (their PLIC parts): they
-    # give exactly that, and the particles the rest (sections 5.1, 6).
-    free = 0.0
+    """Volume ``size`` leaves interior donor (d_i, d_j) through face (i, j): sections 5.1, 6.
+
+    Every material gives its part of the flux as the standard (PLIC) scheme shares it
+    (``mat_volume_flux``): particle-free materials directly, particle materials through
+    their particles.  PIC moves the crossing particles whole instead.
+    """
+    nmat = mat_volume_flux.shape[0]
     for m in range(nmat):
         if not carried[m]:
-            free += abs(mat_volume_flux[m, i, j])
             given[m] += abs(mat_volume_flux[m, i, j])
-    target = max(size - free, 0.0)
+    if not split:
+        for p in range(start, stop):
+            if not moved[p] and _beyond(p, di, x, y, face, sign):
+                _move(p, a_i, a_j, acceptor_inside, material, cell_i, cell_j, density, energy,
+                      volume, moved, given, mass_flux, energy_flux)  # fmt: skip
+        return n, next_ident
+    for m in range(nmat):
+        target = abs(mat_volume_flux[m, i, j])
+        if carried[m] and target > 0.0:
+            n, next_ident = _material_gives(
+                m, target, di, face, sign, d_i, d_j, a_i, a_j, acceptor_inside, start, stop,
+                x_all, y_all, x, y, u, v, material, cell_i, cell_j, density, energy, volume,
+                mother, daughter, ident, x0, y0, peak_pressure, moved, n, next_ident,
+                given, mass_flux, energy_flux,
+            )  # fmt: skip
+    return n, next_ident
+
+
+@numba.njit(cache=True)
+def _material_gives(
+    m, target, di, face, sign, d_i, d_j, a_i, a_j, acceptor_inside, start, stop, x_all, y_all,
+    x, y, u, v, material, cell_i, cell_j, density, energy, volume, mother, daughter, ident,
+    x0, y0, peak_pressure, moved, n, next_ident, given, mass_flux, energy_flux,
+):  # fmt: skip
+    """The particles of material m in the donor give volume ``target`` through the face."""
     crossing = 0.0
     for p in range(start, stop):
-        if not moved[p] and _beyond(p, di, x, y, face, sign):
+        if material[p] == m and not moved[p] and _beyond(p, di, x, y, face, sign):
             crossing += volume[p]
-    if split and crossing >= target:
+    if crossing >= target:
         # delta V <= 0: every crossing particle splits (eqs. 12, 13).
-        ratio = target / crossing if crossing > 0.0 else 0.0
+        ratio = target / crossing
         for p in range(start, stop):
-            if moved[p] or not _beyond(p, di, x, y, face, sign):
+            if material[p] != m or moved[p] or not _beyond(p, di, x, y, face, sign):
                 continue
             stay = volume[p] * (1.0 - ratio)
+            mover = p
             if stay > 0.0:
                 at_x, at_y = _face_centre(di, face, x_all, y_all, d_i, d_j)
                 n, next_ident = _append_daughter(
@@ -202,38 +240,33 @@ def _through_face(
                     cell_i, cell_j, density, energy, volume, mother, daughter, ident,
                     x0, y0, peak_pressure,
                 )  # fmt: skip
-                moved[n - 1] = True
                 volume[p] -= stay
-            if volume[p] > 0.0:
-                _move(p, a_i, a_j, acceptor_inside, material, cell_i, cell_j, density, energy,
-                      volume, moved, given, mass_flux, energy_flux)  # fmt: skip
+                # The daughter takes the mother's slot, so she stays among the donor's
+                # particles (its other face may need her); the mother moves from the new slot.
+                mover = n - 1
+                _swap(p, mover, x, y, u, v, material, cell_i, cell_j, density, energy, volume,
+                      mother, daughter, ident, x0, y0, peak_pressure)  # fmt: skip
+                moved[p] = False  # on the face, not beyond it: free for the other face
+            _move(mover, a_i, a_j, acceptor_inside, material, cell_i, cell_j, density, energy,
+                  volume, moved, given, mass_flux, energy_flux)  # fmt: skip
         return n, next_ident
     for p in range(start, stop):
-        if not moved[p] and _beyond(p, di, x, y, face, sign):
+        if material[p] == m and not moved[p] and _beyond(p, di, x, y, face, sign):
             _move(p, a_i, a_j, acceptor_inside, material, cell_i, cell_j, density, energy,
                   volume, moved, given, mass_flux, energy_flux)  # fmt: skip
+    # delta V > 0: the particles nearest the face make up the rest (section 5.1).
     missing = target - crossing
-    if not split:
-        return n, next_ident
-    # delta V > 0: the particles nearest the face make up the rest, those of the
-    # acceptor's material first when the acceptor is pure (section 5.1).
-    preferred = pure_material[a_i, a_j] if acceptor_inside else -1
     while missing > 0.0:
         best = -1
         best_distance = 0.0
-        best_preferred = False
         for p in range(start, stop):
-            if moved[p]:
+            if material[p] != m or moved[p]:
                 continue
             distance = abs((x[p] if di == 1 else y[p]) - face)
-            is_preferred = material[p] == preferred
-            better = (is_preferred and not best_preferred) or (
-                is_preferred == best_preferred and distance < best_distance
-            )
-            if best < 0 or better:
-                best, best_distance, best_preferred = p, distance, is_preferred
+            if best < 0 or distance < best_distance:
+                best, best_distance = p, distance
         if best < 0:
-            break  # the donor has no particle left: its volume cannot be made up
+            break  # the donor has no particle of m left: its volume cannot be made up
         at_x, at_y = _face_centre(di, face, x_all, y_all, d_i, d_j)
         if volume[best] <= missing:
             missing -= volume[best]
