@@ -1,0 +1,97 @@
+#!/usr/bin/env python
+"""The paper's tests under egak, sp and pic, the figures issue 4 asks for.
+
+    python scripts/particles_paper.py                 # tests 1-4 (a few minutes)
+    python scripts/particles_paper.py test1 test4     # some of them
+
+Test 1: L1 of the cross's fraction against the exact translation, mixed
+cells, density bounds. Test 2: shock position, plateau std and overshoot.
+Test 3: Sedov front and the symmetry spread in radius shells. Test 4: the
+largest mean gas density and its time, particle counts.
+(`spsim run` still refuses sp and pic; this runs them through the Python API.)
+"""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from spsim.compare.exact.sedov import shock_radius
+from spsim.compare.metrics import crossing_position
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "tests"))
+sys.path.insert(0, str(ROOT / "scripts"))
+from test_multimaterial import cross_fraction  # noqa: E402
+from verify_multimaterial import blast_front, run  # noqa: E402
+
+
+def simulate(deck: str, overrides):
+    path = ROOT / "configs" / "paper" / deck
+    return run(path, overrides)
+
+
+def test1() -> None:
+    for method in METHODS:
+        sim, _ = simulate("test1_cruciform.toml", [f"run.method={method}"])
+        m = sim.mesh
+        beta = sim.state.fraction[1][m.interior]
+        rho = sim.state.density0[m.interior]
+        exact = cross_fraction(m.x_nodes, m.y_nodes, sim.state.time)
+        error = np.abs(beta - exact).sum() * m.dx * m.dy
+        mixed = np.count_nonzero((beta > 1e-9) & (beta < 1 - 1e-9))
+        print(f"test 1 {method:4s}: L1 {error:.4f}, mixed cells {mixed} (exact "
+              f"{np.count_nonzero((exact > 0) & (exact < 1))}), density in "
+              f"[{rho.min():.6g}, {rho.max():.6g}], particles {count(sim)}")  # fmt: skip
+
+
+def test2() -> None:
+    for method in METHODS:
+        sim, _ = simulate("test2_steady_shock.toml", [f"run.method={method}"])
+        rho = sim.state.density0[sim.mesh.interior]
+        x = 0.5 * (sim.mesh.x_nodes[1:] + sim.mesh.x_nodes[:-1])
+        plateau = rho[(x >= 24.0) & (x <= 38.0)]
+        try:
+            shock = f"{crossing_position(x, rho.mean(axis=1), 1.5):.3f}"
+        except ValueError:
+            shock = "none"
+        print(f"test 2 {method:4s}: shock at x = {shock} (exact 40), plateau std "
+              f"{plateau.std():.2e}, overshoot {100 * (rho.max() / 2 - 1):.1f} %, "
+              f"density in [{rho.min():.4g}, {rho.max():.4g}], particles {count(sim)}")  # fmt: skip
+
+
+def test3() -> None:
+    exact = shock_radius(4.0 / 3.0 * np.pi * 0.1**3, 1.0, 100.0, 1.4, 3)
+    for method in METHODS:
+        sim, _ = simulate("test3_point_explosion.toml", [f"run.method={method}"])
+        front, stats, centres, rho = blast_front(sim)
+        behind = (stats[:, 0] > 0) & (centres > 0.3 * exact) & (centres < 0.85 * exact)
+        spread = stats[behind, 3] - stats[behind, 2]
+        print(f"test 3 {method:4s}: front {front:.3f} (Sedov {exact:.3f}), peak density "
+              f"{rho.max():.3f}, shells of dx/2 in [0.3 R, 0.85 R]: max (max - min) "
+              f"{spread.max():.3f}, max std {np.nanmax(stats[behind, 4]):.3f}")  # fmt: skip
+
+
+def test4() -> None:
+    for method in ("egak", "sp"):
+        sim, rows = simulate("test4_converging_shell.toml", [f"run.method={method}"])
+        mean = np.array([r["gas_mean_density"] for r in rows])
+        times = np.array([r["time"] for r in rows])
+        k = int(np.argmax(mean))
+        counts = [r.get("particles", 0) for r in rows]
+        print(f"test 4 {method:4s}: largest mean gas density {mean[k]:.3f} at t = "
+              f"{times[k]:.4f}; particles {counts[0]} -> {counts[k]} at the peak -> "
+              f"{counts[-1]}")  # fmt: skip
+
+
+def count(sim) -> int:
+    store = getattr(sim.solver, "store", None)
+    return len(store) if store is not None else 0
+
+
+METHODS = ("egak", "sp", "pic")
+SECTIONS = {"test1": test1, "test2": test2, "test3": test3, "test4": test4}
+
+if __name__ == "__main__":
+    for section in sys.argv[1:] or SECTIONS:
+        SECTIONS[section]()
