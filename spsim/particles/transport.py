@@ -35,15 +35,17 @@ REMOVED = -1  # ``cell_i`` of a particle that left the grid
 
 
 @numba.njit(cache=True)
-def _append_daughter(p, n, next_ident, volume_new, at_x, at_y, ci, cj, x, y, u, v, material,
-                     cell_i, cell_j, density, energy, volume, mother, daughter, ident,
-                     x0, y0, peak_pressure):  # fmt: skip
-    """Append a daughter of particle p: its state, ``volume_new``, at (at_x, at_y) in cell
-    (ci, cj); it remembers the original mother (section 5.2).  Returns n, next_ident."""
+def _split_off(p, n, next_ident, piece, at_x, at_y, ci, cj, x, y, u, v, material,
+               cell_i, cell_j, density, energy, volume, mother, daughter, ident,
+               x0, y0, peak_pressure):  # fmt: skip
+    """Split volume ``piece`` off particle p into a new daughter (slot n) at (at_x, at_y)
+    in cell (ci, cj): same state, and she remembers the original mother (section 5.2).
+    Returns n, next_ident."""
+    volume[p] -= piece
     x[n], y[n], u[n], v[n] = at_x, at_y, u[p], v[p]
     material[n] = material[p]
     cell_i[n], cell_j[n] = ci, cj
-    density[n], energy[n], volume[n] = density[p], energy[p], volume_new
+    density[n], energy[n], volume[n] = density[p], energy[p], piece
     mother[n] = mother[p] if daughter[p] and mother[p] >= 0 else ident[p]
     daughter[n] = True
     ident[n] = next_ident
@@ -235,12 +237,11 @@ def _material_gives(
             mover = p
             if stay > 0.0:
                 at_x, at_y = _face_centre(di, face, x_all, y_all, d_i, d_j)
-                n, next_ident = _append_daughter(
+                n, next_ident = _split_off(
                     p, n, next_ident, stay, at_x, at_y, d_i, d_j, x, y, u, v, material,
                     cell_i, cell_j, density, energy, volume, mother, daughter, ident,
                     x0, y0, peak_pressure,
                 )  # fmt: skip
-                volume[p] -= stay
                 # The daughter takes the mother's slot, so she stays among the donor's
                 # particles (its other face may need her); the mother moves from the new slot.
                 mover = n - 1
@@ -274,12 +275,11 @@ def _material_gives(
             _move(best, a_i, a_j, acceptor_inside, material, cell_i, cell_j, density, energy,
                   volume, moved, given, mass_flux, energy_flux)  # fmt: skip
         else:
-            n, next_ident = _append_daughter(
+            n, next_ident = _split_off(
                 best, n, next_ident, missing, at_x, at_y, a_i, a_j, x, y, u, v, material,
                 cell_i, cell_j, density, energy, volume, mother, daughter, ident,
                 x0, y0, peak_pressure,
             )  # fmt: skip
-            volume[best] -= missing
             _move(n - 1, a_i, a_j, acceptor_inside, material, cell_i, cell_j, density, energy,
                   volume, moved, given, mass_flux, energy_flux)  # fmt: skip
             missing = 0.0
