@@ -317,5 +317,4 @@ class ParticleHydro(GridHydro):
         )  # fmt: skip
         if not self.split:
             scale_particle_volumes(p.cell_i, p.cell_j, self.volume_scale, p.density, p.volume)
-        self._fill(("fraction", s.fraction), ("mat_density", s.mat_density1))
-        self._fill(("mat_energy", s.mat_energy1))
+        # The ghosts are filled by update_thermodynamics at the end of the step.
