@@ -8,7 +8,6 @@ Test 1: L1 of the cross's fraction against the exact translation, mixed
 cells, density bounds. Test 2: shock position, plateau std and overshoot.
 Test 3: Sedov front and the symmetry spread in radius shells. Test 4: the
 largest mean gas density and its time, particle counts.
-(`spsim run` still refuses sp and pic; this runs them through the Python API.)
 """
 
 import sys

@@ -134,6 +134,7 @@ def test_overrides_scalars_arrays_strings_and_list_items(tmp_path):
         "run.t_end=2",
         "mesh.cells=[200,4]",
         "run.method=sp",
+        "material[0].particles={ per_cell = 1 }",
         'run.title="Sod, again"',
         "material.0.eos.gamma=1.6",
         "region[1].rho=0.25",
@@ -248,6 +249,7 @@ def test_every_problem_is_reported(tmp_path):
         (["mesh=3"], "mesh = 3: must be a table"),
         (["run.method=spx"], "run.method = \"spx\": must be 'egak', 'pic' or 'sp'"),
         (["output.particles=1"], "output.particles = 1: must be a valid boolean"),
+        (["run.method=pic"], 'run.method = "pic": needs particles: give at least one material'),
         (["material[0].name="], 'material[0].name = "": must have at least 1 character'),
         (
             ['boundary.xmin={ kind = "inflow", material = "air", rho = 1, e = 1 }'],
@@ -271,6 +273,8 @@ def test_vacuum_regions_need_no_density_or_energy(tmp_path):
     text += '[[region]]\nmaterial = "void"\nshape = { kind = "circle", radius = 0.1 }\nrho = 0\n'
     deck = load_deck(write_deck(tmp_path, text))
     assert deck.region[2].rho == 0.0 and deck.region[2].e is None and deck.region[2].p is None
+    (problem,) = problems_of(write_deck(tmp_path, text), ("material[1].particles={}",))
+    assert problem.endswith(": material[1].particles: a vacuum material has no particles")
 
 
 def test_annulus_accepts_shell_alias(tmp_path):
@@ -346,9 +350,10 @@ def test_check_supported(tmp_path):
     )
     two_materials += '[[material]]\nname = "air"\neos = { kind = "ideal_gas", gamma = 1.67 }\n'
     vacuum = SOD + VACUUM
+    interface = 'material[0].particles={band="interface"}'
     cases = [
-        (path, ["run.method=sp"], 'run.method = "sp"'),
-        (path, ["run.method=pic"], 'run.method = "pic"'),
+        (path, ["run.method=sp", interface], 'material[0].particles.band = "interface"'),
+        (path, ["run.method=pic", interface], 'material[0].particles.band = "interface"'),
     ]
     for deck_path, overrides, start in cases:
         (problem,) = check_supported(load_deck(deck_path, overrides))
@@ -358,7 +363,10 @@ def test_check_supported(tmp_path):
     assert check_supported(load_deck(write_deck(tmp_path, two_materials, "two.toml"))) == []
     assert check_supported(load_deck(path, ["mesh.geometry=rz"])) == []
     # Particle options on a material are for pic / sp: an egak run ignores them.
-    assert check_supported(load_deck(path, ["material[0].particles={}"])) == []
+    assert check_supported(load_deck(path, [interface])) == []
+    particles = "material[0].particles={}"
+    for method in ("sp", "pic"):
+        assert check_supported(load_deck(path, [f"run.method={method}", particles])) == []
 
 
 def test_models_accept_python_values():

@@ -3,15 +3,21 @@
 Per cell and carried material, the particles' volume, mass and energy equal
 the material's (eqs. 8, 16), under sp the materials fill every cell, and each
 material's mass is conserved (inflow and outflow aside); on test 1, test 2
-(inflow) and test 4 (three materials, vacuum, rz).  The methods themselves
-are still being verified against the paper's tests (the CLI refuses them
-until then); these are the conservation laws their bookkeeping must keep.
+(inflow) and test 4 (three materials, vacuum, rz).  These are the conservation
+laws the particles' bookkeeping must keep; scripts/particles_paper.py
+measures the methods against the paper's tests.
 """
 
+import csv
+import json
+
+import h5py
 import numpy as np
 import pytest
 from simulate import CONFIGS, load
+from typer.testing import CliRunner
 
+from spsim.cli import app
 from spsim.particles.store import cell_sums
 from spsim.run import OutputSchedule, history_row, prepare, time_steps
 
@@ -63,24 +69,22 @@ def test_particles_match_their_cells_every_cycle(method, deck, overrides):
         assert history_row(sim)["mass_cross"] == pytest.approx(start["mass_cross"], rel=1e-12)
 
 
-def test_particle_runs_write_particle_dumps(tmp_path):
-    """execute() of a particle deck writes particles.xdmf/h5 and a particle count column
-    (through the Python API: the CLI refuses pic / sp until they are verified)."""
-    import csv
-
-    import h5py
-
-    from spsim.run import execute
-
-    overrides = ["mesh.cells=[20,20]", "run.t_end=1.0", "output.every=0.5", "run.method=sp"]
-    deck = load(CONFIGS / "paper/test1_cruciform.toml", overrides)
-    sim = prepare(deck, CONFIGS / "deck.toml")
-    execute(sim, tmp_path, "quiet")
-    with open(tmp_path / "history.csv") as f:
+def test_spsim_run_writes_particle_dumps(tmp_path):
+    """`spsim run` of an sp deck writes particles.xdmf/h5 and a particle count column."""
+    out = tmp_path / "out"
+    args = ["run", str(CONFIGS / "paper/test1_cruciform.toml"), "--out", str(out), "--quiet"]
+    for setting in ("mesh.cells=[20,20]", "run.t_end=1.0", "output.every=0.5", "run.method=sp"):
+        args += ["--set", setting]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    with open(out / "history.csv") as f:
         counts = [int(row["particles"]) for row in csv.DictReader(f)]
-    assert counts[-1] == len(sim.solver.store) and counts[0] > 0
-    with h5py.File(tmp_path / "particles.h5") as h5:
+    with h5py.File(out / "fields.h5") as h5:
+        touched = np.count_nonzero(h5["step_00000/volume_fraction_cross"][()] > 0.0)
+    assert counts[0] == touched  # per_cell = 1: one particle in each cell the cross touches
+    with h5py.File(out / "particles.h5") as h5:
         steps = sorted(name for name in h5 if name.startswith("step_"))
         assert [h5[s].attrs["time"] for s in steps] == pytest.approx([0.0, 0.5, 1.0])
         assert h5[steps[-1]].attrs["count"] == counts[-1]
-    assert (tmp_path / "particles.xdmf").exists()
+    assert (out / "particles.xdmf").exists()
+    assert json.loads((out / "run.json").read_text())["status"] == "ok"

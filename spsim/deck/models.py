@@ -483,6 +483,13 @@ class Deck(_Model):
             if diagnostic.name in taken:
                 problems.append((("diagnostic", i, "name"), "is already a history column"))
             taken.add(diagnostic.name)
+        for i, material in enumerate(self.material):
+            if material.particles is not None and isinstance(material.eos, Vacuum):
+                reason = "a vacuum material has no particles"
+                problems.append((("material", i, "particles"), reason))
+        if self.run.method != "egak" and all(m.particles is None for m in self.material):
+            reason = "needs particles: give at least one material a particles table"
+            problems.append((("run", "method"), reason))
         if (
             self.mesh.geometry == "rz"
             and self.mesh.y[0] == 0.0

@@ -11,8 +11,12 @@ PLANNED = "is not available yet (planned)"
 def check_supported(deck: Deck) -> list[str]:
     """Problems, one per unsupported option, each `key.path = value: ... not available yet`."""
     problems = []
-    if deck.run.method in ("pic", "sp"):
-        # The particle pipelines run (spsim.methods.ParticleHydro, tests/test_particles.py)
-        # but are not yet verified against the paper's tests.
-        problems.append(f'run.method = "{deck.run.method}": the {deck.run.method} method {PLANNED}')
+    if deck.run.method == "egak":
+        return problems  # egak ignores the particle options
+    for k, material in enumerate(deck.material):
+        if material.particles is not None and material.particles.band == "interface":
+            problems.append(
+                f'material[{k}].particles.band = "interface": particles near the interface '
+                f"only (paper section 7) {PLANNED}"
+            )
     return problems
