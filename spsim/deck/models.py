@@ -262,11 +262,12 @@ class Particles(_Model):
         ),
     )
     merge_distance: float = Field(
-        0.05,
+        1.0,
         ge=0,
         description=(
-            "Two particles in a cell closer than this are combined; a fraction of the cell "
-            "size (>= 0)."
+            "Two particles of the material in a cell closer than this are combined, in cell "
+            "sizes (>= 0); the default, one cell, combines nearly all of them after each "
+            "cycle's transport (docs/sp-method.md, section 8, has the measurements)."
         ),
     )
     small_volume: float = Field(
