@@ -14,7 +14,7 @@ import json
 import h5py
 import numpy as np
 import pytest
-from simulate import CONFIGS, load
+from simulate import CONFIGS, load, run
 from typer.testing import CliRunner
 
 from spsim.cli import app
@@ -88,3 +88,19 @@ def test_spsim_run_writes_particle_dumps(tmp_path):
         assert h5[steps[-1]].attrs["count"] == counts[-1]
     assert (out / "particles.xdmf").exists()
     assert json.loads((out / "run.json").read_text())["status"] == "ok"
+
+
+def test_steady_shock_plateau_as_flat_as_egak():
+    """Test 2 (50x2): sp's plateau behind the shock is as flat as egak's (std within a
+    factor 2, overshoot within 0.5 % of egak's), pic's is visibly noisier (issue 4).
+    With merge_distance 0.05 sp's std was 6x egak's and its overshoot 4.7 %."""
+    overrides = ["mesh.cells=[50,2]", "mesh.y=[0.0,2.0]"]
+    plateau = {}
+    for method in ("egak", "sp", "pic"):
+        sim = run(CONFIGS / "paper/test2_steady_shock.toml", [*overrides, f"run.method={method}"])
+        rho = sim.state.density0[sim.mesh.interior]
+        x = 0.5 * (sim.mesh.x_nodes[1:] + sim.mesh.x_nodes[:-1])
+        plateau[method] = (rho[(x >= 24.0) & (x <= 38.0)].std(), rho.max() / 2.0 - 1.0)
+    (egak_std, egak_over), (sp_std, sp_over), (pic_std, _) = plateau.values()
+    assert sp_std < 2.0 * egak_std and sp_over < egak_over + 0.005
+    assert pic_std > 10.0 * sp_std
