@@ -243,8 +243,10 @@ class ParticleHydro(GridHydro):
         self.split = split
         options = [material.particles for material in materials]
         self.carried = np.array([o is not None for o in options], dtype=np.bool_)
-        self.merge_distance = np.array([o.merge_distance if o else 0.0 for o in options])
-        self.small_volume = np.array([o.small_volume if o else 0.0 for o in options])
+        # Combination balances splitting (section 8); PIC splits nothing, so its particles
+        # combine only above max_per_cell (and inflow particles join their neighbours).
+        self.merge_distance = np.array([o.merge_distance if o and split else 0.0 for o in options])
+        self.small_volume = np.array([o.small_volume if o and split else 0.0 for o in options])
         self.max_per_cell = np.array([o.max_per_cell if o else 0 for o in options], np.int64)
         self.store = ParticleStore()
         per_cell = {m: o.per_cell for m, o in enumerate(options) if o is not None}
