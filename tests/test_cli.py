@@ -70,6 +70,7 @@ def test_schema_is_json_with_the_top_level_keys():
     assert result.exit_code == 0
     schema = json.loads(result.stdout)
     expected = {"run", "mesh", "hydro", "boundary", "material", "region", "output", "diagnostic"}
+    expected.add("compare")
     assert set(schema["properties"]) == expected
 
 

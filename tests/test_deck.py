@@ -313,6 +313,7 @@ def test_deck_json_schema_has_the_top_level_keys():
         "region",
         "output",
         "diagnostic",
+        "compare",
     }
     assert set(schema["required"]) == {"run", "mesh", "material", "region"}
     assert schema["additionalProperties"] is False

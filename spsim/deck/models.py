@@ -430,6 +430,172 @@ class Diagnostic(_Model):
     material: str = Field(description="Name of the material (a [[material]] name).")
 
 
+class Translation(_Model):
+    """Exact solution: a material's initial region moved as a whole by a constant velocity
+    (paper test 1); compared on the material's volume fraction."""
+
+    kind: Literal["translation"] = Field("translation", description="Exact solution kind.")
+    material: str = Field(
+        description=(
+            "The material whose volume fraction is compared (a [[material]] name); its one "
+            "region must be a box or polygon painted last (planar geometry)."
+        )
+    )
+    velocity: Vector = Field(description="Velocity [u_x, u_y] of the translation.")
+
+
+class Riemann(_Model):
+    """Exact solution: the Riemann problem of the deck's two states, split by its last
+    half_plane region whose normal is along x (Sod's tube); compared on the density."""
+
+    kind: Literal["riemann"] = Field("riemann", description="Exact solution kind.")
+
+
+class SteadyShock(_Model):
+    """Exact solution: a shock moving at constant speed along +x into still material
+    (paper test 2); compared on the density."""
+
+    kind: Literal["steady_shock"] = Field("steady_shock", description="Exact solution kind.")
+    shock_speed: float = Field(gt=0, description="Shock speed along +x (> 0).")
+    shock_start: float | None = Field(
+        None, description="Shock position at t = 0; absent = the grid's x_min."
+    )
+    density: tuple[float, float] = Field(
+        description="Densities [behind, ahead] of the shock, behind > ahead > 0."
+    )
+    plateau: Interval | None = Field(
+        None,
+        description=(
+            "x range [x0, x1] behind the shock where the flatness of the density is measured "
+            "(its standard deviation and largest deviation from the density behind)."
+        ),
+    )
+
+    def _problems(self) -> list[Problem]:
+        behind, ahead = self.density
+        if not behind > ahead > 0:
+            return [(("density",), "must be [behind, ahead] with behind > ahead > 0")]
+        return []
+
+
+class Sedov(_Model):
+    """Exact solution: Sedov's point blast (spherical in 'rz', cylindrical in 'planar'),
+    compared on the blast front's radius."""
+
+    kind: Literal["sedov"] = Field("sedov", description="Exact solution kind.")
+    energy: float = Field(
+        gt=0,
+        description=(
+            "Blast energy (> 0): of the whole sphere in 'rz', per unit length of the whole "
+            "cylinder in 'planar'."
+        ),
+    )
+    density: float = Field(gt=0, description="Density of the still gas around the blast (> 0).")
+    gamma: float = Field(gt=1, description="Ratio of specific heats of the gas (> 1).")
+    center: Vector = Field((0.0, 0.0), description="Centre [x, y] of the blast.")
+
+
+ExactSolution = Annotated[Translation | Riemann | SteadyShock | Sedov, Field(discriminator="kind")]
+
+
+class Symmetry(_Model):
+    """Spread of a cell field in thin radius shells about a centre (paper fig. 10): for
+    each shell, max - min and the standard deviation of the cells whose centre is in it."""
+
+    center: Vector = Field((0.0, 0.0), description="Centre [x, y] of the shells.")
+    r: Interval = Field(description="Radius range [r0, r1] of the shells measured.")
+    shell_width: float = Field(
+        0.5, gt=0, description="Width of a shell as a fraction of the cell size dx (> 0)."
+    )
+    field: str = Field("density", description="Cell field of fields.h5 to measure.")
+
+
+class ProfilePlot(_Model):
+    """Cell values along a straight line, every method on one axes with the exact solution
+    (paper figs. 8, 11)."""
+
+    start: Vector = Field(description="Start point [x, y] of the line (its distance 0).")
+    end: Vector = Field(description="End point [x, y] of the line.")
+    field: str = Field("density", description="Cell field of fields.h5 to plot.")
+
+    def _problems(self) -> list[Problem]:
+        if self.start == self.end:
+            return [(("end",), "must differ from start")]
+        return []
+
+
+class RadialPlot(_Model):
+    """Every cell's value against its distance from a centre, one panel per method
+    (paper fig. 10)."""
+
+    center: Vector = Field((0.0, 0.0), description="Centre [x, y].")
+    r: Interval | None = Field(None, description="Radius range [r0, r1] shown; absent = all.")
+    field: str = Field("density", description="Cell field of fields.h5 to plot.")
+
+
+class MapPlot(_Model):
+    """A 2D colour map of a cell field, the methods side by side (paper figs. 7, 13)."""
+
+    field: str = Field("density", description="Cell field of fields.h5 to plot.")
+    time: float | None = Field(
+        None, ge=0, description="Show the snapshot nearest this time; absent = the final one."
+    )
+    particles: bool = Field(
+        False, description="Overlay the particles (pic, sp; needs output.particles)."
+    )
+    x: Interval | None = Field(None, description="x range [x0, x1] shown; absent = the grid.")
+    y: Interval | None = Field(None, description="y range [y0, y1] shown; absent = the grid.")
+
+
+class Plots(_Model):
+    """The plots `spsim compare` draws (PNG files beside compare.md); each is optional."""
+
+    profile: ProfilePlot | None = Field(None, description="Profile along a line: profile.png.")
+    radial: RadialPlot | None = Field(None, description="Values against radius: radial.png.")
+    map: MapPlot | None = Field(None, description="2D maps side by side: map.png.")
+    history: list[str] = Field(
+        default_factory=list,
+        description="history.csv columns plotted against time, one panel each: history.png.",
+    )
+
+
+Method = Literal["egak", "pic", "sp"]
+
+
+class Compare(_Model):
+    """What `spsim compare` measures and plots; `spsim run` ignores this table."""
+
+    methods: list[Method] = Field(
+        ["sp", "pic", "egak"],
+        min_length=1,
+        description="Methods compared when --methods is not given.",
+    )
+    exact: ExactSolution | None = Field(
+        None, description="Exact solution to measure the final state against, by its 'kind'."
+    )
+    density_bounds: bool = Field(
+        False,
+        description=(
+            "Report the final density's over- and undershoot of the initial bounds (the "
+            "densities of the regions and inflows)."
+        ),
+    )
+    symmetry: Symmetry | None = Field(None, description="Symmetry spread in radius shells.")
+    history_max: list[str] = Field(
+        default_factory=list,
+        description="history.csv columns whose largest value and its time are reported.",
+    )
+    history_final: list[str] = Field(
+        default_factory=list, description="history.csv columns whose final value is reported."
+    )
+    plot: Plots = Field(default_factory=Plots, description="Plots.")
+
+    def _problems(self) -> list[Problem]:
+        if len(set(self.methods)) != len(self.methods):
+            return [(("methods",), "lists a method twice")]
+        return []
+
+
 class Deck(_Model):
     """A complete spsim input deck."""
 
@@ -446,6 +612,9 @@ class Deck(_Model):
     output: Output = Field(default_factory=Output, description="Output settings.")
     diagnostic: list[Diagnostic] = Field(
         default_factory=list, description="Reductions recorded every cycle ([[diagnostic]] tables)."
+    )
+    compare: Compare | None = Field(
+        None, description="What `spsim compare` measures and plots; ignored by `spsim run`."
     )
 
     def _problems(self) -> list[Problem]:
@@ -496,4 +665,53 @@ class Deck(_Model):
             and self.boundary.ymin.kind != "wall"
         ):
             problems.append((("boundary", "ymin", "kind"), "must be 'wall': it is the rz axis"))
+        if self.compare is not None:
+            problems += self._compare_problems(self.compare, sorted(taken | {"particles"}))
         return problems
+
+    def _compare_problems(self, compare: Compare, columns: list[str]) -> list[Problem]:
+        """Problems of the [compare] table that involve the rest of the deck."""
+        problems: list[Problem] = []
+        names = [material.name for material in self.material]
+        fields = ["density", "pressure", "specific_internal_energy", "sound_speed"]
+        if len(names) > 1:
+            fields.append("mixed")
+            for quantity in ("volume_fraction", "density", "specific_internal_energy"):
+                fields += [f"{quantity}_{name}" for name in names]
+        for key in ("history_max", "history_final"):
+            for i, column in enumerate(getattr(compare, key)):
+                if column not in columns:
+                    reason = f"no such history.csv column (columns: {', '.join(columns)})"
+                    problems.append((("compare", key, i), reason))
+        for i, column in enumerate(compare.plot.history):
+            if column not in columns:
+                reason = f"no such history.csv column (columns: {', '.join(columns)})"
+                problems.append((("compare", "plot", "history", i), reason))
+        where_fields = [(("compare", "symmetry"), compare.symmetry)] + [
+            (("compare", "plot", kind), getattr(compare.plot, kind))
+            for kind in ("profile", "radial", "map")
+        ]
+        for loc, table in where_fields:
+            if table is not None and table.field not in fields:
+                reason = f"no such cell field (fields: {', '.join(fields)})"
+                problems.append(((*loc, "field"), reason))
+        exact = compare.exact
+        if isinstance(exact, Translation):
+            problems += self._translation_problems(exact, names)
+        if isinstance(exact, Sedov) and exact.center != (0.0, 0.0) and self.mesh.geometry == "rz":
+            problems.append((("compare", "exact", "center"), "must be [0, 0] in 'rz' geometry"))
+        return problems
+
+    def _translation_problems(self, exact: Translation, names: list[str]) -> list[Problem]:
+        """A translation is measured exactly for one box or polygon region painted last."""
+        loc = ("compare", "exact", "material")
+        if exact.material not in names:
+            return [(loc, f"no such material (materials: {', '.join(names)})")]
+        if self.mesh.geometry != "planar":
+            return [(("compare", "exact", "kind"), "translation needs geometry 'planar'")]
+        mine = [i for i, region in enumerate(self.region) if region.material == exact.material]
+        last = len(self.region) - 1
+        if mine != [last] or self.region[last].shape.kind not in ("box", "polygon"):
+            reason = "translation needs the material's one region, a box or polygon, painted last"
+            return [(loc, reason)]
+        return []
