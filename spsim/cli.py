@@ -1,10 +1,13 @@
-"""The `spsim` command line: run, validate, schema (and, later, compare).
+"""The `spsim` command line: run, compare, validate, schema.
 
 Exit codes: 0 ok, 1 the simulation failed, 2 bad input (deck, options, output folder).
 """
 
 import json
+import os
+import shlex
 import shutil
+import time
 import traceback
 from pathlib import Path
 from typing import Annotated, NoReturn
@@ -39,6 +42,8 @@ SetOption = Annotated[
     ),
 ]
 
+QuietOption = Annotated[bool, typer.Option("--quiet", help="No progress output.")]
+
 
 def _fail(problems: list[str], code: int = EXIT_BAD_INPUT) -> NoReturn:
     for problem in problems:
@@ -46,15 +51,21 @@ def _fail(problems: list[str], code: int = EXIT_BAD_INPUT) -> NoReturn:
     raise typer.Exit(code)
 
 
-def _load(deck_path: Path, overrides: list[str] | None) -> Deck:
-    """The validated deck, or exit 2 with every problem (including unsupported options)."""
+def _check(deck_path: Path, overrides) -> tuple[Deck | None, list[str]]:
+    """The validated deck and no problems, or None and every problem (including
+    unsupported options)."""
     try:
         deck = load_deck(deck_path, overrides or ())
     except DeckError as error:
-        _fail(error.problems)
-    problems = check_supported(deck)
+        return None, error.problems
+    return deck, [f"{deck_path}: {problem}" for problem in check_supported(deck)]
+
+
+def _load(deck_path: Path, overrides: list[str] | None) -> Deck:
+    """The validated deck, or exit 2 with every problem."""
+    deck, problems = _check(deck_path, overrides)
     if problems:
-        _fail([f"{deck_path}: {problem}" for problem in problems])
+        _fail(problems)
     return deck
 
 
@@ -103,7 +114,7 @@ def run(
             show_default=False,
         ),
     ] = None,
-    quiet: Annotated[bool, typer.Option("--quiet", help="No progress output.")] = False,
+    quiet: QuietOption = False,
     overwrite: Annotated[
         bool, typer.Option("--overwrite", help="Replace a previous spsim output folder.")
     ] = False,
@@ -133,11 +144,114 @@ def run(
         _fail([f"internal error ({type(error).__name__}: {error}){where}"], EXIT_FAILED)
 
 
-# `spsim compare DECK [--methods sp,pic,egak]` (a later issue) is registered here.
+METHODS = ("egak", "pic", "sp")
 
 
-def _check_out_dir(out_dir: Path, overwrite: bool) -> None:
-    """Exit 2 unless `out_dir` may be written: absent, empty, or an spsim folder to overwrite."""
+@app.command()
+def compare(
+    deck: DeckArgument,
+    methods: Annotated[
+        str | None,
+        typer.Option(
+            "--methods",
+            metavar="M,M,...",
+            help="Comma-separated methods to compare (default: the deck's compare.methods, "
+            "else sp,pic,egak).",
+            show_default=False,
+        ),
+    ] = None,
+    overrides: SetOption = None,
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "--out",
+            metavar="DIR",
+            help="Output folder (default: out/compare/<deck file stem>); each method's run "
+            "goes into DIR/<method>/.",
+            show_default=False,
+        ),
+    ] = None,
+    jobs: Annotated[
+        int | None,
+        typer.Option(
+            "--jobs",
+            metavar="N",
+            help="Runs at once (default: one per method, at most the CPU count).",
+            show_default=False,
+        ),
+    ] = None,
+    quiet: QuietOption = False,
+    overwrite: Annotated[
+        bool, typer.Option("--overwrite", help="Replace a previous spsim compare folder.")
+    ] = False,
+) -> None:
+    """Run a deck once per method and write compare.md, compare.csv and the plots."""
+    from spsim.compare.problem import compare_problems
+
+    base = _load(deck, overrides)
+    chosen = _methods(methods, base)
+    decks, problems = {}, []
+    for method in chosen:  # every method's deck is checked before anything runs
+        loaded, found = _check(deck, [*(overrides or []), f"run.method={method}"])
+        problems += [problem for problem in found if problem not in problems]
+        if loaded is not None:
+            decks[method] = loaded
+            problems += [f"{deck}: {p}" for p in compare_problems(loaded) if p not in problems]
+    if jobs is not None and jobs < 1:
+        problems.append(f"--jobs {jobs}: must be at least 1")
+    if problems:
+        _fail(problems)
+    out_dir = out or Path("out") / "compare" / deck.stem
+    _check_out_dir(out_dir, overwrite, marker="compare.csv")
+    _make_out_dir(out_dir)
+    from spsim.compare.driver import run_methods
+    from spsim.compare.plots import draw_plots
+    from spsim.compare.report import method_row, write_csv, write_markdown
+    from spsim.compare.runs import RunOutput
+
+    def finished(result) -> None:
+        if not quiet:
+            state = "ok" if result.ok else f"exit {result.exit_code}: {result.reason}"
+            typer.echo(f"compare: {result.method} {state} ({result.seconds:.1f} s)", err=True)
+
+    started = time.perf_counter()
+    workers = jobs or min(len(chosen), os.cpu_count() or 1)
+    results = run_methods(deck, chosen, overrides or [], out_dir, workers, finished)
+    rows = [method_row(decks[method], results[method]) for method in chosen]
+    finished_runs = {m: RunOutput(results[m].folder) for m in chosen if results[m].ok}
+    plots = draw_plots(base, finished_runs, out_dir)
+    command = shlex.join(
+        ["spsim", "compare", str(deck), "--methods", ",".join(chosen)]
+        + [arg for override in overrides or [] for arg in ("--set", override)]
+        + ["--out", str(out_dir)]
+    )
+    write_csv(out_dir / "compare.csv", base, rows)
+    write_markdown(out_dir / "compare.md", base, rows, command, plots)
+    failed = [method for method in chosen if not results[method].ok]
+    if not quiet:
+        typer.echo(
+            f"spsim compare: {', '.join(chosen)} in {time.perf_counter() - started:.1f} s"
+            f"{'; failed: ' + ', '.join(failed) if failed else ''}; report in {out_dir}",
+            err=True,
+        )
+    if failed:
+        raise typer.Exit(EXIT_FAILED)
+
+
+def _methods(option: str | None, deck: Deck) -> list[str]:
+    """The methods of --methods (comma-separated), else the deck's compare.methods."""
+    if option is None:
+        return list(deck.compare.methods) if deck.compare is not None else ["sp", "pic", "egak"]
+    chosen = [name.strip() for name in option.split(",") if name.strip()]
+    unknown = [name for name in chosen if name not in METHODS]
+    if unknown or not chosen or len(set(chosen)) != len(chosen):
+        _fail([f"--methods {option}: must be distinct methods among {', '.join(METHODS)}"])
+    return chosen
+
+
+def _check_out_dir(out_dir: Path, overwrite: bool, marker: str = "run.json") -> None:
+    """Exit 2 unless `out_dir` may be written: absent, empty, or a folder of spsim's (one
+    holding `marker`) to overwrite."""
     if not out_dir.exists():
         return
     if not out_dir.is_dir():
@@ -151,11 +265,11 @@ def _check_out_dir(out_dir: Path, overwrite: bool) -> None:
                 "choose another with --out DIR, or replace it with --overwrite"
             ]
         )
-    if not (out_dir / "run.json").is_file():
+    if not (out_dir / marker).is_file():
         _fail(
             [
                 f"output folder {out_dir} does not look like an spsim output folder "
-                "(no run.json): not overwriting it; choose another with --out DIR"
+                f"(no {marker}): not overwriting it; choose another with --out DIR"
             ]
         )
 

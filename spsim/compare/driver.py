@@ -1,0 +1,73 @@
+"""Running one deck under several methods, each as its own `spsim run` process.
+
+Each run writes its full output into ``OUT/<method>/``; the processes inherit
+the environment (so they import the same spsim) and run up to ``jobs`` at once.
+"""
+
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+
+@dataclass(frozen=True)
+class MethodRun:
+    """How one method's `spsim run` ended."""
+
+    method: str
+    folder: Path
+    exit_code: int
+    reason: str  # the run's last error line ('' when it succeeded)
+    seconds: float  # wall time of the whole process
+
+    @property
+    def ok(self) -> bool:
+        return self.exit_code == 0
+
+
+def run_command(deck: Path, method: str, overrides: Sequence[str], folder: Path) -> list[str]:
+    """The `spsim run` command line of one method."""
+    sets = [arg for override in overrides for arg in ("--set", override)]
+    return [
+        sys.executable, "-m", "spsim", "run", str(deck), *sets,
+        "--set", f"run.method={method}", "--out", str(folder), "--quiet",
+    ]  # fmt: skip
+
+
+def run_method(deck: Path, method: str, overrides: Sequence[str], out: Path) -> MethodRun:
+    """Run one method into ``out/<method>``; its stderr, if any, goes to
+    ``out/<method>.stderr.txt``."""
+    folder = out / method
+    started = time.perf_counter()
+    done = subprocess.run(
+        run_command(deck, method, overrides, folder), capture_output=True, text=True, check=False
+    )
+    seconds = time.perf_counter() - started
+    if done.stderr:
+        (out / f"{method}.stderr.txt").write_text(done.stderr)
+    lines = [line.removeprefix("error: ") for line in done.stderr.splitlines() if line.strip()]
+    reason = "" if done.returncode == 0 else (lines[-1] if lines else "no message")
+    return MethodRun(method, folder, done.returncode, reason, seconds)
+
+
+def run_methods(
+    deck: Path,
+    methods: Sequence[str],
+    overrides: Sequence[str],
+    out: Path,
+    jobs: int,
+    finished: Callable[[MethodRun], None] = lambda run: None,
+) -> dict[str, MethodRun]:
+    """Run every method (up to ``jobs`` at once); ``finished`` is called as each ends."""
+
+    def one(method: str) -> MethodRun:
+        result = run_method(deck, method, overrides, out)
+        finished(result)
+        return result
+
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        results = list(pool.map(one, methods))
+    return {result.method: result for result in results}
