@@ -200,6 +200,10 @@ class GridHydro:
             s.mat_density1, s.mat_energy1, w.mat_mass_flux, w.mat_energy_flux, w.mass_flux,
             self.carried, w.particle_face, w.particle_mass_flux, w.particle_energy_flux,
         )  # fmt: skip
+        # The momentum sweep needs the mass fluxes outside the domain too; as images of the
+        # interior's they match the ghost cells' masses the boundaries fill (with particles
+        # the interior fluxes are the particles', not the grid formula the ghosts get).
+        self.boundaries.fill_flux(w.mass_flux, nx, ny, di)
         advect_momentum(
             g, nx, ny, di, dj, self.order, w.mass_flux, w.node_mass_pre, s.xvel1, s.yvel1,
             w.node_flux, w.momentum_flux_x, w.momentum_flux_y, w.kinetic_flux, w.kinetic_loss,

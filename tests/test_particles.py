@@ -52,6 +52,10 @@ def particle_invariants(sim):
     ],
 )
 def test_particles_match_their_cells_every_cycle(method, deck, overrides):
+    if method == "pic" and "test4" in deck:
+        # Classical PIC empties cells of the converging gas and its time step collapses
+        # soon after t = 0.1 (docs/sp-method.md); the bookkeeping is checked up to there.
+        overrides = [*overrides, "run.t_end=0.1"]
     deck = load(CONFIGS / deck, [*overrides, f"run.method={method}"])
     sim = prepare(deck, CONFIGS / "deck.toml")
     assert particle_invariants(sim) < 1e-14
@@ -104,3 +108,62 @@ def test_steady_shock_plateau_as_flat_as_egak():
     (egak_std, egak_over), (sp_std, sp_over), (pic_std, _) = plateau.values()
     assert sp_std < 2.0 * egak_std and sp_over < egak_over + 0.005
     assert pic_std > 10.0 * sp_std
+
+
+CLOSED_BOX = """
+[run]
+method = "sp"
+t_end = 100.0
+[mesh]
+x = [0.0, 1.0]
+y = [0.0, 1.0]
+cells = [24, 24]
+[[material]]
+name = "gas"
+eos = { kind = "ideal_gas", gamma = 1.4 }
+[[material]]
+name = "hot"
+eos = { kind = "ideal_gas", gamma = 1.67 }
+particles = { per_cell = 4 }
+[[region]]
+material = "gas"
+shape = { kind = "everywhere" }
+rho = 1.0
+p = 0.1
+[[region]]
+material = "hot"
+shape = { kind = "circle", center = [0.4, 0.45], radius = 0.15 }
+rho = 2.0
+p = 10.0
+"""
+
+
+@pytest.mark.parametrize("carried", ["hot", "both"])
+def test_sp_closed_box_conserves_mass_and_energy(tmp_path, carried):
+    """Blast in an all-wall box under sp, 150 cycles: each material's mass and the total
+    energy to round-off, with particles in one material or both.  (The ghosts' mass
+    fluxes must be the boundary images of the particles' interior ones, or the momentum
+    remap's kinetic-energy bookkeeping drifts: 3e-5 here before that was done.)"""
+    text = CLOSED_BOX
+    if carried == "both":
+        text = text.replace("gamma = 1.4 }\n", "gamma = 1.4 }\nparticles = { per_cell = 1 }\n")
+    path = tmp_path / "box.toml"
+    path.write_text(text)
+    start = history_row(run(path, cycles=1))
+    end = history_row(run(path, cycles=150))
+    for column in ("mass_gas", "mass_hot", "total_energy"):
+        assert end[column] == pytest.approx(start[column], rel=1e-12), column
+    assert end["kinetic_energy"] > 0.01 * end["total_energy"]  # something did move
+
+
+@pytest.mark.parametrize("method", ["sp", "pic"])
+def test_closed_tube_conserves_energy(method):
+    """Sod's tube (walls all round, 100x2, particles in its one material) to t = 0.2:
+    total energy to round-off (it drifted by 6e-5 under sp, 1.6e-3 under pic, while the
+    ghost rows' mass fluxes came from the grid formula)."""
+    overrides = ["mesh.cells=[100,2]", "mesh.y=[0.0,0.02]", f"run.method={method}"]
+    start = history_row(run(CONFIGS / "sod.toml", overrides, cycles=1))
+    end = history_row(run(CONFIGS / "sod.toml", overrides))
+    assert end["time"] == pytest.approx(0.2)
+    assert end["total_energy"] == pytest.approx(start["total_energy"], rel=1e-12)
+    assert end["mass"] == pytest.approx(start["mass"], rel=1e-12)

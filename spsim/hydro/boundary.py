@@ -71,6 +71,32 @@ def fill_ghosts(field, nx, ny, node, modes, values):
     _fill_side(field, y_last, g, 1, modes[YMAX], values[YMAX], False, node)
 
 
+@numba.njit(cache=True)
+def fill_flux_ghosts(flux, nx, ny, di, modes):
+    """Fill a sweep's face flux outside the domain as the images of the interior's, the
+    way the boundaries fill the cells there (``modes``: the cell modes of the sides).
+
+    Along the sweep the flux is face-centred, so it mirrors about the boundary face,
+    odd at a wall (the wall's own flux is zero) and copied at an open side; beside the
+    sweep it mirrors or copies like the cells.  FIXED (inflow) sides keep the fluxes
+    of their fixed ghost state.
+    """
+    g = GHOSTS
+    if di == 1:
+        along = ((XMIN, g, g + nx, -1), (XMAX, g + nx, g, 1))
+        beside = ((YMIN, g, g + ny - 1, -1), (YMAX, g + ny - 1, g, 1))
+    else:
+        along = ((YMIN, g, g + ny, -1), (YMAX, g + ny, g, 1))
+        beside = ((XMIN, g, g + nx - 1, -1), (XMAX, g + nx - 1, g, 1))
+    for side, start, far, step in along:
+        if modes[side] != FIXED:
+            mode = ODD if modes[side] == MIRROR else COPY
+            _fill_side(flux, start, far, step, mode, 0.0, di == 1, True)
+    for side, start, far, step in beside:
+        if modes[side] != FIXED:
+            _fill_side(flux, start, far, step, modes[side], 0.0, di == 0, False)
+
+
 CELL_FIELDS = ("density", "energy", "pressure", "soundspeed", "viscosity")
 MATERIAL_FIELDS = ("fraction", "mat_density", "mat_energy")
 NODE_FIELDS = ("xvel", "yvel")
@@ -121,6 +147,11 @@ class Boundaries:
         for name in names:
             self.modes[name][side] = mode
             self.values[name][:, side] = value
+
+    def fill_flux(self, flux, nx, ny, di):
+        """A sweep's face fluxes outside the domain as the interior's boundary images
+        (``fill_flux_ghosts``); (di, 1 - di) is the sweep's direction."""
+        fill_flux_ghosts(flux, nx, ny, di, self.modes["density"])
 
     def fill(self, name, field, nx, ny):
         """Fill the ghosts of the field called ``name`` (material fields: every material)."""
