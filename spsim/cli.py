@@ -15,7 +15,7 @@ from typing import Annotated, NoReturn
 import typer
 
 from spsim import __version__
-from spsim.deck import Deck, DeckError, check_supported, deck_json_schema, load_deck
+from spsim.deck import Deck, DeckError, deck_json_schema, load_deck
 
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
@@ -52,13 +52,11 @@ def _fail(problems: list[str], code: int = EXIT_BAD_INPUT) -> NoReturn:
 
 
 def _check(deck_path: Path, overrides) -> tuple[Deck | None, list[str]]:
-    """The validated deck and no problems, or None and every problem (including
-    unsupported options)."""
+    """The validated deck and no problems, or None and every problem."""
     try:
-        deck = load_deck(deck_path, overrides or ())
+        return load_deck(deck_path, overrides or ()), []
     except DeckError as error:
         return None, error.problems
-    return deck, [f"{deck_path}: {problem}" for problem in check_supported(deck)]
 
 
 def _load(deck_path: Path, overrides: list[str] | None) -> Deck:

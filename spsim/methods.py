@@ -15,6 +15,7 @@ from spsim.hydro.mixture import fraction_weighted_sum, mix_state
 from spsim.hydro.timestep import stable_timestep
 from spsim.hydro.viscosity import artificial_viscosity
 from spsim.mesh import GHOSTS, Mesh
+from spsim.particles.band import interface_band, leave_band, mark_holding
 from spsim.particles.combine import combine_particles
 from spsim.particles.lagrange import move_particles
 from spsim.particles.remap import particles_to_cells, scale_particle_volumes
@@ -198,7 +199,7 @@ class GridHydro:
         advect_materials(
             g, nx, ny, di, dj, self.order, w.pre_vol, w.post_vol, s.fraction, mat_volume_flux,
             s.mat_density1, s.mat_energy1, w.mat_mass_flux, w.mat_energy_flux, w.mass_flux,
-            self.carried, w.particle_face, w.particle_mass_flux, w.particle_energy_flux,
+            w.particle_face, w.particle_mass_flux, w.particle_energy_flux,
         )  # fmt: skip
         # The momentum sweep needs the mass fluxes outside the domain too; as images of the
         # interior's they match the ghost cells' masses the boundaries fill (with particles
@@ -252,15 +253,31 @@ class ParticleHydro(GridHydro):
         self.merge_distance = np.array([o.merge_distance if o and split else 0.0 for o in options])
         self.small_volume = np.array([o.small_volume if o and split else 0.0 for o in options])
         self.max_per_cell = np.array([o.max_per_cell if o else 0 for o in options], np.int64)
+        self.near_interface = np.array([o is not None and o.band == "interface" for o in options])
+        self.per_cell = {m: o.per_cell for m, o in enumerate(options) if o is not None}
         self.store = ParticleStore()
-        per_cell = {m: o.per_cell for m, o in enumerate(options) if o is not None}
-        seed_particles(
-            mesh, state.fraction, state.mat_density0, state.mat_energy0,
-            state.xvel0, state.yvel0, per_cell, self.store,
-        )  # fmt: skip
+        nmat = len(eos_list)
+        self.holds = np.zeros((nmat, *mesh.shape), dtype=np.bool_)
+        self.in_band = np.zeros((nmat, *mesh.shape), dtype=np.bool_)
         self.moved = np.zeros(0, dtype=np.bool_)
         self.volume_scale = np.ones(mesh.shape)
-        self.sums = [np.zeros((len(eos_list), *mesh.shape)) for _ in range(3)]
+        self.sums = [np.zeros((nmat, *mesh.shape)) for _ in range(3)]
+        self._seed(state.fraction, state.mat_density0, state.mat_energy0, state.xvel0, state.yvel0)
+
+    def _seed(self, fraction, mat_density, mat_energy, xvel, yvel) -> None:
+        """Seed ``per_cell`` particles in every cell holding a carried material without
+        them: at t = 0 all its cells, or for a near-interface material its band's
+        (section 7); later, the cells that have entered the band."""
+        m = self.mesh
+        vacant = np.zeros_like(fraction)
+        for k in self.per_cell:
+            if self.near_interface[k]:
+                interface_band(GHOSTS, m.nx, m.ny, fraction, k, self.in_band[k])
+                wanted = self.in_band[k]
+            else:
+                wanted = fraction[k] > 0.0
+            vacant[k] = np.where(wanted & (self.sums[0][k] == 0.0), fraction[k], 0.0)
+        seed_particles(m, vacant, mat_density, mat_energy, xvel, yvel, self.per_cell, self.store)
 
     def _offsets(self) -> np.ndarray:
         self.store.sort_by_cell()
@@ -286,9 +303,11 @@ class ParticleHydro(GridHydro):
         if self.moved.size < store.capacity:
             self.moved = np.zeros(store.capacity, dtype=np.bool_)
         w.particle_face[...] = False
+        mark_holding(store.cell_i, store.cell_j, store.material, ~self.near_interface, self.holds)
         n, next_ident = transport_sweep(
             di, dj, self.split, GHOSTS, m.nx, m.ny, m.x_all, m.y_all, volume_flux, self.carried,
-            s.mat_density1, s.mat_energy1, offsets, m.shape[1], a["x"], a["y"], a["u"], a["v"],
+            self.holds, s.mat_density1, s.mat_energy1, offsets, m.shape[1],
+            a["x"], a["y"], a["u"], a["v"],
             a["material"], a["cell_i"], a["cell_j"], a["density"], a["energy"], a["volume"],
             a["mother"], a["daughter"],
             a["ident"], a["x0"], a["y0"], a["peak_pressure"], self.moved, n, store.next_ident,
@@ -318,9 +337,28 @@ class ParticleHydro(GridHydro):
             m.shape[0], m.shape[1], sum_volume, sum_mass, sum_energy,
         )  # fmt: skip
         particles_to_cells(
-            GHOSTS, m.nx, m.ny, not self.split, self.carried, m.volume, sum_volume, sum_mass,
-            sum_energy, s.fraction, s.mat_density1, s.mat_energy1, self.volume_scale,
+            GHOSTS, m.nx, m.ny, not self.split, self.carried, self.near_interface, m.volume,
+            sum_volume, sum_mass, sum_energy, s.fraction, s.mat_density1, s.mat_energy1,
+            self.volume_scale,
         )  # fmt: skip
         if not self.split:
             scale_particle_volumes(p.cell_i, p.cell_j, self.volume_scale, p.density, p.volume)
+        if self.near_interface.any():
+            self._follow_interface()
         # The ghosts are filled by update_thermodynamics at the end of the step.
+
+    def _follow_interface(self) -> None:
+        """Section 7: the near-interface materials' particles leave the cells that left
+        their band (the grid state there is theirs, eq. 8) and new ones are seeded in
+        the cells that entered it, from the cell's state."""
+        m, s, p = self.mesh, self.state, self.store
+        self._fill(("fraction", s.fraction))
+        for k in np.flatnonzero(self.near_interface):
+            interface_band(GHOSTS, m.nx, m.ny, s.fraction, k, self.in_band[k])
+        leave_band(p.cell_i, p.material, p.cell_j, self.near_interface, self.in_band, REMOVED)
+        p.remove(p.cell_i == REMOVED)
+        cell_sums(
+            p.cell_i, p.cell_j, p.material, p.density, p.volume, p.energy, len(self.eos_list),
+            m.shape[0], m.shape[1], *self.sums,
+        )  # fmt: skip
+        self._seed(s.fraction, s.mat_density1, s.mat_energy1, s.xvel1, s.yvel1)

@@ -97,6 +97,6 @@ class RemapWork:
             elif f.name == "pure_material":
                 self.pure_material = np.zeros(self.shape, dtype=np.int64)
             elif f.name == "particle_face":
-                self.particle_face = np.zeros(self.shape, dtype=np.bool_)
+                self.particle_face = np.zeros((self.nmat, *self.shape), dtype=np.bool_)
             elif f.name not in ("nmat", "shape"):
                 setattr(self, f.name, np.zeros(self.shape))

@@ -89,16 +89,6 @@ def test_validate_bad_deck(tmp_path):
     assert result.stdout == ""
 
 
-def test_validate_reports_options_not_available_yet(tmp_path):
-    result = invoke(
-        "validate", write_deck(tmp_path), "--set", "run.method=sp",
-        "--set", 'material[0].particles={band="interface"}',
-    )  # fmt: skip
-    assert result.exit_code == 2
-    assert 'material[0].particles.band = "interface"' in result.stderr
-    assert "is not available yet (planned)" in result.stderr
-
-
 def assert_bad_input(result, *texts: str) -> None:
     assert result.exit_code == 2, result.output
     assert result.stderr.startswith("error: ")
@@ -126,7 +116,7 @@ def test_run_bad_deck_writes_nothing(tmp_path, monkeypatch, change, where, reaso
         ["material[0].eos.gamma=1"],
         ["mesh.geometry=rz", "boundary.ymin.kind=outflow"],
         ["run.method=sp"],
-        ["run.method=sp", 'material[0].particles={ band = "interface" }'],
+        ["run.method=pic", 'material[0].particles={ band = "interface" }'],
         ["region[9].rho=1"],
         ["nonsense"],
     ],

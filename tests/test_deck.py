@@ -1,11 +1,11 @@
-"""Deck models, TOML loading, --set overrides, error messages and check_supported."""
+"""Deck models, TOML loading, --set overrides and error messages."""
 
 from pathlib import Path
 
 import pytest
 from pydantic import BaseModel
 
-from spsim.deck import DeckError, check_supported, deck_json_schema, load_deck, models
+from spsim.deck import DeckError, deck_json_schema, load_deck, models
 from spsim.deck.models import Deck, HalfPlane, Hydro, IdealGas, Inflow, Outflow, Wall
 
 SOD = """\
@@ -250,6 +250,11 @@ def test_every_problem_is_reported(tmp_path):
         (["run.method=spx"], "run.method = \"spx\": must be 'egak', 'pic' or 'sp'"),
         (["output.particles=1"], "output.particles = 1: must be a valid boolean"),
         (["run.method=pic"], 'run.method = "pic": needs particles: give at least one material'),
+        (
+            ["run.method=pic", 'material[0].particles={ band = "interface" }'],
+            'material[0].particles.band = "interface": near-interface particles (section 7) '
+            "need run.method = 'sp'",
+        ),
         (["material[0].name="], 'material[0].name = "": must have at least 1 character'),
         (
             ['boundary.xmin={ kind = "inflow", material = "air", rho = 1, e = 1 }'],
@@ -341,33 +346,6 @@ def deck_models() -> list[type[BaseModel]]:
         and issubclass(value, models._Model)
         and value is not models._Model
     ]
-
-
-def test_check_supported(tmp_path):
-    path = write_deck(tmp_path)
-    assert check_supported(load_deck(path)) == []
-    two_materials = SOD.replace(
-        'material = "gas"\nshape = { kind = "half', 'material = "air"\nshape = { kind = "half'
-    )
-    two_materials += '[[material]]\nname = "air"\neos = { kind = "ideal_gas", gamma = 1.67 }\n'
-    vacuum = SOD + VACUUM
-    interface = 'material[0].particles={band="interface"}'
-    cases = [
-        (path, ["run.method=sp", interface], 'material[0].particles.band = "interface"'),
-        (path, ["run.method=pic", interface], 'material[0].particles.band = "interface"'),
-    ]
-    for deck_path, overrides, start in cases:
-        (problem,) = check_supported(load_deck(deck_path, overrides))
-        assert problem.startswith(start) and problem.endswith("is not available yet (planned)")
-    # Several materials, vacuum and rz geometry run.
-    assert check_supported(load_deck(write_deck(tmp_path, vacuum, "vacuum.toml"))) == []
-    assert check_supported(load_deck(write_deck(tmp_path, two_materials, "two.toml"))) == []
-    assert check_supported(load_deck(path, ["mesh.geometry=rz"])) == []
-    # Particle options on a material are for pic / sp: an egak run ignores them.
-    assert check_supported(load_deck(path, [interface])) == []
-    particles = "material[0].particles={}"
-    for method in ("sp", "pic"):
-        assert check_supported(load_deck(path, [f"run.method={method}", particles])) == []
 
 
 def test_models_accept_python_values():

@@ -35,8 +35,11 @@ def particle_invariants(sim):
     grid_energy = grid_mass * s.mat_energy0[cells]
     worst = []
     for k in np.flatnonzero(sim.solver.carried):
+        # Eq. 16: the particles carry all of the material in a cell, or there are none
+        # (near-interface materials, section 7, outside their band).
+        held = sums[0][cells][k] > 0.0 if sim.solver.near_interface[k] else True
         for particle, grid in zip(sums, (grid_volume, grid_mass, grid_energy), strict=True):
-            mismatch = np.abs(particle[cells][k] - grid[k]).max()
+            mismatch = np.abs(np.where(held, particle[cells][k] - grid[k], 0.0)).max()
             scale = np.abs(grid[k]).max()
             worst.append(mismatch / scale if scale > 0 else mismatch)
     return max(worst)
@@ -167,3 +170,41 @@ def test_closed_tube_conserves_energy(method):
     assert end["time"] == pytest.approx(0.2)
     assert end["total_energy"] == pytest.approx(start["total_energy"], rel=1e-12)
     assert end["mass"] == pytest.approx(start["mass"], rel=1e-12)
+
+
+def band_cells(fraction, k):
+    """Cells (interior index) of material k's near-interface band: it is there and not pure
+    in the 3x3 block around the cell (a mixed cell, or a pure one beside another)."""
+    padded = np.pad(fraction[k], 1, mode="edge")
+    blocks = np.lib.stride_tricks.sliding_window_view(padded, (3, 3))
+    return (fraction[k] > 0.0) & (blocks.min(axis=(2, 3)) < 1.0 - 1e-12)
+
+
+@pytest.mark.parametrize(
+    ("deck", "overrides", "materials"),
+    [
+        ("paper/test1_cruciform.toml", ["mesh.cells=[30,30]", "run.t_end=2.0"], [1]),
+        ("paper/test4_converging_shell.toml", ["mesh.cells=[22,22]", "run.t_end=0.2"], [0, 1]),
+    ],
+)
+def test_near_interface_particles_follow_the_band(deck, overrides, materials):
+    """Section 7 (band = "interface"), every cycle: eqs. 8 and 16 in the cells with
+    particles, the particles exactly in the band's cells (mixed cells and one layer of
+    pure cells each side), the fractions summing to one, and the cross's mass kept."""
+    settings = [*overrides, "run.method=sp"]
+    settings += [f'material[{k}].particles.band="interface"' for k in materials]
+    deck = load(CONFIGS / deck, settings)
+    sim = prepare(deck, CONFIGS / "deck.toml")
+    start = history_row(sim)
+    m = sim.mesh
+    for _ in time_steps(sim, OutputSchedule(deck.output, deck.run.t_end)):
+        assert particle_invariants(sim) < 1e-12
+        store, fraction = sim.solver.store, sim.state.fraction[(slice(None), *m.interior)]
+        assert np.abs(fraction.sum(axis=0) - 1.0).max() < 1e-9
+        for k in materials:
+            mine = store.material == k
+            holding = np.zeros(m.shape, dtype=bool)
+            holding[store.cell_i[mine], store.cell_j[mine]] = True
+            np.testing.assert_array_equal(holding[m.interior], band_cells(fraction, k))
+    if "mass_cross" in start:
+        assert history_row(sim)["mass_cross"] == pytest.approx(start["mass_cross"], rel=1e-12)

@@ -2,6 +2,5 @@
 
 from spsim.deck.load import DeckError, deck_json_schema, load_deck
 from spsim.deck.models import Deck
-from spsim.deck.support import check_supported
 
-__all__ = ["Deck", "DeckError", "check_supported", "deck_json_schema", "load_deck"]
+__all__ = ["Deck", "DeckError", "deck_json_schema", "load_deck"]

@@ -7,10 +7,12 @@ from spsim.remap.advection import set_material_state
 
 @numba.njit(cache=True)
 def particles_to_cells(
-    g, nx, ny, pic, carried, volume, sum_volume, sum_mass, sum_energy,
+    g, nx, ny, pic, carried, near_interface, volume, sum_volume, sum_mass, sum_energy,
     fraction, mat_density, mat_energy, volume_scale,
 ):  # fmt: skip
-    """Set the carried materials' cell state from their particles (eq. 19).
+    """Set the carried materials' cell state from their particles (eq. 19); a
+    near-interface material (section 7) only where it has particles, its grid state
+    elsewhere is its own.
 
     ``sum_*`` hold, per material and cell, the particles' volume, mass and
     mass * energy.  Split particles already fill each cell's volume exactly
@@ -24,7 +26,7 @@ def particles_to_cells(
     for i in range(g, g + nx):
         for j in range(g, g + ny):
             for m in range(nmat):
-                if carried[m]:
+                if carried[m] and (not near_interface[m] or sum_volume[m, i, j] > 0.0):
                     set_material_state(
                         m, i, j, sum_volume[m, i, j], sum_mass[m, i, j], sum_energy[m, i, j],
                         volume[i, j], fraction, mat_density, mat_energy,

@@ -21,9 +21,12 @@ standard schemes" (the paper's abstract).  With crossing volume S (eq. 11):
   of the missing volume moves onto the face.
 
 PIC moves crossing particles whole, whatever dV_p is, and the particle-free
-materials give their PLIC parts.  A particle leaving the grid is removed;
-material entering from a particle-free donor (an inflow) becomes a new
-particle on the face (section 7, fig. 6b) that the combination step merges.
+materials give their PLIC parts.  A particle leaving the grid, or entering a
+cell that holds its material without particles (section 7, fig. 6a), is
+removed (its mass and energy join the cell's grid state); a carried material
+entering from a donor that holds it without particles (an inflow, or a cell
+outside the near-interface band) becomes a new particle on the face (fig. 6b)
+that the combination step merges.
 Daughters carry the ident of the original mother (section 5.2).
 """
 
@@ -83,6 +86,27 @@ def _move(p, a_i, a_j, inside, material, cell_i, cell_j, density, energy, volume
         cell_i[p], cell_j[p] = REMOVED, REMOVED
 
 
+@numba.njit(cache=True)
+def _create(m, share, rho, e, at_x, at_y, a_i, a_j, n, next_ident, x, y, u, v, material,
+            cell_i, cell_j, density, energy, volume, mother, daughter, ident, x0, y0,
+            peak_pressure, moved, mass_flux, energy_flux):  # fmt: skip
+    """A particle-free donor's flux ``share`` of material m (state rho, e) becomes a new
+    particle on the face in cell (a_i, a_j), marked CREATED so that the combination
+    step joins it to a neighbour at once (section 7, fig. 6b).  Returns n, next_ident."""
+    x[n], y[n], u[n], v[n] = at_x, at_y, 0.0, 0.0
+    material[n] = m
+    cell_i[n], cell_j[n] = a_i, a_j
+    density[n], energy[n], volume[n] = rho, e, share
+    mother[n] = CREATED
+    daughter[n] = False
+    ident[n] = next_ident
+    x0[n], y0[n], peak_pressure[n] = at_x, at_y, 0.0
+    moved[n] = True
+    mass_flux[m] += share * rho
+    energy_flux[m] += share * rho * e
+    return n + 1, next_ident + 1
+
+
 @numba.njit(cache=True, inline="always")
 def _face_centre(di, face, x_all, y_all, i, j):
     """The centre of the sweep's face at ``face`` of cell (i, j): where daughters sit
@@ -101,8 +125,8 @@ def _beyond(p, di, x, y, face, sign):
 
 @numba.njit(cache=True)
 def transport_sweep(
-    di, dj, split, g, nx, ny, x_all, y_all, volume_flux, carried, mat_density, mat_energy,
-    offsets, nj,
+    di, dj, split, g, nx, ny, x_all, y_all, volume_flux, carried, holds, mat_density,
+    mat_energy, offsets, nj,
     x, y, u, v, material, cell_i, cell_j, density, energy, volume, mother, daughter, ident,
     x0, y0, peak_pressure, moved, n, next_ident,
     mat_volume_flux, particle_mass_flux, particle_energy_flux, particle_face,
@@ -110,10 +134,16 @@ def transport_sweep(
     """Move particle volume through every face of the sweep with an interior cell beside it.
 
     On entry ``mat_volume_flux`` holds the grid's (PLIC) split of each face's
-    flux; on particle faces (marked in ``particle_face``) it is replaced by
-    what the particles and the particle-free materials carry, and
-    ``particle_mass_flux`` / ``particle_energy_flux`` receive the carried
-    materials' mass and energy fluxes.  Particles are sorted by cell
+    flux; on the faces with an interior cell beside them it is replaced by what
+    the particles and the particle-free materials carry, and, where a carried
+    material's flux is its particles' (marked per material in ``particle_face``),
+    ``particle_mass_flux`` / ``particle_energy_flux`` receive its mass and
+    energy fluxes.  ``holds[m, i, j]``: cell (i, j) represents material m by
+    particles (always, for a material with particles everywhere; near the
+    interface only, section 7, for the others).  A carried material flowing from
+    a cell that does not hold it into one that does becomes a new particle
+    (fig. 6b); its particles flowing into a cell that does not hold it are
+    removed into that cell's grid state (fig. 6a).  Particles are sorted by cell
     (``offsets``: CSR over the flat cell index i*nj + j) and the arrays have
     room for one new particle per particle and per face after ``n``.
     Returns the new ``n`` and ``next_ident``.
@@ -128,7 +158,8 @@ def transport_sweep(
     hi_j = g + ny + 1 if dj == 1 else g + ny
     for i in range(g, hi_i):
         for j in range(g, hi_j):
-            particle_face[i, j] = True
+            for m in range(nmat):
+                particle_face[m, i, j] = carried[m]
             given[:] = 0.0
             mass_flux[:] = 0.0
             energy_flux[:] = 0.0
@@ -145,34 +176,29 @@ def transport_sweep(
                 pass
             elif not donor_inside:
                 # Matter entering from outside the grid: carried materials become particles.
+                at_x, at_y = _face_centre(di, face, x_all, y_all, a_i, a_j)
                 for m in range(nmat):
                     share = abs(mat_volume_flux[m, i, j])
                     given[m] = share
                     if not carried[m] or share == 0.0:
                         continue
-                    at_x, at_y = _face_centre(di, face, x_all, y_all, a_i, a_j)
-                    x[n], y[n], u[n], v[n] = at_x, at_y, 0.0, 0.0
-                    material[n] = m
-                    cell_i[n], cell_j[n] = a_i, a_j
-                    density[n] = mat_density[m, d_i, d_j]
-                    energy[n] = mat_energy[m, d_i, d_j]
-                    volume[n] = share
-                    mother[n] = CREATED
-                    daughter[n] = False
-                    ident[n] = next_ident
-                    x0[n], y0[n], peak_pressure[n] = at_x, at_y, 0.0
-                    moved[n] = True
-                    mass_flux[m] = share * density[n]
-                    energy_flux[m] = mass_flux[m] * energy[n]
-                    n += 1
-                    next_ident += 1
+                    if not holds[m, a_i, a_j]:
+                        particle_face[m, i, j] = False  # grid to grid: the grid's flux
+                        continue
+                    n, next_ident = _create(
+                        m, share, mat_density[m, d_i, d_j], mat_energy[m, d_i, d_j], at_x,
+                        at_y, a_i, a_j, n, next_ident, x, y, u, v, material, cell_i, cell_j,
+                        density, energy, volume, mother, daughter, ident, x0, y0,
+                        peak_pressure, moved, mass_flux, energy_flux,
+                    )  # fmt: skip
             else:
                 n, next_ident = _through_face(
                     abs(flux), di, dj, split, face, sign, d_i, d_j, a_i, a_j, acceptor_inside,
                     i, j, offsets[d_i * nj + d_j], offsets[d_i * nj + d_j + 1], x_all, y_all,
-                    carried, mat_volume_flux, x, y, u, v, material, cell_i, cell_j, density,
-                    energy, volume, mother, daughter, ident, x0, y0, peak_pressure, moved,
-                    n, next_ident, given, mass_flux, energy_flux,
+                    carried, holds, mat_density, mat_energy, mat_volume_flux, particle_face,
+                    x, y, u, v, material, cell_i, cell_j, density, energy, volume, mother,
+                    daughter, ident, x0, y0, peak_pressure, moved, n, next_ident, given,
+                    mass_flux, energy_flux,
                 )  # fmt: skip
             for m in range(nmat):
                 mat_volume_flux[m, i, j] = sign * given[m]
@@ -184,20 +210,35 @@ def transport_sweep(
 @numba.njit(cache=True)
 def _through_face(
     size, di, dj, split, face, sign, d_i, d_j, a_i, a_j, acceptor_inside, i, j, start, stop,
-    x_all, y_all, carried, mat_volume_flux, x, y, u, v, material, cell_i, cell_j, density,
-    energy, volume, mother, daughter, ident, x0, y0, peak_pressure, moved, n, next_ident,
-    given, mass_flux, energy_flux,
+    x_all, y_all, carried, holds, mat_density, mat_energy, mat_volume_flux, particle_face,
+    x, y, u, v, material, cell_i, cell_j, density, energy, volume, mother, daughter, ident,
+    x0, y0, peak_pressure, moved, n, next_ident, given, mass_flux, energy_flux,
 ):  # fmt: skip
-    """Volume ``size`` leaves interior donor (d_i, d_j) through face (i, j): sections 5.1, 6.
+    """Volume ``size`` leaves interior donor (d_i, d_j) through face (i, j): sections 5.1, 6, 7.
 
     Every material gives its part of the flux as the standard (PLIC) scheme shares it
     (``mat_volume_flux``): particle-free materials directly, particle materials through
-    their particles.  PIC moves the crossing particles whole instead.
+    their particles.  PIC moves the crossing particles whole instead.  A carried
+    material the donor holds without particles flows as grid matter, becoming a
+    particle if the acceptor holds it with particles (fig. 6b).
     """
     nmat = mat_volume_flux.shape[0]
     for m in range(nmat):
+        share = abs(mat_volume_flux[m, i, j])
         if not carried[m]:
-            given[m] += abs(mat_volume_flux[m, i, j])
+            given[m] += share
+        elif not holds[m, d_i, d_j]:
+            given[m] += share
+            if share > 0.0 and acceptor_inside and holds[m, a_i, a_j]:
+                at_x, at_y = _face_centre(di, face, x_all, y_all, a_i, a_j)
+                n, next_ident = _create(
+                    m, share, mat_density[m, d_i, d_j], mat_energy[m, d_i, d_j], at_x, at_y,
+                    a_i, a_j, n, next_ident, x, y, u, v, material, cell_i, cell_j, density,
+                    energy, volume, mother, daughter, ident, x0, y0, peak_pressure, moved,
+                    mass_flux, energy_flux,
+                )  # fmt: skip
+            else:
+                particle_face[m, i, j] = False  # grid to grid: the grid's flux
     if not split:
         for p in range(start, stop):
             if not moved[p] and _beyond(p, di, x, y, face, sign):
@@ -206,9 +247,12 @@ def _through_face(
         return n, next_ident
     for m in range(nmat):
         target = abs(mat_volume_flux[m, i, j])
-        if carried[m] and target > 0.0:
+        if carried[m] and holds[m, d_i, d_j] and target > 0.0:
+            # Into a cell holding m without particles, the particles are removed into
+            # its grid state (fig. 6a).
+            inside = acceptor_inside and holds[m, a_i, a_j]
             n, next_ident = _material_gives(
-                m, target, di, face, sign, d_i, d_j, a_i, a_j, acceptor_inside, start, stop,
+                m, target, di, face, sign, d_i, d_j, a_i, a_j, inside, start, stop,
                 x_all, y_all, x, y, u, v, material, cell_i, cell_j, density, energy, volume,
                 mother, daughter, ident, x0, y0, peak_pressure, moved, n, next_ident,
                 given, mass_flux, energy_flux,
@@ -248,6 +292,9 @@ def _material_gives(
                 _swap(p, mover, x, y, u, v, material, cell_i, cell_j, density, energy, volume,
                       mother, daughter, ident, x0, y0, peak_pressure)  # fmt: skip
                 moved[p] = False  # on the face, not beyond it: free for the other face
+                if not acceptor_inside:  # her mother is removed: she becomes ordinary
+                    daughter[p] = False
+                    mother[p] = -1
             _move(mover, a_i, a_j, acceptor_inside, material, cell_i, cell_j, density, energy,
                   volume, moved, given, mass_flux, energy_flux)  # fmt: skip
         return n, next_ident

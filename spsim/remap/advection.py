@@ -50,14 +50,14 @@ def set_material_state(
 def advect_materials(
     g, nx, ny, di, dj, order, pre_vol, post_vol, fraction, mat_volume_flux,
     mat_density, mat_energy, mat_mass_flux, mat_energy_flux, mass_flux,
-    carried, particle_face, particle_mass_flux, particle_energy_flux,
+    particle_face, particle_mass_flux, particle_energy_flux,
 ):  # fmt: skip
     """Remap every material's volume, mass and energy through the faces of one sweep.
 
     A material's density and energy at a face are second order (van Leer) when
     the donor and its two neighbours along the sweep are pure in it, else the
     donor's own values; a material carried by particles takes, on the faces
-    the particles crossed (``particle_face``), the mass and energy they carried.
+    where its particles carry it (``particle_face[m]``), their mass and energy.
     Fluxes are computed on every face with cells on both sides (ghost rows
     too: the momentum sweep needs ``mass_flux``, their sum); interior cells are
     updated conservatively, material by material.
@@ -70,7 +70,7 @@ def advect_materials(
             total_mass = 0.0
             for m in range(nmat):
                 flux = mat_volume_flux[m, i, j]
-                if carried[m] and particle_face[i, j]:
+                if particle_face[m, i, j]:
                     mat_mass_flux[m, i, j] = particle_mass_flux[m, i, j]
                     mat_energy_flux[m, i, j] = particle_energy_flux[m, i, j]
                     total_mass += particle_mass_flux[m, i, j]

@@ -1,0 +1,46 @@
+"""The near-interface band of a material (paper section 7).
+
+A material with ``band = "interface"`` has particles only in the mixed cells
+and one layer of pure cells on each side of its interfaces; elsewhere it is
+ordinary grid matter.  Eq. 16 holds in every cell: the particles of a cell
+carry all of the material there, or there are none.
+"""
+
+import numba
+
+from spsim.remap.interfaces import PURE
+
+
+@numba.njit(cache=True)
+def interface_band(g, nx, ny, fraction, m, in_band):
+    """``in_band[i, j]``: cell (i, j) holds material m and m is not pure in it or in one
+    of its eight neighbours (a mixed cell, or a pure cell beside another material)."""
+    in_band[:, :] = False
+    for i in range(g, g + nx):
+        for j in range(g, g + ny):
+            if fraction[m, i, j] <= 0.0:
+                continue
+            for a in range(i - 1, i + 2):
+                for b in range(j - 1, j + 2):
+                    if fraction[m, a, b] < PURE:
+                        in_band[i, j] = True
+
+
+@numba.njit(cache=True)
+def mark_holding(cell_i, cell_j, material, everywhere, holds):
+    """``holds[m, i, j]``: cell (i, j) represents material m by particles; everywhere for
+    the materials with particles in every cell (``everywhere[m]``), else where m has one."""
+    for m in range(holds.shape[0]):
+        holds[m, :, :] = everywhere[m]
+    for p in range(cell_i.size):
+        holds[material[p], cell_i[p], cell_j[p]] = True
+
+
+@numba.njit(cache=True)
+def leave_band(cell_i, material, cell_j, near_interface, in_band, removed):
+    """Mark (``cell_i = removed``) the particles of near-interface materials whose cell
+    has left the material's band; their cell's grid state already equals them (eq. 8)."""
+    for p in range(cell_i.size):
+        m = material[p]
+        if near_interface[m] and not in_band[m, cell_i[p], cell_j[p]]:
+            cell_i[p] = removed
