@@ -70,8 +70,11 @@ def test_particles_match_their_cells_every_cycle(method, deck, overrides):
         if method == "sp":
             fractions = sim.state.fraction[(slice(None), *sim.mesh.interior)]
             assert np.abs(fractions.sum(axis=0) - 1.0).max() < 1e-9
-        cells = sim.mesh.shape[0] * sim.mesh.shape[1]
-        assert len(sim.solver.store) <= cells * 16  # max_per_cell bounds the count
+        store, nj = sim.solver.store, sim.mesh.shape[1]
+        for k in np.flatnonzero(sim.solver.carried):  # max_per_cell bounds every cell's count
+            mine = store.material == k
+            per_cell = np.bincount(store.cell_i[mine] * nj + store.cell_j[mine])
+            assert per_cell.max(initial=0) <= sim.solver.max_per_cell[k]
     if "mass_cross" in start:  # test 1 keeps the cross inside the box
         assert history_row(sim)["mass_cross"] == pytest.approx(start["mass_cross"], rel=1e-12)
 
