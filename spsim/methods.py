@@ -17,6 +17,7 @@ from spsim.hydro.viscosity import artificial_viscosity
 from spsim.mesh import GHOSTS, Mesh
 from spsim.particles.band import interface_band, leave_band, mark_holding
 from spsim.particles.combine import combine_particles
+from spsim.particles.fragments import absorb_fragments
 from spsim.particles.lagrange import move_particles
 from spsim.particles.remap import particles_to_cells, scale_particle_volumes
 from spsim.particles.seeding import seed_particles
@@ -217,9 +218,11 @@ class GridHydro:
             )  # fmt: skip
             self.particles_gain_energy()
         if multi_material:
-            clean_fragments(  # cells hold post_vol, not V, after the first sweep
+            clean_fragments(  # cells hold post_vol, not V, after the first sweep; the
+                # carried materials' fragments are cleaned once a cycle, with their particles
                 g, nx, ny, self.fraction_cutoff, w.post_vol, s.fraction, s.mat_density1,
-                s.mat_energy1, self.carried,
+                s.mat_energy1, ~self.carried, w.received_mass, w.received_energy, w.gone,
+                w.fragment_scale,
             )  # fmt: skip
         self._fill(("fraction", s.fraction), ("mat_density", s.mat_density1))
         self._fill(("mat_energy", s.mat_energy1))
@@ -343,9 +346,28 @@ class ParticleHydro(GridHydro):
         )  # fmt: skip
         if not self.split:
             scale_particle_volumes(p.cell_i, p.cell_j, self.volume_scale, p.density, p.volume)
+        if len(self.eos_list) > 1:
+            self._clean_fragments()
         if self.near_interface.any():
             self._follow_interface()
         # The ghosts are filled by update_thermodynamics at the end of the step.
+
+    def _clean_fragments(self) -> None:
+        """The carried materials' fragments (beta below ``hydro.fraction_cutoff``, such as
+        the round-off slivers a split leaves) join the neighbour holding most of their
+        material, as the grid materials' do every sweep; their particles follow."""
+        m, s, w, p = self.mesh, self.state, self.work, self.store
+        self._fill(("fraction", s.fraction))
+        clean_fragments(
+            GHOSTS, m.nx, m.ny, self.fraction_cutoff, m.volume, s.fraction, s.mat_density1,
+            s.mat_energy1, self.carried, w.received_mass, w.received_energy, w.gone,
+            w.fragment_scale,
+        )  # fmt: skip
+        absorb_fragments(
+            p.material, p.cell_i, p.cell_j, p.density, p.energy, p.volume, w.received_mass,
+            w.received_energy, w.gone, w.fragment_scale, REMOVED,
+        )  # fmt: skip
+        p.remove(p.cell_i == REMOVED)
 
     def _follow_interface(self) -> None:
         """Section 7: the near-interface materials' particles leave the cells that left

@@ -89,13 +89,21 @@ class RemapWork:
     normal_y: np.ndarray = field(init=False)
     line_d: np.ndarray = field(init=False)
     pure_material: np.ndarray = field(init=False)
+    received_mass: np.ndarray = field(init=False)
+    received_energy: np.ndarray = field(init=False)
+    gone: np.ndarray = field(init=False)
+    fragment_scale: np.ndarray = field(init=False)
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            if f.name.startswith(("mat_", "normal_", "line_", "particle_mass", "particle_energy")):
+            if f.name.startswith(
+                ("mat_", "normal_", "line_", "particle_mass", "particle_energy", "received_")
+            ):
                 setattr(self, f.name, np.zeros((self.nmat, *self.shape)))
             elif f.name == "pure_material":
                 self.pure_material = np.zeros(self.shape, dtype=np.int64)
+            elif f.name == "gone":
+                self.gone = np.zeros((self.nmat, *self.shape), dtype=np.bool_)
             elif f.name == "particle_face":
                 self.particle_face = np.zeros((self.nmat, *self.shape), dtype=np.bool_)
             elif f.name not in ("nmat", "shape"):

@@ -45,6 +45,21 @@ def particle_invariants(sim):
     return max(worst)
 
 
+def stray_fragments(sim):
+    """Cells where a carried material is a fragment (0 < beta < fraction_cutoff) beside a
+    face neighbour that could have taken it in (beta >= cutoff): the cleanup missed it."""
+    cutoff = sim.deck.hydro.fraction_cutoff
+    stray = []
+    for k in np.flatnonzero(sim.solver.carried):
+        beta = sim.state.fraction[k][sim.mesh.interior]
+        padded = np.pad(beta, 1)  # outside the grid takes nothing
+        neighbours = np.stack([padded[:-2, 1:-1], padded[2:, 1:-1], padded[1:-1, :-2],
+                               padded[1:-1, 2:]])  # fmt: skip
+        fragment = (beta > 0.0) & (beta < cutoff) & (neighbours.max(axis=0) >= cutoff)
+        stray += [(k, *cell) for cell in np.argwhere(fragment)]
+    return stray
+
+
 @pytest.mark.parametrize("method", ["sp", "pic"])
 @pytest.mark.parametrize(
     ("deck", "overrides"),
@@ -70,6 +85,7 @@ def test_particles_match_their_cells_every_cycle(method, deck, overrides):
         if method == "sp":
             fractions = sim.state.fraction[(slice(None), *sim.mesh.interior)]
             assert np.abs(fractions.sum(axis=0) - 1.0).max() < 1e-9
+            assert not stray_fragments(sim)
         store, nj = sim.solver.store, sim.mesh.shape[1]
         for k in np.flatnonzero(sim.solver.carried):  # max_per_cell bounds every cell's count
             mine = store.material == k

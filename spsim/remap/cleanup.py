@@ -1,21 +1,32 @@
-"""Removal of tiny material fragments after a sweep (DESIGN.md, "Remap")."""
+"""Removal of tiny material fragments (DESIGN.md, "Remap")."""
 
 import numba
 
 
 @numba.njit(cache=True)
-def clean_fragments(g, nx, ny, cutoff, volume, fraction, mat_density, mat_energy, carried):
-    """Move material fragments with 0 < beta < cutoff into the neighbour holding most of it.
+def clean_fragments(
+    g, nx, ny, cutoff, volume, fraction, mat_density, mat_energy, clean,
+    received_mass, received_energy, gone, volume_scale,
+):  # fmt: skip
+    """Move fragments (0 < beta < cutoff) of the materials ``clean[m]`` into the face
+    neighbour holding most of that material.
 
     The fragment's mass and internal energy join the same material in the
-    face neighbour with the largest fraction (at least ``cutoff``), so every
+    neighbour with the largest fraction (at least ``cutoff``), so every
     material's mass and the total energy are conserved; its volume goes to the
     other materials of its cell, whose densities drop to keep their masses.
-    Fragments with no such neighbour stay, and so do those of materials
-    carried by particles (their particles hold them).  Fractions are also
-    renormalised to sum to one (round-off of the sweep), masses kept.
+    Fragments with no such neighbour stay.  What the particles of a carried
+    material must follow is recorded: ``received_mass`` / ``received_energy``
+    per (material, cell) taken in, ``gone`` per (material, cell) emptied, and
+    ``volume_scale`` per cell, the factor the other materials' volumes were
+    divided by (``absorb_fragments``).  Fractions are also renormalised to sum to
+    one (round-off of the sweep), masses kept.
     """
     nmat = fraction.shape[0]
+    received_mass[...] = 0.0
+    received_energy[...] = 0.0
+    gone[...] = False
+    volume_scale[...] = 1.0
     for i in range(g, g + nx):
         for j in range(g, g + ny):
             total = 0.0
@@ -27,7 +38,7 @@ def clean_fragments(g, nx, ny, cutoff, volume, fraction, mat_density, mat_energy
                     mat_density[m, i, j] *= total
             for m in range(nmat):
                 beta = fraction[m, i, j]
-                if carried[m] or beta <= 0.0 or beta >= cutoff or beta >= 1.0:
+                if not clean[m] or beta <= 0.0 or beta >= cutoff or beta >= 1.0:
                     continue
                 best_i, best_j, best = -1, -1, cutoff
                 for a, b in ((i - 1, j), (i + 1, j), (i, j - 1), (i, j + 1)):
@@ -45,7 +56,11 @@ def clean_fragments(g, nx, ny, cutoff, volume, fraction, mat_density, mat_energy
                         held_mass * mat_energy[m, best_i, best_j] + energy
                     ) / (held_mass + mass)
                 mat_density[m, best_i, best_j] = (held_mass + mass) / held_volume
+                received_mass[m, best_i, best_j] += mass
+                received_energy[m, best_i, best_j] += energy
+                gone[m, i, j] = True
                 rest = 1.0 - beta
+                volume_scale[i, j] *= rest
                 fraction[m, i, j] = 0.0
                 mat_density[m, i, j] = 0.0
                 mat_energy[m, i, j] = 0.0
