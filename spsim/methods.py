@@ -257,8 +257,7 @@ class ParticleHydro(GridHydro):
         self.sums = [np.zeros((len(eos_list), *mesh.shape)) for _ in range(3)]
 
     def _offsets(self) -> np.ndarray:
-        self.store.sort_by_cell()
-        return self.store.cell_offsets(*self.mesh.shape)
+        return self.store.sort_by_cell(*self.mesh.shape)
 
     def after_lagrange(self, dt: float) -> None:
         m, s, p = self.mesh, self.state, self.store

@@ -115,12 +115,13 @@ def test_compaction_is_stable_and_idents_are_never_reused() -> None:
         store.compact(np.ones(3, dtype=bool))
 
 
-def assert_sorted_and_grouped(store: ParticleStore, before: dict, perm, ni: int, nj: int) -> None:
-    """Sorting permuted every field by `perm`, and the offsets group the particles of
-    each cell (brute force over the cells), in ident order."""
+def assert_sorted_and_grouped(store: ParticleStore, before: dict, offsets, ni: int, nj: int):
+    """Sorting permuted every field as sorting by (flat cell, ident) does, and the offsets
+    group the particles of each cell (brute force over the cells), in ident order."""
+    flat = before["cell_i"].astype(np.int64) * nj + before["cell_j"]
+    perm = np.lexsort((before["ident"], flat))
     for name, values in before.items():
         np.testing.assert_array_equal(getattr(store, name), values[perm])
-    offsets = store.cell_offsets(ni, nj)
     assert offsets.shape == (ni * nj + 1,) and offsets[0] == 0 and offsets[-1] == len(store)
     for i in range(ni):
         for j in range(nj):
@@ -134,19 +135,39 @@ def test_sort_by_cell_and_offsets_match_brute_force_grouping() -> None:
     store.remove(np.arange(200) % 7 == 0)  # idents no longer contiguous
     store.append(x=np.zeros(10), cell_i=np.full(10, 2), cell_j=np.arange(10) % 5)
     before = snapshot(store)
-    perm = store.sort_by_cell()
-    assert_sorted_and_grouped(store, before, perm, 6, 5)
+    assert_sorted_and_grouped(store, before, store.sort_by_cell(6, 5), 6, 5)
+    # Sorted already: nothing moves, the offsets are the same.
+    view = store.x
+    np.testing.assert_array_equal(store.sort_by_cell(6, 5), store.sort_by_cell(6, 5))
+    assert np.shares_memory(view, store.x)
 
 
-def test_cell_offsets_rejects_unsorted_or_unplaced_particles() -> None:
+def test_sort_by_cell_moves_a_few_particles_in_place() -> None:
+    """Two particles of a cell out of ident order (as the combination leaves them):
+    the sort exchanges just those, in the backing arrays it has."""
+    store = filled_store(100, ni=4, nj=3, seed=5)
+    offsets = store.sort_by_cell(4, 3)
+    a = offsets[np.flatnonzero(np.diff(offsets) >= 2)[0]]
+    for name in FIELDS.keys() - {"ident"}:
+        field = getattr(store, name)
+        field[[a, a + 1]] = field[[a + 1, a]]
+    before = snapshot(store)
+    view = store.x
+    assert_sorted_and_grouped(store, before, store.sort_by_cell(4, 3), 4, 3)
+    assert np.shares_memory(view, store.x)
+
+
+def test_sort_by_cell_rejects_unplaced_particles() -> None:
     store = ParticleStore()
     store.append(cell_i=[1, 0], cell_j=[0, 0])
-    with pytest.raises(ValueError, match="sort_by_cell"):
-        store.cell_offsets(2, 1)
+    store.sort_by_cell(2, 1)
+    assert store.cell_i.tolist() == [0, 1]
     store.append(cell_i=[5], cell_j=[0])
-    store.sort_by_cell()
     with pytest.raises(ValueError, match="outside"):
-        store.cell_offsets(2, 1)
+        store.sort_by_cell(2, 1)
+    store.append(cell_i=[0], cell_j=[-1])
+    with pytest.raises(ValueError, match="outside"):
+        store.sort_by_cell(6, 1)
 
 
 def run_cell_sums(store: ParticleStore, nmat: int, ni: int, nj: int):
@@ -211,9 +232,13 @@ def test_store_matches_a_list_model(steps) -> None:
         assert (index_map[drop] == -1).all()
         assert store.ident.tolist() == [record[0] for record in model]
         assert store.x.tolist() == [record[1] for record in model]
+        if rng.random() < 0.5:  # sorting between appends and removals moves every field
+            offsets = store.sort_by_cell(ni, nj)
+            model.sort(key=lambda record: (record[2] * nj + record[3], record[0]))
+            assert offsets[-1] == len(model)
+            assert store.ident.tolist() == [record[0] for record in model]
     before = snapshot(store)
-    perm = store.sort_by_cell()
-    assert_sorted_and_grouped(store, before, perm, ni, nj)
+    assert_sorted_and_grouped(store, before, store.sort_by_cell(ni, nj), ni, nj)
 
 
 # --- seeding -----------------------------------------------------------------------------

@@ -48,6 +48,7 @@ class ParticleStore:
 
     def __init__(self, capacity: int = 0) -> None:
         self._data = {name: np.zeros(capacity, dtype=dtype) for name, dtype in FIELDS.items()}
+        self._spare: dict[str, np.ndarray] = {}  # the permutations' targets, made on demand
         self._n = 0
         self._next_ident = 0
 
@@ -123,42 +124,24 @@ class ParticleStore:
         keep = np.asarray(keep, dtype=bool)
         if keep.shape != (self._n,):
             raise ValueError(f"keep mask has shape {keep.shape}, expected ({self._n},)")
+        if keep.all():
+            return np.arange(self._n)
         new_index = np.where(keep, np.cumsum(keep) - 1, -1)
-        if not keep.all():
-            self._permute(np.flatnonzero(keep))
+        self._permute(np.flatnonzero(keep))
         return new_index
 
     def remove(self, mask: np.ndarray) -> np.ndarray:
         """Remove the particles where ``mask`` is true; see `compact`."""
         return self.compact(~np.asarray(mask, dtype=bool))
 
-    def sort_by_cell(self) -> np.ndarray:
-        """Sort stably by (cell_i, cell_j, ident); returns the permutation
-        (new position k holds the particle that was at ``perm[k]``)."""
-        # One integer key and a stable sort: particles are mostly still in order
-        # from the last sort, which the stable (run-merging) sort exploits.
-        if self._n == 0:
-            return np.zeros(0, dtype=np.int64)
-        span_j = int(self.cell_j.max()) - int(self.cell_j.min()) + 1
-        span_ident = int(self.ident.max()) - int(self.ident.min()) + 1
-        cell = self.cell_i.astype(np.int64) * span_j + (self.cell_j - self.cell_j.min())
-        perm = np.argsort(cell * span_ident + (self.ident - self.ident.min()), kind="stable")
-        if np.any(perm != np.arange(perm.size)):
-            self._permute(perm)
-        return perm
-
-    def cell_offsets(self, ni: int, nj: int) -> np.ndarray:
-        """CSR offsets of the sorted particles per cell: the particles of cell
-        (i, j) are ``offsets[c] .. offsets[c + 1] - 1`` with ``c = i * nj + j``."""
-        if np.any(
-            (self.cell_i < 0) | (self.cell_i >= ni) | (self.cell_j < 0) | (self.cell_j >= nj)
-        ):
-            raise ValueError(f"particle cell indices outside the ({ni}, {nj}) index space")
-        flat = self.cell_i.astype(np.int64) * nj + self.cell_j
-        if np.any(np.diff(flat) < 0):
-            raise ValueError("particles are not sorted by cell: call sort_by_cell first")
+    def sort_by_cell(self, ni: int, nj: int) -> np.ndarray:
+        """Sort stably by (flat cell i * nj + j, ident) and return the CSR offsets:
+        the particles of cell (i, j) are ``offsets[c] .. offsets[c + 1] - 1``,
+        ``c = i * nj + j``.  Particles already in that order are not moved."""
         offsets = np.zeros(ni * nj + 1, dtype=np.int64)
-        np.cumsum(np.bincount(flat, minlength=ni * nj), out=offsets[1:])
+        order = np.empty(self._n, dtype=np.int64)
+        if not _cell_order(self.cell_i, self.cell_j, self.ident, ni, nj, offsets, order):
+            self._permute(order)
         return offsets
 
     def _grow(self, capacity: int) -> None:
@@ -166,11 +149,29 @@ class ParticleStore:
             grown = np.zeros(capacity, dtype=array.dtype)
             grown[: self._n] = array[: self._n]
             self._data[name] = grown
+        self._spare = {}
 
     def _permute(self, order: np.ndarray) -> None:
-        """The live particles become those at ``order`` (indices into the live part)."""
-        for array in self._data.values():
-            array[: order.size] = array[: self._n][order]
+        """The live particles become those at ``order`` (indices into the live part).
+
+        When few particles change place (a sort after the combination has only
+        reordered some cells), just those are moved, in place.  Otherwise each
+        field is gathered into a spare array of the same capacity, which then
+        becomes the field's backing array (the old one is the next spare).
+        """
+        if order.size == self._n:
+            moved = np.flatnonzero(order != np.arange(order.size))
+            if moved.size < order.size // 4:
+                source = order[moved]
+                for array in self._data.values():
+                    array[moved] = array[source]
+                return
+        for name, array in self._data.items():
+            spare = self._spare.get(name)
+            if spare is None:
+                spare = np.empty_like(array)
+            np.take(array[: self._n], order, out=spare[: order.size], mode="clip")
+            self._data[name], self._spare[name] = spare, array
         self._n = order.size
 
 
@@ -187,6 +188,43 @@ def _field_property(name: str) -> property:
 for _name in FIELDS:
     setattr(ParticleStore, _name, _field_property(_name))
 del _name
+
+
+@numba.njit(cache=True)
+def _cell_order(cell_i, cell_j, ident, ni, nj, offsets, order):
+    """Count the particles per flat cell i * nj + j into the CSR ``offsets`` (zeroed on
+    entry) and, unless they are already sorted by (cell, ident), write into ``order``
+    the permutation that sorts them (new position -> old): a counting sort by cell,
+    then an insertion sort by ident within each cell.  Returns whether they were sorted."""
+    in_order = True
+    last_cell = -1
+    last_ident = 0
+    for p in range(cell_i.size):
+        i, j = cell_i[p], cell_j[p]
+        if not (0 <= i < ni and 0 <= j < nj):
+            raise ValueError("particle cell indices outside the mesh's index space")
+        cell = i * nj + j
+        offsets[cell + 1] += 1
+        in_order = in_order and (cell > last_cell or (cell == last_cell and ident[p] > last_ident))
+        last_cell, last_ident = cell, ident[p]
+    for cell in range(ni * nj):
+        offsets[cell + 1] += offsets[cell]
+    if in_order:
+        return True
+    fill = offsets[:-1].copy()
+    for p in range(cell_i.size):
+        cell = cell_i[p] * nj + cell_j[p]
+        order[fill[cell]] = p
+        fill[cell] += 1
+    for cell in range(ni * nj):
+        for k in range(offsets[cell] + 1, offsets[cell + 1]):
+            p = order[k]
+            slot = k
+            while slot > offsets[cell] and ident[order[slot - 1]] > ident[p]:
+                order[slot] = order[slot - 1]
+                slot -= 1
+            order[slot] = p
+    return False
 
 
 @numba.njit(cache=True)
