@@ -106,26 +106,32 @@ def combine_particles(
                         continue
                     merged = True
                     break
-        _limit_count(start, stop, max_per_cell, x, y, u, v, material, cell_i, density, energy,
-                     volume, mother, daughter, ident, x0, y0, peak_pressure)  # fmt: skip
+    _limit_count(offsets, max_per_cell, x, y, u, v, material, cell_i, density, energy, volume,
+                 mother, daughter, ident, x0, y0, peak_pressure)  # fmt: skip
 
 
 @numba.njit(cache=True)
-def _limit_count(start, stop, max_per_cell, x, y, u, v, material, cell_i, density, energy,
-                 volume, mother, daughter, ident, x0, y0, peak_pressure):  # fmt: skip
-    """While a material has more than its max_per_cell particles here, its smallest
-    particle joins its nearest neighbour."""
-    for k in range(max_per_cell.size):
-        while True:
-            count = 0
-            smallest = -1
-            for p in range(start, stop):
-                if cell_i[p] != REMOVED and material[p] == k:
-                    count += 1
-                    if smallest < 0 or volume[p] < volume[smallest]:
-                        smallest = p
-            if count <= max_per_cell[k]:
-                break
-            q = _nearest(smallest, start, stop, material, cell_i, x, y)
-            _merge(q, smallest, False, x, y, u, v, cell_i, density, energy, volume,
-                   mother, daughter, ident, x0, y0, peak_pressure)  # fmt: skip
+def _limit_count(offsets, max_per_cell, x, y, u, v, material, cell_i, density, energy, volume,
+                 mother, daughter, ident, x0, y0, peak_pressure):  # fmt: skip
+    """In every cell, while a material has more than its max_per_cell particles there,
+    its smallest particle joins its nearest neighbour.
+
+    One call for all cells, after the criteria (cells do not interact): a numba
+    call increfs and decrefs each array argument, which for 15 arrays costs more
+    than this work in one cell."""
+    for cell in range(offsets.size - 1):
+        start, stop = offsets[cell], offsets[cell + 1]
+        for k in range(max_per_cell.size):
+            while True:
+                count = 0
+                smallest = -1
+                for p in range(start, stop):
+                    if cell_i[p] != REMOVED and material[p] == k:
+                        count += 1
+                        if smallest < 0 or volume[p] < volume[smallest]:
+                            smallest = p
+                if count <= max_per_cell[k]:
+                    break
+                q = _nearest(smallest, start, stop, material, cell_i, x, y)
+                _merge(q, smallest, False, x, y, u, v, cell_i, density, energy, volume,
+                       mother, daughter, ident, x0, y0, peak_pressure)  # fmt: skip
