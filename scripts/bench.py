@@ -11,6 +11,7 @@ excluded by a short warm-up run first.
     python scripts/bench.py --cells 960 --cycles 87   # CloverLeaf's own size
     python scripts/bench.py --materials 2      # the block as a second material
     python scripts/bench.py --method sp        # split particles, 4 per cell in every material
+    python scripts/bench.py --repeat 5         # five runs per size: the range of their rates
 
 With two materials the block is its own material (same EOS), so its edge is
 a moving interface of mixed cells remapped by PLIC.
@@ -65,20 +66,29 @@ def measure(cells: int, cycles: int, materials: int, method: str) -> tuple[float
     return cells * cells * cycles / wall, particle_updates / wall, history_row(sim)
 
 
+def span(rates: list[float]) -> str:
+    """Rates in millions, as 'low-high' over several runs."""
+    low, high = min(rates) / 1e6, max(rates) / 1e6
+    return f"{low:.2f}" if f"{low:.2f}" == f"{high:.2f}" else f"{low:.2f}-{high:.2f}"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cells", type=int, nargs="+", default=[256, 512])
     parser.add_argument("--cycles", type=int, default=50)
     parser.add_argument("--materials", type=int, choices=(1, 2), default=1)
     parser.add_argument("--method", choices=("egak", "pic", "sp"), default="egak")
+    parser.add_argument("--repeat", type=int, default=1, help="runs per size (a noisy machine)")
     args = parser.parse_args()
     measure(16, 3, args.materials, args.method)  # compile / load the numba cache first
     for cells in args.cells:
-        rate, particle_rate, row = measure(cells, args.cycles, args.materials, args.method)
-        particles = f", {particle_rate / 1e6:.2f} M particle-updates/s" if particle_rate else ""
+        case = (cells, args.cycles, args.materials, args.method)
+        runs = [measure(*case) for _ in range(args.repeat)]
+        rates, particle_rates, row = [r[0] for r in runs], [r[1] for r in runs], runs[-1][2]
+        particles = f", {span(particle_rates)} M particle-updates/s" if any(particle_rates) else ""
         print(
             f"{args.method}, {args.materials} material(s), grid {cells}x{cells}: "
-            f"{args.cycles} cycles, {rate / 1e6:.2f} M cell-updates/s{particles} "
+            f"{args.cycles} cycles, {span(rates)} M cell-updates/s{particles} "
             f"(t = {row['time']:.4f}, kinetic energy {row['kinetic_energy']:.4f})"
         )
 
