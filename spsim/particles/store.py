@@ -127,7 +127,9 @@ class ParticleStore:
         if keep.all():
             return np.arange(self._n)
         new_index = np.where(keep, np.cumsum(keep) - 1, -1)
-        self._permute(np.flatnonzero(keep))
+        for array in self._data.values():
+            count = _compact_field(array, keep)
+        self._n = count
         return new_index
 
     def remove(self, mask: np.ndarray) -> np.ndarray:
@@ -154,8 +156,8 @@ class ParticleStore:
     def _permute(self, order: np.ndarray) -> None:
         """The live particles become those at ``order`` (indices into the live part).
 
-        When few particles change place (a sort after the combination has only
-        reordered some cells), just those are moved, in place.  Otherwise each
+        When few particles change place (the sort after the combination, which
+        reorders only some cells), just those are moved, in place.  Otherwise each
         field is gathered into a spare array of the same capacity, which then
         becomes the field's backing array (the old one is the next spare).
         """
@@ -188,6 +190,18 @@ def _field_property(name: str) -> property:
 for _name in FIELDS:
     setattr(ParticleStore, _name, _field_property(_name))
 del _name
+
+
+@numba.njit(cache=True)
+def _compact_field(array, keep):
+    """Move the entries of ``array[: keep.size]`` where ``keep`` is true to its front,
+    in their order (branch-free: a removal is an unpredictable branch); returns
+    their count."""
+    count = 0
+    for p in range(keep.size):
+        array[count] = array[p]
+        count += keep[p]
+    return count
 
 
 @numba.njit(cache=True)
