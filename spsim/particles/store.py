@@ -48,7 +48,7 @@ class ParticleStore:
 
     def __init__(self, capacity: int = 0) -> None:
         self._data = {name: np.zeros(capacity, dtype=dtype) for name, dtype in FIELDS.items()}
-        self._spare: dict[str, np.ndarray] = {}  # the permutations' targets, made on demand
+        self._spare: dict[str, np.ndarray] = {}  # the sort's gather targets, made on demand
         self._n = 0
         self._next_ident = 0
 
@@ -154,27 +154,25 @@ class ParticleStore:
         self._spare = {}
 
     def _permute(self, order: np.ndarray) -> None:
-        """The live particles become those at ``order`` (indices into the live part).
+        """Reorder the live particles: new position k holds the one at ``order[k]``.
 
         When few particles change place (the sort after the combination, which
         reorders only some cells), just those are moved, in place.  Otherwise each
         field is gathered into a spare array of the same capacity, which then
         becomes the field's backing array (the old one is the next spare).
         """
-        if order.size == self._n:
-            moved = np.flatnonzero(order != np.arange(order.size))
-            if moved.size < order.size // 4:
-                source = order[moved]
-                for array in self._data.values():
-                    array[moved] = array[source]
-                return
+        moved = np.flatnonzero(order != np.arange(order.size))
+        if moved.size < order.size // 4:
+            source = order[moved]
+            for array in self._data.values():
+                array[moved] = array[source]
+            return
         for name, array in self._data.items():
             spare = self._spare.get(name)
             if spare is None:
                 spare = np.empty_like(array)
-            np.take(array[: self._n], order, out=spare[: order.size], mode="clip")
+            np.take(array[: self._n], order, out=spare[: self._n], mode="clip")
             self._data[name], self._spare[name] = spare, array
-        self._n = order.size
 
 
 def _field_property(name: str) -> property:
