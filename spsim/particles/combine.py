@@ -17,54 +17,55 @@ from spsim.particles.transport import CREATED, REMOVED
 
 
 @numba.njit(cache=True)
-def _merge(keep, gone, at_mother, x, y, u, v, cell_i, density, energy, volume, mother,
-           daughter, ident, x0, y0, peak_pressure):  # fmt: skip
-    """Combine particle ``gone`` into ``keep`` (eqs. 17, 18)."""
-    m_keep = density[keep] * volume[keep]
-    m_gone = density[gone] * volume[gone]
-    mass = m_keep + m_gone
-    w = m_gone / mass if mass > 0.0 else 0.5
-    if not at_mother:
-        x[keep] += (x[gone] - x[keep]) * w
-        y[keep] += (y[gone] - y[keep]) * w
-    u[keep] += (u[gone] - u[keep]) * w
-    v[keep] += (v[gone] - v[keep]) * w
-    energy[keep] = (energy[keep] * m_keep + energy[gone] * m_gone) / mass if mass > 0.0 else 0.0
-    new_volume = volume[keep] + volume[gone]
-    density[keep] = mass / new_volume
-    volume[keep] = new_volume
-    peak_pressure[keep] = max(peak_pressure[keep], peak_pressure[gone])
-    if not at_mother and m_gone > m_keep:
-        ident[keep], mother[keep], daughter[keep] = ident[gone], mother[gone], daughter[gone]
-        x0[keep], y0[keep] = x0[gone], y0[gone]
-    if mother[keep] == CREATED:
-        mother[keep] = -1
-    cell_i[gone] = REMOVED
-
-
-@numba.njit(cache=True)
-def _nearest(p, start, stop, material, cell_i, x, y):
-    """The particle of p's material in p's cell nearest to p (-1 if none)."""
-    best = -1
-    best_d2 = 0.0
-    for q in range(start, stop):
-        if q == p or cell_i[q] == REMOVED or material[q] != material[p]:
-            continue
-        d2 = (x[q] - x[p]) ** 2 + (y[q] - y[p]) ** 2
-        if best < 0 or d2 < best_d2:
-            best, best_d2 = q, d2
-    return best
-
-
-@numba.njit(cache=True)
 def combine_particles(
     offsets, cell_volume_flat, cell_size, merge_distance, small_volume, max_per_cell,
     x, y, u, v, material, cell_i, density, energy, volume, mother, daughter, ident,
     x0, y0, peak_pressure,
 ):  # fmt: skip
     """Apply the combination criteria in every cell (particles sorted by cell, CSR
-    ``offsets``); combined-away particles get ``cell_i = REMOVED``.  The
-    criteria's constants are per material."""
+    ``offsets``), then the count limit; combined-away particles get
+    ``cell_i = REMOVED``.  The criteria's constants are per material.
+
+    ``merge`` and ``nearest`` are inner functions, which numba inlines: a call
+    to a separate kernel increfs and decrefs every array it is given (~10 ns
+    each), more than a merge's own work.
+    """
+
+    def merge(keep, gone, at_mother):
+        """Combine particle ``gone`` into ``keep`` (eqs. 17, 18)."""
+        m_keep = density[keep] * volume[keep]
+        m_gone = density[gone] * volume[gone]
+        mass = m_keep + m_gone
+        w = m_gone / mass if mass > 0.0 else 0.5
+        if not at_mother:
+            x[keep] += (x[gone] - x[keep]) * w
+            y[keep] += (y[gone] - y[keep]) * w
+        u[keep] += (u[gone] - u[keep]) * w
+        v[keep] += (v[gone] - v[keep]) * w
+        energy[keep] = (energy[keep] * m_keep + energy[gone] * m_gone) / mass if mass > 0.0 else 0.0
+        new_volume = volume[keep] + volume[gone]
+        density[keep] = mass / new_volume
+        volume[keep] = new_volume
+        peak_pressure[keep] = max(peak_pressure[keep], peak_pressure[gone])
+        if not at_mother and m_gone > m_keep:
+            ident[keep], mother[keep], daughter[keep] = ident[gone], mother[gone], daughter[gone]
+            x0[keep], y0[keep] = x0[gone], y0[gone]
+        if mother[keep] == CREATED:
+            mother[keep] = -1
+        cell_i[gone] = REMOVED
+
+    def nearest(p, start, stop):
+        """The particle of p's material in p's cell nearest to p (-1 if none)."""
+        best = -1
+        best_d2 = 0.0
+        for q in range(start, stop):
+            if q == p or cell_i[q] == REMOVED or material[q] != material[p]:
+                continue
+            d2 = (x[q] - x[p]) ** 2 + (y[q] - y[p]) ** 2
+            if best < 0 or d2 < best_d2:
+                best, best_d2 = q, d2
+        return best
+
     for cell in range(offsets.size - 1):
         start, stop = offsets[cell], offsets[cell + 1]
         if stop - start < 2:
@@ -79,10 +80,9 @@ def combine_particles(
                     mother[p] == CREATED
                     or volume[p] < small_volume[material[p]] * (cell_volume_flat[cell])
                 ):
-                    q = _nearest(p, start, stop, material, cell_i, x, y)
+                    q = nearest(p, start, stop)
                     if q >= 0:
-                        _merge(q, p, False, x, y, u, v, cell_i, density, energy, volume,
-                               mother, daughter, ident, x0, y0, peak_pressure)  # fmt: skip
+                        merge(q, p, False)
                         merged = True
                         continue
                 for q in range(p + 1, stop):
@@ -94,31 +94,19 @@ def combine_particles(
                     close2 = (merge_distance[material[p]] * cell_size) ** 2
                     near = (x[q] - x[p]) ** 2 + (y[q] - y[p]) ** 2 < close2
                     if q_of_p:
-                        _merge(p, q, True, x, y, u, v, cell_i, density, energy, volume,
-                               mother, daughter, ident, x0, y0, peak_pressure)  # fmt: skip
+                        merge(p, q, True)
                     elif p_of_q:
-                        _merge(q, p, True, x, y, u, v, cell_i, density, energy, volume,
-                               mother, daughter, ident, x0, y0, peak_pressure)  # fmt: skip
+                        merge(q, p, True)
                     elif sisters or near:
-                        _merge(p, q, False, x, y, u, v, cell_i, density, energy, volume,
-                               mother, daughter, ident, x0, y0, peak_pressure)  # fmt: skip
+                        merge(p, q, False)
                     else:
                         continue
                     merged = True
                     break
-    _limit_count(offsets, max_per_cell, x, y, u, v, material, cell_i, density, energy, volume,
-                 mother, daughter, ident, x0, y0, peak_pressure)  # fmt: skip
 
-
-@numba.njit(cache=True)
-def _limit_count(offsets, max_per_cell, x, y, u, v, material, cell_i, density, energy, volume,
-                 mother, daughter, ident, x0, y0, peak_pressure):  # fmt: skip
-    """In every cell, while a material has more than its max_per_cell particles there,
-    its smallest particle joins its nearest neighbour.
-
-    One call for all cells, after the criteria (cells do not interact): a numba
-    call increfs and decrefs each array argument, which for 15 arrays costs more
-    than this work in one cell."""
+    # While a material has more than its max_per_cell particles in a cell, its
+    # smallest particle there joins its nearest neighbour (cells do not interact,
+    # so this can follow the criteria in all cells).
     for cell in range(offsets.size - 1):
         start, stop = offsets[cell], offsets[cell + 1]
         for k in range(max_per_cell.size):
@@ -132,6 +120,4 @@ def _limit_count(offsets, max_per_cell, x, y, u, v, material, cell_i, density, e
                             smallest = p
                 if count <= max_per_cell[k]:
                     break
-                q = _nearest(smallest, start, stop, material, cell_i, x, y)
-                _merge(q, smallest, False, x, y, u, v, cell_i, density, energy, volume,
-                       mother, daughter, ident, x0, y0, peak_pressure)  # fmt: skip
+                merge(nearest(smallest, start, stop), smallest, False)
