@@ -283,8 +283,7 @@ class ParticleHydro(GridHydro):
         seed_particles(m, vacant, mat_density, mat_energy, xvel, yvel, self.per_cell, self.store)
 
     def _offsets(self) -> np.ndarray:
-        self.store.sort_by_cell()
-        return self.store.cell_offsets(*self.mesh.shape)
+        return self.store.sort_by_cell(*self.mesh.shape)
 
     def after_lagrange(self, dt: float) -> None:
         m, s, p = self.mesh, self.state, self.store
