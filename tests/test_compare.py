@@ -185,6 +185,21 @@ def test_steady_shock_metrics_of_a_step_profile(tmp_path):
     assert (metrics["max_mass"], metrics["time_of_max_mass"]) == (3.0, 4.0)
 
 
+def test_a_profile_without_a_shock_keeps_the_other_metrics(tmp_path):
+    """PIC's emptied cells: the profile never crosses the mid density, so the shock
+    position is nan, and the plateau and bound metrics are still measured."""
+    column = np.where(np.arange(50) < 40, 2.0, 1.0)
+    column[0] = 0.0  # the inflow cell emptied: the profile starts below 1.5
+    column[30] = 3.0  # and one cell of the plateau got too much
+    density = column[:, None] * np.ones((1, 2))
+    history = {"time": [0.0, 10.0], "mass": [1.0, 1.0]}
+    deck, run = fake_run(tmp_path, STEADY_SHOCK, density, history)
+    metrics = run_metrics(deck, run)
+    assert np.isnan(metrics["shock_position"])
+    assert metrics["plateau_std"] == pytest.approx(density[24:38].std())
+    assert metrics["undershoot"] == pytest.approx(1.0) and metrics["overshoot"] == 0.5
+
+
 def invoke(*args):
     return runner.invoke(app, [str(arg) for arg in args])
 

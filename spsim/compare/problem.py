@@ -46,7 +46,9 @@ def metric_descriptions(deck: Deck) -> dict[str, str]:
         found["mixed_cells"] = "cells holding more than one material"
         found["mixed_cells_exact"] = "cells the exact translated region cuts"
     if isinstance(exact, SteadyShock):
-        found["shock_position"] = "where the density profile crosses the mean of its two states"
+        found["shock_position"] = (
+            "where the density profile crosses the mean of its two states (nan: it never does)"
+        )
         found["shock_position_exact"] = "exact shock position"
     if isinstance(exact, Riemann | SteadyShock):
         found["density_l1"] = (
@@ -73,8 +75,8 @@ def metric_descriptions(deck: Deck) -> dict[str, str]:
     if compare.symmetry is not None:
         sym = compare.symmetry
         shells = (
-            f"shells of width {sym.shell_width:g} dx about ({sym.center[0]:g}, {sym.center[1]:g}) "
-            f"for {sym.r[0]:g} <= r < {sym.r[1]:g}"
+            f"shells of width {sym.shell_width:g} dx laid from ({sym.center[0]:g}, "
+            f"{sym.center[1]:g}), those centred in {sym.r[0]:g} <= r < {sym.r[1]:g}"
         )
         found["shell_spread"] = f"largest max - min of {sym.field} in {shells}"
         found["shell_std"] = f"largest standard deviation of {sym.field} in {shells}"
@@ -194,9 +196,13 @@ def run_metrics(deck: Deck, run: RunOutput) -> dict[str, float]:
     if compare.symmetry is not None:
         symmetry = compare.symmetry
         radius = _radius(mesh, symmetry.center)
-        inside = (radius >= symmetry.r[0]) & (radius < symmetry.r[1])
-        edges = np.arange(symmetry.r[0], symmetry.r[1], symmetry.shell_width * mesh.dx)
-        spread, std = symmetry_spread(radius[inside], fields[symmetry.field][inside], edges)
+        # Shells laid from the centre; those whose mid-radius is in [r0, r1) are measured.
+        width = symmetry.shell_width * mesh.dx
+        edges = np.arange(0.0, symmetry.r[1] + 2.0 * width, width)
+        middle = 0.5 * (edges[1:] + edges[:-1])
+        measured = np.flatnonzero((middle >= symmetry.r[0]) & (middle < symmetry.r[1]))
+        edges = edges[measured[0] : measured[-1] + 2]
+        spread, std = symmetry_spread(radius, fields[symmetry.field], edges)
         values |= {"shell_spread": spread, "shell_std": std}
     history = run.history()
     for column in compare.history_max:
@@ -237,8 +243,12 @@ def _exact_metrics(deck: Deck, exact, mesh, t: float, fields) -> dict[str, float
         behind, ahead = exact.density
         position = _shock_position(deck, exact, t)
         x = 0.5 * (mesh.x_nodes[1:] + mesh.x_nodes[:-1])
+        try:
+            shock = crossing_position(x, profile, 0.5 * (behind + ahead))
+        except ValueError:  # the profile never falls through the mid density (emptied cells)
+            shock = np.nan
         values = {
-            "shock_position": crossing_position(x, profile, 0.5 * (behind + ahead)),
+            "shock_position": shock,
             "shock_position_exact": position,
             "density_l1": l1_error(
                 profile, step_cell_averages(mesh.x_nodes, position, behind, ahead), widths

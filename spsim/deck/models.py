@@ -504,7 +504,9 @@ class Symmetry(_Model):
     each shell, max - min and the standard deviation of the cells whose centre is in it."""
 
     center: Vector = Field((0.0, 0.0), description="Centre [x, y] of the shells.")
-    r: Interval = Field(description="Radius range [r0, r1] of the shells measured.")
+    r: Interval = Field(
+        description="Shells (laid from the centre) centred in r0 <= r < r1 are measured."
+    )
     shell_width: float = Field(
         0.5, gt=0, description="Width of a shell as a fraction of the cell size dx (> 0)."
     )
