@@ -19,7 +19,7 @@ from spsim.particles.band import interface_band, leave_band, mark_holding
 from spsim.particles.combine import combine_particles
 from spsim.particles.fragments import absorb_fragments
 from spsim.particles.lagrange import move_particles
-from spsim.particles.remap import particles_to_cells, scale_particle_volumes
+from spsim.particles.remap import gain_energy, particles_to_cells, scale_particle_volumes
 from spsim.particles.seeding import seed_particles
 from spsim.particles.store import ParticleStore, cell_sums
 from spsim.particles.transport import REMOVED, transport_sweep
@@ -320,8 +320,8 @@ class ParticleHydro(GridHydro):
         return w.mat_volume_flux
 
     def particles_gain_energy(self) -> None:
-        store = self.store
-        store.energy += self.work.energy_gain[store.cell_i, store.cell_j]
+        p = self.store
+        gain_energy(p.cell_i, p.cell_j, self.work.energy_gain, p.energy)
 
     def after_remap(self) -> None:
         m, s, p = self.mesh, self.state, self.store

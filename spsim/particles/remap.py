@@ -1,4 +1,5 @@
-"""Particle -> cell remap (paper section 9, eq. 19) and the PIC volume closure."""
+"""Particle -> cell remap (paper section 9, eq. 19), the PIC volume closure, and the
+particles' share of the remap's returned kinetic energy."""
 
 import numba
 
@@ -51,3 +52,12 @@ def scale_particle_volumes(cell_i, cell_j, volume_scale, density, volume):
         s = volume_scale[cell_i[p], cell_j[p]]
         volume[p] /= s
         density[p] *= s
+
+
+@numba.njit(cache=True)
+def gain_energy(cell_i, cell_j, gain, energy):
+    """Each particle gains its cell's specific energy ``gain``: the kinetic energy the
+    momentum remap dissipates, returned to every material with mass in the cell
+    (``deposit_kinetic_loss``), is its particles' too."""
+    for p in range(cell_i.size):
+        energy[p] += gain[cell_i[p], cell_j[p]]
