@@ -265,22 +265,26 @@ class ParticleHydro(GridHydro):
         self.moved = np.zeros(0, dtype=np.bool_)
         self.volume_scale = np.ones(mesh.shape)
         self.sums = [np.zeros((nmat, *mesh.shape)) for _ in range(3)]
-        self._seed(state.fraction, state.mat_density0, state.mat_energy0, state.xvel0, state.yvel0)
+        self._seed(
+            self.per_cell, state.fraction, state.mat_density0, state.mat_energy0,
+            state.xvel0, state.yvel0,
+        )  # fmt: skip
 
-    def _seed(self, fraction, mat_density, mat_energy, xvel, yvel) -> None:
-        """Seed ``per_cell`` particles in every cell holding a carried material without
-        them: at t = 0 all its cells, or for a near-interface material its band's
-        (section 7); later, the cells that have entered the band."""
+    def _seed(self, materials, fraction, mat_density, mat_energy, xvel, yvel) -> None:
+        """Seed ``per_cell`` particles of the ``materials`` in every cell holding one
+        without them: at t = 0 all its cells, or for a near-interface material its
+        band's (section 7); later, the band cells that have just entered it."""
         m = self.mesh
         vacant = np.zeros_like(fraction)
-        for k in self.per_cell:
+        for k in materials:
             if self.near_interface[k]:
                 interface_band(GHOSTS, m.nx, m.ny, fraction, k, self.in_band[k])
                 wanted = self.in_band[k]
             else:
                 wanted = fraction[k] > 0.0
             vacant[k] = np.where(wanted & (self.sums[0][k] == 0.0), fraction[k], 0.0)
-        seed_particles(m, vacant, mat_density, mat_energy, xvel, yvel, self.per_cell, self.store)
+        per_cell = {k: self.per_cell[k] for k in materials}
+        seed_particles(m, vacant, mat_density, mat_energy, xvel, yvel, per_cell, self.store)
 
     def _offsets(self) -> np.ndarray:
         return self.store.sort_by_cell(*self.mesh.shape)
@@ -356,7 +360,6 @@ class ParticleHydro(GridHydro):
         the round-off slivers a split leaves) join the neighbour holding most of their
         material, as the grid materials' do every sweep; their particles follow."""
         m, s, w, p = self.mesh, self.state, self.work, self.store
-        self._fill(("fraction", s.fraction))
         clean_fragments(
             GHOSTS, m.nx, m.ny, self.fraction_cutoff, m.volume, s.fraction, s.mat_density1,
             s.mat_energy1, self.carried, w.received_mass, w.received_energy, w.gone,
@@ -382,4 +385,5 @@ class ParticleHydro(GridHydro):
             p.cell_i, p.cell_j, p.material, p.density, p.volume, p.energy, len(self.eos_list),
             m.shape[0], m.shape[1], *self.sums,
         )  # fmt: skip
-        self._seed(s.fraction, s.mat_density1, s.mat_energy1, s.xvel1, s.yvel1)
+        near_interface = [int(k) for k in np.flatnonzero(self.near_interface)]
+        self._seed(near_interface, s.fraction, s.mat_density1, s.mat_energy1, s.xvel1, s.yvel1)
