@@ -1,12 +1,14 @@
 """The `spsim` command line: run, compare, validate, schema.
 
-Exit codes: 0 ok, 1 the simulation failed, 2 bad input (deck, options, output folder).
+Exit codes: 0 ok, 1 the simulation failed, 2 bad input (deck, options, output folder),
+130 interrupted (Ctrl-C), 143 terminated (SIGTERM, e.g. a batch system's time limit).
 """
 
 import json
 import os
 import shlex
 import shutil
+import signal
 import time
 import traceback
 from pathlib import Path
@@ -20,6 +22,16 @@ from spsim.deck import Deck, DeckError, deck_json_schema, load_deck
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
+EXIT_TERMINATED = 143  # 128 + SIGTERM
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM: stopped from outside, handled as an interrupt (run.json says so)."""
+
+
+def _terminate(signum, frame) -> NoReturn:
+    raise Terminated()
+
 
 app = typer.Typer(
     help="spsim: a 2D multi-material Eulerian hydrocode driven by TOML decks.",
@@ -123,6 +135,7 @@ def run(
     _check_out_dir(out_dir, overwrite)
     from spsim.run import SimulationError, execute, prepare  # the solver: loaded only to run
 
+    signal.signal(signal.SIGTERM, _terminate)
     try:
         simulation = prepare(loaded, deck)
         _make_out_dir(out_dir)
@@ -131,9 +144,10 @@ def run(
         _fail(error.problems)
     except SimulationError as error:
         _fail([str(error)], EXIT_FAILED)
-    except KeyboardInterrupt:
-        typer.echo("interrupted", err=True)
-        raise typer.Exit(EXIT_INTERRUPTED) from None
+    except KeyboardInterrupt as stop:
+        terminated = isinstance(stop, Terminated)
+        typer.echo("terminated" if terminated else "interrupted", err=True)
+        raise typer.Exit(EXIT_TERMINATED if terminated else EXIT_INTERRUPTED) from None
     except Exception as error:  # a bug, not bad input: say so, keep the trace for a report
         trace = out_dir / "crash.txt" if out_dir.is_dir() else None
         if trace is not None:

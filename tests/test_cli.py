@@ -4,12 +4,15 @@ No simulation runs here: `spsim.run` is replaced by a stand-in where a test need
 """
 
 import json
+import signal
 import subprocess
 import sys
+import time
 import types
 from pathlib import Path
 
 import pytest
+from simulate import CONFIGS
 from test_deck import BAD_DECKS, SOD, write_deck
 from typer.testing import CliRunner
 
@@ -203,6 +206,25 @@ def test_failed_simulation_exits_1(tmp_path, fake_run):
     result = invoke("run", write_deck(tmp_path), "--out", tmp_path / "o")
     assert result.exit_code == 1
     assert result.stderr == "error: dt collapsed at t = 0.01\n"
+
+
+def test_terminated_run_exits_143_and_says_so(tmp_path):
+    """SIGTERM (a batch system's limit) stops a real run like Ctrl-C: exit 143, the
+    output kept, run.json status "interrupted"."""
+    out = tmp_path / "o"
+    deck = CONFIGS / "paper" / "test4_converging_shell.toml"
+    command = [sys.executable, "-m", "spsim", "run", str(deck), "--out", str(out), "--quiet"]
+    with subprocess.Popen(command, stderr=subprocess.PIPE, text=True) as proc:
+        deadline = time.monotonic() + 120
+        while not (out / "history.csv").exists() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        time.sleep(0.5)  # into the time loop
+        proc.send_signal(signal.SIGTERM)
+        stderr = proc.communicate(timeout=60)[1]
+    assert proc.returncode == 143, stderr
+    assert stderr.strip().endswith("terminated")
+    assert json.loads((out / "run.json").read_text())["status"] == "interrupted"
+    assert (out / "fields.xdmf").exists()
 
 
 def test_interrupted_run_exits_130(tmp_path, fake_run):
