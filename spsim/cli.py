@@ -33,6 +33,13 @@ def _terminate(signum, frame) -> NoReturn:
     raise Terminated()
 
 
+def _stopped(stop: KeyboardInterrupt) -> NoReturn:
+    """Exit 130 (Ctrl-C) or 143 (SIGTERM), saying which."""
+    terminated = isinstance(stop, Terminated)
+    typer.echo("terminated" if terminated else "interrupted", err=True)
+    raise typer.Exit(EXIT_TERMINATED if terminated else EXIT_INTERRUPTED) from None
+
+
 app = typer.Typer(
     help="spsim: a 2D multi-material Eulerian hydrocode driven by TOML decks.",
     no_args_is_help=True,
@@ -145,9 +152,7 @@ def run(
     except SimulationError as error:
         _fail([str(error)], EXIT_FAILED)
     except KeyboardInterrupt as stop:
-        terminated = isinstance(stop, Terminated)
-        typer.echo("terminated" if terminated else "interrupted", err=True)
-        raise typer.Exit(EXIT_TERMINATED if terminated else EXIT_INTERRUPTED) from None
+        _stopped(stop)
     except Exception as error:  # a bug, not bad input: say so, keep the trace for a report
         trace = out_dir / "crash.txt" if out_dir.is_dir() else None
         if trace is not None:
@@ -228,7 +233,11 @@ def compare(
 
     started = time.perf_counter()
     workers = jobs or min(len(chosen), os.cpu_count() or 1)
-    results = run_methods(deck, chosen, overrides or [], out_dir, workers, finished)
+    signal.signal(signal.SIGTERM, _terminate)
+    try:
+        results = run_methods(deck, chosen, overrides or [], out_dir, workers, finished)
+    except KeyboardInterrupt as stop:
+        _stopped(stop)
     rows = [method_row(decks[method], results[method]) for method in chosen]
     finished_runs = {m: RunOutput(results[m].folder) for m in chosen if results[m].ok}
     plots = draw_plots(base, finished_runs, out_dir)

@@ -5,7 +5,11 @@ cycles each); a failing method is made by replacing its command line.
 """
 
 import csv
+import json
+import signal
+import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -246,6 +250,28 @@ def test_a_failing_method_is_reported_and_the_others_run(tmp_path, monkeypatch):
     assert (pic["status"], pic["reason"]) == ("failed", "pic broke down")
     assert egak["status"] == "ok" and egak["density_l1"]
     assert "pic: pic broke down" in (out / "compare.md").read_text()
+
+
+def test_terminated_compare_stops_its_runs(tmp_path):
+    """SIGTERM to compare: its runs still going get SIGTERM too (each keeps its output,
+    run.json "interrupted"), none is left running, and compare exits 143."""
+    out = tmp_path / "cmp"
+    deck = write_deck_from_paper("test4_converging_shell.toml")
+    command = [sys.executable, "-m", "spsim", "compare", str(deck), "--methods", "sp,egak",
+               "--out", str(out), "--quiet"]  # fmt: skip
+    with subprocess.Popen(command, stderr=subprocess.PIPE, text=True) as proc:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and not all(
+            (out / method / "history.csv").exists() for method in ("sp", "egak")
+        ):
+            time.sleep(0.1)
+        time.sleep(0.5)
+        proc.send_signal(signal.SIGTERM)
+        stderr = proc.communicate(timeout=60)[1]
+    assert proc.returncode == 143, stderr
+    for method in ("sp", "egak"):
+        assert json.loads((out / method / "run.json").read_text())["status"] == "interrupted"
+    assert not (out / "compare.csv").exists()
 
 
 @pytest.mark.parametrize(

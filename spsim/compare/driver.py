@@ -37,20 +37,28 @@ def run_command(deck: Path, method: str, overrides: Sequence[str], folder: Path)
     ]  # fmt: skip
 
 
-def run_method(deck: Path, method: str, overrides: Sequence[str], out: Path) -> MethodRun:
+def run_method(
+    deck: Path,
+    method: str,
+    overrides: Sequence[str],
+    out: Path,
+    started_process: Callable[[subprocess.Popen], None] = lambda process: None,
+) -> MethodRun:
     """Run one method into ``out/<method>``; its stderr, if any, goes to
-    ``out/<method>.stderr.txt``."""
+    ``out/<method>.stderr.txt``.  ``started_process`` is given the run's process."""
     folder = out / method
     started = time.perf_counter()
-    done = subprocess.run(
-        run_command(deck, method, overrides, folder), capture_output=True, text=True, check=False
-    )
+    command = run_command(deck, method, overrides, folder)
+    pipe = subprocess.PIPE
+    with subprocess.Popen(command, stdout=pipe, stderr=pipe, text=True) as run:
+        started_process(run)
+        stderr = run.communicate()[1]
     seconds = time.perf_counter() - started
-    if done.stderr:
-        (out / f"{method}.stderr.txt").write_text(done.stderr)
-    lines = [line.removeprefix("error: ") for line in done.stderr.splitlines() if line.strip()]
-    reason = "" if done.returncode == 0 else (lines[-1] if lines else "no message")
-    return MethodRun(method, folder, done.returncode, reason, seconds)
+    if stderr:
+        (out / f"{method}.stderr.txt").write_text(stderr)
+    lines = [line.removeprefix("error: ") for line in stderr.splitlines() if line.strip()]
+    reason = "" if run.returncode == 0 else (lines[-1] if lines else "no message")
+    return MethodRun(method, folder, run.returncode, reason, seconds)
 
 
 def run_methods(
@@ -61,13 +69,26 @@ def run_methods(
     jobs: int,
     finished: Callable[[MethodRun], None] = lambda run: None,
 ) -> dict[str, MethodRun]:
-    """Run every method (up to ``jobs`` at once); ``finished`` is called as each ends."""
+    """Run every method (up to ``jobs`` at once); ``finished`` is called as each ends.
+
+    Interrupted (Ctrl-C, or SIGTERM turned into an exception), the runs still going
+    get SIGTERM, so each stops keeping its output, and the runs not started are not.
+    """
+    processes: list[subprocess.Popen] = []
 
     def one(method: str) -> MethodRun:
-        result = run_method(deck, method, overrides, out)
+        result = run_method(deck, method, overrides, out, processes.append)
         finished(result)
         return result
 
-    with ThreadPoolExecutor(max_workers=jobs) as pool:
+    pool = ThreadPoolExecutor(max_workers=jobs)
+    try:
         results = list(pool.map(one, methods))
+    except BaseException:
+        for process in processes:
+            if process.poll() is None:
+                process.terminate()
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown()
     return {result.method: result for result in results}
