@@ -367,9 +367,10 @@ class ParticleHydro(GridHydro):
         )  # fmt: skip
         absorb_fragments(
             p.material, p.cell_i, p.cell_j, p.density, p.energy, p.volume, w.received_mass,
-            w.received_energy, w.gone, w.fragment_scale, REMOVED,
+            w.received_energy, w.gone, REMOVED,
         )  # fmt: skip
         p.remove(p.cell_i == REMOVED)
+        scale_particle_volumes(p.cell_i, p.cell_j, w.fragment_scale, p.density, p.volume)
 
     def _follow_interface(self) -> None:
         """Section 7: the near-interface materials' particles leave the cells that left
