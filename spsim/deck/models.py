@@ -656,11 +656,12 @@ class Deck(_Model):
                 problems.append((("diagnostic", i, "name"), "is already a history column"))
             taken.add(diagnostic.name)
         for i, material in enumerate(self.material):
-            if material.particles is not None and isinstance(material.eos, Vacuum):
+            if material.particles is None:
+                continue
+            if isinstance(material.eos, Vacuum):
                 reason = "a vacuum material has no particles"
                 problems.append((("material", i, "particles"), reason))
-        for i, material in enumerate(self.material):
-            if self.run.method == "pic" and material.particles and material.particles.band != "all":
+            if self.run.method == "pic" and material.particles.band != "all":
                 reason = "near-interface particles (section 7) need run.method = 'sp'"
                 problems.append((("material", i, "particles", "band"), reason))
         if self.run.method != "egak" and all(m.particles is None for m in self.material):
