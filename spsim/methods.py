@@ -265,23 +265,26 @@ class ParticleHydro(GridHydro):
         self.moved = np.zeros(0, dtype=np.bool_)
         self.volume_scale = np.ones(mesh.shape)
         self.sums = [np.zeros((nmat, *mesh.shape)) for _ in range(3)]
+        self._mark_bands(state.fraction)
         self._seed(
             self.per_cell, state.fraction, state.mat_density0, state.mat_energy0,
             state.xvel0, state.yvel0,
         )  # fmt: skip
 
+    def _mark_bands(self, fraction) -> None:
+        """``in_band`` of every near-interface material from the fractions (section 7)."""
+        m = self.mesh
+        for k in np.flatnonzero(self.near_interface):
+            interface_band(GHOSTS, m.nx, m.ny, fraction, k, self.in_band[k])
+
     def _seed(self, materials, fraction, mat_density, mat_energy, xvel, yvel) -> None:
         """Seed ``per_cell`` particles of the ``materials`` in every cell holding one
         without them: at t = 0 all its cells, or for a near-interface material its
-        band's (section 7); later, the band cells that have just entered it."""
+        band's (``in_band``, section 7); later, the band cells that have just entered it."""
         m = self.mesh
         vacant = np.zeros_like(fraction)
         for k in materials:
-            if self.near_interface[k]:
-                interface_band(GHOSTS, m.nx, m.ny, fraction, k, self.in_band[k])
-                wanted = self.in_band[k]
-            else:
-                wanted = fraction[k] > 0.0
+            wanted = self.in_band[k] if self.near_interface[k] else fraction[k] > 0.0
             vacant[k] = np.where(wanted & (self.sums[0][k] == 0.0), fraction[k], 0.0)
         per_cell = {k: self.per_cell[k] for k in materials}
         seed_particles(m, vacant, mat_density, mat_energy, xvel, yvel, per_cell, self.store)
@@ -378,9 +381,8 @@ class ParticleHydro(GridHydro):
         the cells that entered it, from the cell's state."""
         m, s, p = self.mesh, self.state, self.store
         self._fill(("fraction", s.fraction))
-        for k in np.flatnonzero(self.near_interface):
-            interface_band(GHOSTS, m.nx, m.ny, s.fraction, k, self.in_band[k])
-        leave_band(p.cell_i, p.material, p.cell_j, self.near_interface, self.in_band, REMOVED)
+        self._mark_bands(s.fraction)
+        leave_band(p.material, p.cell_i, p.cell_j, self.near_interface, self.in_band, REMOVED)
         p.remove(p.cell_i == REMOVED)
         cell_sums(
             p.cell_i, p.cell_j, p.material, p.density, p.volume, p.energy, len(self.eos_list),

@@ -37,7 +37,7 @@ def mark_holding(cell_i, cell_j, material, everywhere, holds):
 
 
 @numba.njit(cache=True)
-def leave_band(cell_i, material, cell_j, near_interface, in_band, removed):
+def leave_band(material, cell_i, cell_j, near_interface, in_band, removed):
     """Mark (``cell_i = removed``) the particles of near-interface materials whose cell
     has left the material's band; their cell's grid state already equals them (eq. 8)."""
     for p in range(cell_i.size):
