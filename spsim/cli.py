@@ -16,7 +16,7 @@ from typing import Annotated, NoReturn
 
 import typer
 
-from spsim import __version__
+from spsim import __version__, stop
 from spsim.deck import Deck, DeckError, deck_json_schema, load_deck
 
 EXIT_FAILED = 1
@@ -25,17 +25,24 @@ EXIT_INTERRUPTED = 130
 EXIT_TERMINATED = 143  # 128 + SIGTERM
 
 
-class Terminated(KeyboardInterrupt):
-    """SIGTERM: stopped from outside, handled as an interrupt (run.json says so)."""
-
-
 def _terminate(signum, frame) -> NoReturn:
-    raise Terminated()
+    stop.request(stop.Terminated)
 
 
-def _stopped(stop: KeyboardInterrupt) -> NoReturn:
+def _interrupt(signum, frame) -> NoReturn:
+    stop.request(KeyboardInterrupt)
+
+
+def _catch_stops() -> None:
+    """Ctrl-C and SIGTERM stop the run at once, or after the cycle (``spsim.stop``)."""
+    stop.clear()
+    signal.signal(signal.SIGTERM, _terminate)
+    signal.signal(signal.SIGINT, _interrupt)
+
+
+def _stopped(stopped: KeyboardInterrupt) -> NoReturn:
     """Exit 130 (Ctrl-C) or 143 (SIGTERM), saying which."""
-    terminated = isinstance(stop, Terminated)
+    terminated = isinstance(stopped, stop.Terminated)
     typer.echo("terminated" if terminated else "interrupted", err=True)
     raise typer.Exit(EXIT_TERMINATED if terminated else EXIT_INTERRUPTED) from None
 
@@ -142,7 +149,7 @@ def run(
     _check_out_dir(out_dir, overwrite)
     from spsim.run import SimulationError, execute, prepare  # the solver: loaded only to run
 
-    signal.signal(signal.SIGTERM, _terminate)
+    _catch_stops()
     try:
         simulation = prepare(loaded, deck)
         _make_out_dir(out_dir)
@@ -151,8 +158,8 @@ def run(
         _fail(error.problems)
     except SimulationError as error:
         _fail([str(error)], EXIT_FAILED)
-    except KeyboardInterrupt as stop:
-        _stopped(stop)
+    except KeyboardInterrupt as stopped:
+        _stopped(stopped)
     except Exception as error:  # a bug, not bad input: say so, keep the trace for a report
         trace = out_dir / "crash.txt" if out_dir.is_dir() else None
         if trace is not None:
@@ -233,11 +240,11 @@ def compare(
 
     started = time.perf_counter()
     workers = jobs or min(len(chosen), os.cpu_count() or 1)
-    signal.signal(signal.SIGTERM, _terminate)
+    _catch_stops()
     try:
         results = run_methods(deck, chosen, overrides or [], out_dir, workers, finished)
-    except KeyboardInterrupt as stop:
-        _stopped(stop)
+    except KeyboardInterrupt as stopped:
+        _stopped(stopped)
     rows = [method_row(decks[method], results[method]) for method in chosen]
     finished_runs = {m: RunOutput(results[m].folder) for m in chosen if results[m].ok}
     plots = draw_plots(base, finished_runs, out_dir)

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 import spsim
+from spsim import stop as stops
 from spsim.deck import Deck, DeckError
 from spsim.eos import eos_from_deck
 from spsim.hydro.boundary import Boundaries
@@ -215,7 +216,8 @@ def time_steps(sim: Simulation, schedule: OutputSchedule):
     """Advance to t_end one cycle at a time, landing exactly on every snapshot time.
 
     Yields ``(dt, snapshot_due)`` after each cycle; raises ``StepFailure`` if
-    a step cannot be taken or ``run.max_cycles`` is reached before t_end.
+    a step cannot be taken or ``run.max_cycles`` is reached before t_end, and a
+    recorded stop (``spsim.stop``) after the cycle it came in.
     """
     state, run = sim.state, sim.deck.run
     while state.time < run.t_end:
@@ -225,6 +227,7 @@ def time_steps(sim: Simulation, schedule: OutputSchedule):
         remaining = stop - state.time
         dt = sim.solver.step(remaining)
         state.time = stop if dt >= remaining else state.time + dt
+        stops.raise_if_requested()  # a Ctrl-C or SIGTERM an ignored callback swallowed
         yield dt, state.time >= run.t_end or schedule.due(state.time, state.cycle)
 
 
