@@ -224,6 +224,7 @@ class GridHydro:
                 s.mat_energy1, ~self.carried, w.received_mass, w.received_energy, w.gone,
                 w.fragment_scale,
             )  # fmt: skip
+            self.fragments_cleaned()
         self._fill(("fraction", s.fraction), ("mat_density", s.mat_density1))
         self._fill(("mat_energy", s.mat_energy1))
 
@@ -238,6 +239,10 @@ class GridHydro:
     def particles_gain_energy(self) -> None:
         """The remap's returned kinetic energy, given to the particles too."""
 
+    def fragments_cleaned(self) -> None:
+        """A sweep's cleanup gave grid-material fragments' volume to the other materials of
+        their cells (``work.fragment_scale``)."""
+
     def after_remap(self) -> None:
         """Combination and particle -> cell remap (paper sections 8, 9)."""
 
@@ -246,7 +251,9 @@ class ParticleHydro(GridHydro):
     """The ``sp`` (split particles) and ``pic`` pipelines: the grid hydro, with the
     materials that have ``particles`` carried by them (paper sections 3-9)."""
 
-    def __init__(self, mesh, state, eos_list, boundaries, hydro, run, materials, split: bool):
+    def __init__(
+        self, mesh, state, eos_list, boundaries, hydro, run, materials, split: bool, boxes=None
+    ):
         super().__init__(mesh, state, eos_list, boundaries, hydro, run)
         self.split = split
         options = [material.particles for material in materials]
@@ -268,7 +275,7 @@ class ParticleHydro(GridHydro):
         self._mark_bands(state.fraction)
         self._seed(
             self.per_cell, state.fraction, state.mat_density0, state.mat_energy0,
-            state.xvel0, state.yvel0,
+            state.xvel0, state.yvel0, boxes,
         )  # fmt: skip
 
     def _mark_bands(self, fraction) -> None:
@@ -277,7 +284,7 @@ class ParticleHydro(GridHydro):
         for k in np.flatnonzero(self.near_interface):
             interface_band(GHOSTS, m.nx, m.ny, fraction, k, self.in_band[k])
 
-    def _seed(self, materials, fraction, mat_density, mat_energy, xvel, yvel) -> None:
+    def _seed(self, materials, fraction, mat_density, mat_energy, xvel, yvel, boxes=None) -> None:
         """Seed ``per_cell`` particles of the ``materials`` in every cell holding one
         without them: at t = 0 all its cells, or for a near-interface material its
         band's (``in_band``, section 7); later, the band cells that have just entered it."""
@@ -287,7 +294,7 @@ class ParticleHydro(GridHydro):
             wanted = self.in_band[k] if self.near_interface[k] else fraction[k] > 0.0
             vacant[k] = np.where(wanted & (self.sums[0][k] == 0.0), fraction[k], 0.0)
         per_cell = {k: self.per_cell[k] for k in materials}
-        seed_particles(m, vacant, mat_density, mat_energy, xvel, yvel, per_cell, self.store)
+        seed_particles(m, vacant, mat_density, mat_energy, xvel, yvel, per_cell, self.store, boxes)
 
     def _offsets(self) -> np.ndarray:
         return self.store.sort_by_cell(*self.mesh.shape)
@@ -297,8 +304,8 @@ class ParticleHydro(GridHydro):
         move_particles(
             dt, m.x_all, m.y_all, self._offsets(), m.shape[1], s.xvel0, s.yvel0, s.xvel1,
             s.yvel1, s.fraction, s.mat_density0, s.mat_density1, s.mat_energy0, s.mat_energy1,
-            s.mat_pressure, p.x, p.y, p.u, p.v, p.material, p.density, p.energy, p.volume,
-            p.peak_pressure,
+            s.mat_pressure, p.x, p.y, p.u, p.v, p.extent_x, p.extent_y, p.material, p.density,
+            p.energy, p.volume, p.peak_pressure,
         )  # fmt: skip
 
     def particle_fluxes(self, di: int, dj: int, volume_flux, mat_volume_flux):
@@ -314,9 +321,10 @@ class ParticleHydro(GridHydro):
         w.particle_face[...] = False
         mark_holding(store.cell_i, store.cell_j, store.material, ~self.near_interface, self.holds)
         n, next_ident = transport_sweep(
-            di, dj, self.split, GHOSTS, m.nx, m.ny, m.x_all, m.y_all, volume_flux, self.carried,
-            self.holds, s.mat_density1, s.mat_energy1, offsets, m.shape[1],
-            a["x"], a["y"], a["u"], a["v"],
+            di, dj, self.split, m.rz and dj == 1, GHOSTS, m.nx, m.ny, m.x_all, m.y_all,
+            volume_flux, self.carried, self.holds, s.fraction, w.pre_vol, s.mat_density1,
+            s.mat_energy1, offsets, m.shape[1],
+            a["x"], a["y"], a["u"], a["v"], a["extent_x"], a["extent_y"],
             a["material"], a["cell_i"], a["cell_j"], a["density"], a["energy"], a["volume"],
             a["mother"], a["daughter"],
             a["ident"], a["x0"], a["y0"], a["peak_pressure"], self.moved, n, store.next_ident,
@@ -326,6 +334,11 @@ class ParticleHydro(GridHydro):
         store.remove(store.cell_i == REMOVED)  # particles that left the grid
         return w.mat_volume_flux
 
+    def fragments_cleaned(self) -> None:
+        # The carried materials grew into the fragments' volume: so do their particles (eq. 16).
+        p = self.store
+        scale_particle_volumes(p.cell_i, p.cell_j, self.work.fragment_scale, p.density, p.volume)
+
     def particles_gain_energy(self) -> None:
         p = self.store
         gain_energy(p.cell_i, p.cell_j, self.work.energy_gain, p.energy)
@@ -334,9 +347,11 @@ class ParticleHydro(GridHydro):
         m, s, p = self.mesh, self.state, self.store
         offsets = self._offsets()
         combine_particles(
-            offsets, m.volume.ravel(), min(m.dx, m.dy), self.merge_distance, self.small_volume,
-            self.max_per_cell, p.x, p.y, p.u, p.v, p.material, p.cell_i, p.density, p.energy,
-            p.volume, p.mother, p.daughter, p.ident, p.x0, p.y0, p.peak_pressure,
+            self.split, offsets, m.shape[1], m.x_all, m.y_all, m.volume.ravel(),
+            s.fraction.reshape(len(self.eos_list), -1), min(m.dx, m.dy), self.merge_distance,
+            self.small_volume, self.max_per_cell, p.x, p.y, p.u, p.v, p.extent_x, p.extent_y,
+            p.material, p.cell_i, p.density, p.energy, p.volume, p.mother, p.daughter, p.ident,
+            p.x0, p.y0, p.peak_pressure,
         )  # fmt: skip
         p.remove(p.cell_i == REMOVED)
         nmat = len(self.eos_list)

@@ -24,7 +24,7 @@ from spsim.io.runinfo import write_run_json
 from spsim.mesh import GHOSTS, Mesh, build_mesh
 from spsim.methods import GridHydro, ParticleHydro, StepFailure
 from spsim.progress import RunProgress
-from spsim.setup import UncoveredCells, initial_state
+from spsim.setup import UncoveredCells, initial_state, material_boxes
 from spsim.totals import conserved_totals, material_volumes
 
 HISTORY_COLUMNS = [
@@ -74,7 +74,7 @@ def prepare(deck: Deck, deck_path: Path) -> Simulation:
     else:
         solver = ParticleHydro(
             mesh, state, eos_list, boundaries, deck.hydro, deck.run, deck.material,
-            split=deck.run.method == "sp",
+            split=deck.run.method == "sp", boxes=material_boxes(mesh, deck.region, names),
         )  # fmt: skip
     return Simulation(deck=deck, deck_path=deck_path, mesh=mesh, solver=solver)
 

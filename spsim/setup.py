@@ -27,27 +27,62 @@ def _top_region(shapes, x, y):
     return top
 
 
+def _cut_samples(mesh: Mesh, shapes):
+    """The cells whose centre lies within half a cell diagonal of a region's boundary,
+    their sub-sample points (``SUBSAMPLES``^2 per cell) and the top region at each:
+    (cut mask, sample x, sample y, sample region), the samples (ncut, SUBSAMPLES^2)."""
+    xc, yc = mesh.cell_centres()
+    half_diagonal = 0.5 * np.hypot(mesh.dx, mesh.dy)
+    cut = np.zeros(xc.shape, dtype=bool)
+    for shape in shapes:
+        cut |= np.abs(shape.distance(xc, yc)) <= half_diagonal
+    offsets = (np.arange(SUBSAMPLES) + 0.5) / SUBSAMPLES - 0.5
+    ox, oy = np.meshgrid(offsets * mesh.dx, offsets * mesh.dy, indexing="ij")
+    sx = xc[cut][:, None] + ox.ravel()[None, :]
+    sy = yc[cut][:, None] + oy.ravel()[None, :]
+    return cut, sx, sy, _top_region(shapes, sx, sy)
+
+
 def region_fractions(mesh: Mesh, shapes) -> np.ndarray:
     """Volume fraction of every interior cell covered by each region, (nregions, nx, ny)."""
     xc, yc = mesh.cell_centres()
     fractions = np.zeros((len(shapes), mesh.nx, mesh.ny))
     top = _top_region(shapes, xc, yc)
-    half_diagonal = 0.5 * np.hypot(mesh.dx, mesh.dy)
-    cut = np.zeros(xc.shape, dtype=bool)
-    for shape in shapes:
-        cut |= np.abs(shape.distance(xc, yc)) <= half_diagonal
+    cut, sx, sy, sample_top = _cut_samples(mesh, shapes)
     for index in range(len(shapes)):
         fractions[index][(top == index) & ~cut] = 1.0
-    offsets = (np.arange(SUBSAMPLES) + 0.5) / SUBSAMPLES - 0.5
-    ox, oy = np.meshgrid(offsets * mesh.dx, offsets * mesh.dy, indexing="ij")
-    sx = xc[cut][:, None] + ox.ravel()[None, :]
-    sy = yc[cut][:, None] + oy.ravel()[None, :]
-    sample_top = _top_region(shapes, sx, sy)
     weight = np.abs(sy) if mesh.rz else np.ones_like(sy)
     weight_sum = weight.sum(axis=1)
     for index in range(len(shapes)):
         fractions[index][cut] = np.sum(weight * (sample_top == index), axis=1) / weight_sum
     return fractions
+
+
+def material_boxes(mesh: Mesh, regions, material_names) -> np.ndarray:
+    """The box of every interior cell each material occupies: the cell, or in a cell a
+    region's boundary cuts, the bounding box of the material's sub-samples;
+    (nmat, 4, nx, ny) as x_low, x_high, y_low, y_high.  The initial particles fill
+    it (``spsim.particles.seeding``)."""
+    shapes = [shape_from_deck(region.shape) for region in regions]
+    cut, sx, sy, sample_top = _cut_samples(mesh, shapes)
+    boxes = np.empty((len(material_names), 4, mesh.nx, mesh.ny))
+    boxes[:, 0] = mesh.x_nodes[:-1, None]
+    boxes[:, 1] = mesh.x_nodes[1:, None]
+    boxes[:, 2] = mesh.y_nodes[None, :-1]
+    boxes[:, 3] = mesh.y_nodes[None, 1:]
+    half_x, half_y = 0.5 * mesh.dx / SUBSAMPLES, 0.5 * mesh.dy / SUBSAMPLES
+    region_material = np.array([material_names.index(region.material) for region in regions])
+    for m in range(len(material_names)):
+        inside = (sample_top >= 0) & (region_material[np.maximum(sample_top, 0)] == m)
+        some = inside.any(axis=1)
+        for k, (samples, pick, half) in enumerate(
+            ((sx, np.min, -half_x), (sx, np.max, half_x), (sy, np.min, -half_y),
+             (sy, np.max, half_y))
+        ):  # fmt: skip
+            fill = np.inf if pick is np.min else -np.inf
+            edge = pick(np.where(inside, samples, fill), axis=1) + half
+            boxes[m, k][cut] = np.where(some, edge, boxes[m, k][cut])
+    return boxes
 
 
 def node_velocity(mesh: Mesh, regions, shapes) -> tuple[np.ndarray, np.ndarray]:

@@ -1,4 +1,9 @@
-"""Particle combination (paper section 8): which particles merge, and what a merge keeps."""
+"""Particle combination (paper section 8): which particles merge, and what a merge keeps.
+
+Particles are boxes: a combination by lineage or closeness must not lose where the
+material is, so it joins two boxes only when they fill their bounding box, or when
+the material fills its cell.
+"""
 
 import numpy as np
 
@@ -6,60 +11,104 @@ from spsim.particles import ParticleStore
 from spsim.particles.combine import combine_particles
 from spsim.particles.transport import CREATED, REMOVED
 
-NI, NJ = 3, 1  # three cells of volume 1 in a row
+NI, NJ = 3, 1  # three unit cells in a row: cell c is [c, c + 1] x [0, 1]
+X_NODES, Y_NODES = np.arange(NI + 1.0), np.arange(NJ + 1.0)
 
 
-def combine(store: ParticleStore, max_per_cell: int) -> np.ndarray:
-    """Run the kernel (one material, merge distance 0.01, no small-volume rule);
-    returns which particles it combined away."""
+def combine(store: ParticleStore, fraction, max_per_cell=16, small_volume=0.0) -> np.ndarray:
+    """Run the kernel (one material, merge distance one cell); returns which particles
+    it combined away."""
     offsets = store.sort_by_cell(NI, NJ)
     p = store
     combine_particles(
-        offsets, np.ones(NI * NJ), 1.0, np.array([0.01]), np.array([0.0]),
-        np.array([max_per_cell]), p.x, p.y, p.u, p.v, p.material, p.cell_i, p.density,
-        p.energy, p.volume, p.mother, p.daughter, p.ident, p.x0, p.y0, p.peak_pressure,
+        True, offsets, NJ, X_NODES, Y_NODES, np.ones(NI * NJ), np.array([fraction], dtype=float),
+        1.0, np.array([1.0]), np.array([small_volume]), np.array([max_per_cell]), p.x, p.y,
+        p.u, p.v, p.extent_x, p.extent_y, p.material, p.cell_i, p.density, p.energy,
+        p.volume, p.mother, p.daughter, p.ident, p.x0, p.y0, p.peak_pressure,
     )  # fmt: skip
     return p.cell_i == REMOVED
 
 
-def test_combination_rules_and_conservation() -> None:
+def box(x_low, x_high, y_low, y_high) -> dict:
+    """Store fields of a particle filling the box, volume its area."""
+    return {
+        "x": 0.5 * (x_low + x_high), "y": 0.5 * (y_low + y_high),
+        "extent_x": x_high - x_low, "extent_y": y_high - y_low,
+        "volume": (x_high - x_low) * (y_high - y_low),
+    }  # fmt: skip
+
+
+def append_boxes(store, cell, boxes, **fields):
+    columns = {name: [b[name] for b in boxes] for name in boxes[0]}
+    store.append(**columns, cell_i=cell, cell_j=0, **fields)
+
+
+def test_pieces_that_fill_a_box_join_into_it_and_conserve() -> None:
     store = ParticleStore()
-    # Cell 0: a mother (ident 0) and her daughter, which rejoins her at her place.
-    store.append(
-        x=[0.1, 0.9], y=[0.1, 0.9], cell_i=0, cell_j=0, volume=[1.0, 0.5],
+    # Cell 0 (material in its left 0.6): a mother (ident 0) and her daughter side by side.
+    append_boxes(
+        store, 0, [box(0.0, 0.4, 0.0, 1.0), box(0.4, 0.6, 0.0, 1.0)],
         density=[2.0, 4.0], energy=[1.0, 4.0], mother=[-1, 0], daughter=[False, True],
     )  # fmt: skip
-    # Cell 1: five particles far apart, at most three a cell: the two smallest join
-    # their nearest neighbours.
-    store.append(
-        x=[1.1, 1.9, 1.1, 1.9, 1.5], y=[0.1, 0.1, 0.9, 0.9, 0.5], cell_i=1, cell_j=0,
-        volume=[0.3, 0.25, 0.2, 0.15, 0.1], density=1.0, energy=[1.0, 2.0, 3.0, 4.0, 5.0],
-    )  # fmt: skip
-    # Cell 2: a particle made from an inflow joins its nearest neighbour.
-    store.append(
-        x=[2.1, 2.2, 2.9], y=[0.5, 0.5, 0.5], cell_i=2, cell_j=0, volume=[0.4, 0.1, 0.5],
-        density=1.0, energy=[1.0, 3.0, 1.0], mother=[-1, CREATED, -1],
-    )  # fmt: skip
+    # Cell 1 (material in an L): two pieces whose union is no box stay apart, though
+    # they are within a cell of each other.
+    append_boxes(store, 1, [box(1.0, 2.0, 0.0, 0.5), box(1.0, 1.5, 0.5, 1.0)], density=1.0)
+    # Cell 2: the same L where the material fills the cell joins.
+    append_boxes(store, 2, [box(2.0, 3.0, 0.0, 0.5), box(2.0, 2.5, 0.5, 1.0)], density=1.0)
     cell = store.cell_i.copy()
     volume, mass = store.volume.copy(), store.mass
     energy = mass * store.energy
 
-    removed = combine(store, max_per_cell=3)
+    removed = combine(store, fraction=[0.6, 0.75, 1.0])
 
-    assert store.ident[removed].tolist() == [1, 5, 6, 8]
+    assert store.ident[removed].tolist() == [1, 5]
     for c in range(NI):  # eq. 18: volume, mass and energy kept per cell
         here, kept = cell == c, (cell == c) & ~removed
-        assert store.volume[kept].sum() == volume[here].sum()
+        np.testing.assert_allclose(store.volume[kept].sum(), volume[here].sum(), rtol=1e-15)
         np.testing.assert_allclose(store.mass[kept].sum(), mass[here].sum(), rtol=1e-15)
         np.testing.assert_allclose(
             (store.mass * store.energy)[kept].sum(), energy[here].sum(), rtol=1e-15
         )
-    mother = store.ident == 0
-    assert [store.x[mother], store.y[mother], store.volume[mother]] == [[0.1], [0.1], [1.5]]
-    np.testing.assert_allclose(store.energy[mother], (2.0 * 1.0 + 2.0 * 4.0) / 4.0)
-    joined = store.ident == 7  # the inflow's neighbour: mass-weighted place (eq. 17)
-    np.testing.assert_allclose(store.x[joined], (0.4 * 2.1 + 0.1 * 2.2) / 0.5)
-    assert store.mother[~removed].tolist() == [-1] * 6  # CREATED is cleared
+    mother = store.ident == 0  # the union of the two pieces, with the mother's lineage
+    np.testing.assert_allclose(
+        [store.x[mother][0], store.extent_x[mother][0], store.extent_y[mother][0]],
+        [0.3, 0.6, 1.0],
+    )
+    assert store.mother[mother][0] == -1 and not store.daughter[mother][0]
+    np.testing.assert_allclose(store.energy[mother], (0.8 * 1.0 + 0.8 * 4.0) / 1.6)
+    filled = store.ident == 4  # the last particle of a full cell takes the cell's box
+    assert [store.x[filled][0], store.extent_x[filled][0], store.extent_y[filled][0]] == [
+        2.5, 1.0, 1.0,
+    ]  # fmt: skip
+
+
+def test_small_and_new_particles_join_the_piece_they_complete() -> None:
+    store = ParticleStore()
+    # Cell 0: a small piece (ident 2) completes the box of particle 0, though particle 1
+    # is nearer; it joins 0.  0 and 1 make no box together: they stay apart.
+    append_boxes(
+        store, 0,
+        [box(0.0, 0.5, 0.0, 0.5), box(0.6, 0.9, 0.1, 0.4), box(0.5, 0.6, 0.0, 0.5)],
+        density=1.0,
+    )  # fmt: skip
+    # Cell 1: a particle made from an inflow (CREATED) joins its neighbour even where
+    # their union is no box, in the neighbour's box.
+    append_boxes(
+        store, 1, [box(1.0, 1.5, 0.0, 0.5), box(1.6, 1.7, 0.6, 0.7)], density=1.0,
+        mother=[-1, CREATED],
+    )  # fmt: skip
+    removed = combine(store, fraction=[0.39, 0.26, 0.0], small_volume=0.06)
+    assert store.ident[removed].tolist() == [2, 4]
+    joined = store.ident == 0
+    np.testing.assert_allclose(
+        [store.x[joined][0], store.extent_x[joined][0], store.volume[joined][0]],
+        [0.3, 0.6, 0.3],
+    )
+    took = store.ident == 3
+    np.testing.assert_allclose(
+        [store.x[took][0], store.extent_x[took][0], store.volume[took][0]], [1.25, 0.5, 0.26]
+    )
+    assert store.mother[~removed].tolist() == [-1, -1, -1]  # CREATED is cleared
 
 
 def test_count_limit_in_every_cell() -> None:
@@ -68,6 +117,9 @@ def test_count_limit_in_every_cell() -> None:
     rng = np.random.default_rng(3)
     for c in range(NI):
         x = c + 0.05 + 0.9 * np.linspace(0.0, 1.0, 6)
-        store.append(x=x, y=0.5, cell_i=c, cell_j=0, volume=rng.random(6) + 0.1, density=1.0)
-    removed = combine(store, max_per_cell=2)
+        store.append(
+            x=x, y=0.5, extent_x=0.01, extent_y=0.01 * (1.0 + np.arange(6)), cell_i=c,
+            cell_j=0, volume=rng.random(6) + 0.1, density=1.0,
+        )  # fmt: skip
+    removed = combine(store, fraction=[0.5, 0.5, 0.5], max_per_cell=2)
     assert np.bincount(store.cell_i[~removed], minlength=NI).tolist() == [2, 2, 2]

@@ -54,16 +54,16 @@ def cross_fraction(x_nodes, y_nodes, shift):
         h = np.clip(np.minimum(y1, by[1] + shift) - np.maximum(y0, by[0] + shift), 0, None)
         return w * h
 
-    area = overlap((0.5, 4.5), (1.9, 3.1)) + overlap((1.9, 3.1), (0.5, 4.5))
-    area -= overlap((1.9, 3.1), (1.9, 3.1))
+    area = overlap((0.6, 4.6), (2.0, 3.2)) + overlap((2.0, 3.2), (0.6, 4.6))
+    area -= overlap((2.0, 3.2), (2.0, 3.2))
     return area / ((x1 - x0) * (y1 - y0))
 
 
 def test_translation_of_the_cross():
     """Paper test 1 (egak): fractions in [0, 1], density in [1, 10], L1 error decreasing.
 
-    Measured (scripts/verify_multimaterial.py) L1 (fraction x area): 1.675,
-    0.590, 0.305 at 30^2, 60^2, 120^2 (orders 1.51, 0.95); the test runs the
+    Measured (scripts/verify_multimaterial.py) L1 (fraction x area): 1.704,
+    0.620, 0.305 at 30^2, 60^2, 120^2 (orders 1.46, 1.03); the test runs the
     first two and asks for order 0.9.
     """
     errors = []

@@ -36,6 +36,8 @@ def add_particles(store: ParticleStore, count: int) -> None:
         x0=0.5 - 0.25 * k,
         y0=0.125 * k,
         peak_pressure=10.0 * k + 0.5,
+        extent_x=0.5 / (k + 1.0),
+        extent_y=0.25 + 0.125 * k,
     )
 
 
@@ -55,6 +57,8 @@ def expected_arrays(store: ParticleStore) -> dict[str, np.ndarray]:
         "peak_pressure": store.peak_pressure,
         "velocity_x": store.u,
         "velocity_y": store.v,
+        "extent_x": store.extent_x,
+        "extent_y": store.extent_y,
     }
 
 

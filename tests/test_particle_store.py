@@ -7,9 +7,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from spsim.deck import Deck
 from spsim.mesh import GHOSTS, build_mesh
 from spsim.particles import ParticleStore, cell_sums, seed_particles
 from spsim.particles.store import FIELDS
+from spsim.setup import material_boxes
 
 # --- store -------------------------------------------------------------------------------
 
@@ -323,6 +325,43 @@ def test_seeding_lattice_positions() -> None:
     assert store.y.tolist() == [0.25, 0.75] * 4
     assert store.cell_i.tolist() == [GHOSTS] * 4 + [GHOSTS + 1] * 4
     assert store.volume.tolist() == [0.25] * 8
+
+
+def test_seeding_boxes_tile_the_material_in_each_cell() -> None:
+    """Each particle is a box of the k x k split of its material's box in the cell: the
+    whole cell, or where a region cuts it, the bounding box of the material there
+    (``material_boxes``, from the sub-samples: exact for a cut along sample lines)."""
+    deck = Deck.model_validate(
+        {
+            "run": {"method": "sp", "t_end": 1.0},
+            "mesh": {"x": [0.0, 2.0], "y": [0.0, 1.0], "cells": [2, 1]},
+            "material": [
+                {"name": "a", "eos": {"kind": "ideal_gas", "gamma": 1.4}},
+                {"name": "b", "eos": {"kind": "ideal_gas", "gamma": 1.4},
+                 "particles": {"per_cell": 4}},
+            ],
+            "region": [
+                {"material": "a", "shape": {"kind": "everywhere"}, "rho": 1.0, "p": 1.0},
+                {"material": "b", "shape": {"kind": "box", "x": [0.0, 1.5], "y": [0.0, 1.0]},
+                 "rho": 1.0, "p": 1.0},
+            ],
+        }
+    )  # fmt: skip
+    mesh = build_mesh("planar", (0.0, 2.0), (0.0, 1.0), (2, 1))
+    boxes = material_boxes(mesh, deck.region, ["a", "b"])
+    np.testing.assert_allclose(boxes[1][:, :, 0].T, [[0.0, 1.0, 0.0, 1.0], [1.0, 1.5, 0.0, 1.0]])
+    np.testing.assert_allclose(boxes[0][:, 1, 0], [1.5, 2.0, 0.0, 1.0])
+    fraction = np.zeros((2, *mesh.shape))
+    fraction[1][mesh.interior] = [[1.0], [0.5]]
+    zero = np.zeros(mesh.shape)
+    store = ParticleStore()
+    seed_particles(mesh, fraction, fraction, fraction, zero, zero, {1: 4}, store, boxes)
+    right = store.cell_i == GHOSTS + 1
+    assert store.x[right].tolist() == [1.125, 1.125, 1.375, 1.375]
+    assert store.extent_x[right].tolist() == [0.25] * 4
+    assert store.extent_x[~right].tolist() == [0.5] * 4
+    assert store.extent_y.tolist() == [0.5] * 8
+    assert store.volume[right].tolist() == [0.125] * 4  # eq. 16: they fill beta V
 
 
 def test_seeding_rejects_non_square_counts() -> None:

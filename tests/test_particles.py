@@ -18,6 +18,7 @@ from simulate import CONFIGS, load, run
 from typer.testing import CliRunner
 
 from spsim.cli import app
+from spsim.compare.exact.translation import translated_fractions
 from spsim.particles.store import cell_sums
 from spsim.run import OutputSchedule, history_row, prepare, time_steps
 
@@ -130,6 +131,27 @@ def test_steady_shock_plateau_as_flat_as_egak():
     (egak_std, egak_over), (sp_std, sp_over), (pic_std, _) = plateau.values()
     assert sp_std < 2.0 * egak_std and sp_over < egak_over + 0.005
     assert pic_std > 10.0 * sp_std
+
+
+def test_split_particles_move_the_cross_exactly():
+    """Test 1 (60^2, one particle per cell in the cross, t = 7.08): the split particles'
+    boxes carry the cross without error, to round-off (measured 6e-13), where egak's
+    PLIC smears it (L1 0.62); density stays in [1, 10] and pic's does not (issue 4)."""
+    figures = {}
+    for method in ("egak", "sp", "pic"):
+        sim = run(CONFIGS / "paper/test1_cruciform.toml", [f"run.method={method}"])
+        deck, m = sim.deck, sim.mesh
+        beta = sim.state.fraction[1][m.interior]
+        exact = translated_fractions(deck.region[1].shape, (7.08, 7.08), m.x_nodes, m.y_nodes)
+        rho = sim.state.density0[m.interior]
+        mixed = np.count_nonzero((beta > 1e-9) & (beta < 1.0 - 1e-9))
+        figures[method] = (np.abs(beta - exact).sum() * m.dx * m.dy, mixed, rho.min(), rho.max())
+    exact_mixed = np.count_nonzero((exact > 1e-9) & (exact < 1.0 - 1e-9))
+    sp_error, sp_mixed, sp_low, sp_high = figures["sp"]
+    assert sp_error < 1e-9 and sp_mixed == exact_mixed == 80
+    assert sp_low > 1.0 - 1e-12 and sp_high < 10.0 * (1.0 + 1e-12)
+    assert figures["egak"][0] > 0.5
+    assert figures["pic"][2] < 0.9  # classical PIC's density is not monotone
 
 
 CLOSED_BOX = """

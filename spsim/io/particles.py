@@ -47,6 +47,8 @@ POINT_ARRAYS = {
     "peak_pressure": lambda s: s.peak_pressure,
     "velocity_x": lambda s: s.u,
     "velocity_y": lambda s: s.v,
+    "extent_x": lambda s: s.extent_x,
+    "extent_y": lambda s: s.extent_y,
 }
 
 

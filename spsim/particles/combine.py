@@ -5,46 +5,91 @@ of the other, when they are daughters of one mother, when they are closer
 than ``merge_distance`` cell sizes, when one is smaller than
 ``small_volume`` of the cell's volume, or while the cell holds more than
 ``max_per_cell`` of them; a particle made from a particle-free donor's flux
-(an inflow, section 7 fig. 6b) joins its nearest neighbour at once.  The
-combined particle conserves mass, energy and volume (eq. 18); it sits at the
-mother's place when a daughter rejoins her, else at the mass-weighted mean
-place (eq. 17), and keeps the lineage of the mother, or of the heavier one.
+(an inflow, section 7 fig. 6b) joins a neighbour at once.  The combined
+particle conserves mass, energy and volume (eq. 18) and keeps the lineage of
+the mother, or of the heavier one.
+
+Particles are boxes (``spsim.particles.transport``), and a combination must
+not lose where the material is: the first three criteria join two particles
+only when their boxes together fill their bounding box (the pieces a split
+cut apart, back together), or when the material fills the cell; the combined
+box is then that bounding box, centred on its middle (in place of eq. 17's
+mass-weighted place, which is that middle for pieces of one state).  A small
+particle joins the nearest particle it fills a box with, if any (a round-off
+scrap, ``SCRAP``, joins anyway); a new (inflow) or surplus particle joins that
+one, else the nearest, whose box it then takes (the smaller piece's place is
+lost).
 """
 
 import numba
 
 from spsim.particles.transport import CREATED, REMOVED
+from spsim.remap.interfaces import PURE
+
+# Two boxes "fill" their bounding box when it exceeds their areas by at most this part.
+BOX_FILL = 1e-9
+# A particle smaller than this part of its cell is round-off: it joins a neighbour anyway.
+SCRAP = 1e-9
 
 
 @numba.njit(cache=True)
 def combine_particles(
-    offsets, cell_volume_flat, cell_size, merge_distance, small_volume, max_per_cell,
-    x, y, u, v, material, cell_i, density, energy, volume, mother, daughter, ident,
-    x0, y0, peak_pressure,
+    boxes, offsets, nj, x_all, y_all, cell_volume_flat, fraction_flat, cell_size, merge_distance,
+    small_volume, max_per_cell, x, y, u, v, extent_x, extent_y, material, cell_i, density,
+    energy, volume, mother, daughter, ident, x0, y0, peak_pressure,
 ):  # fmt: skip
     """Apply the combination criteria in every cell (particles sorted by cell, CSR
-    ``offsets``), then the count limit; combined-away particles get
-    ``cell_i = REMOVED``.  The criteria's constants are per material.
+    ``offsets`` over the flat index i*nj + j; ``fraction_flat[m, cell]`` the materials'
+    fractions), then the count limit; combined-away particles get
+    ``cell_i = REMOVED``.  The criteria's constants are per material.  With ``boxes``
+    (sp) the rules for boxes hold and the one particle left of a material that fills its
+    cell takes the cell's box; without (pic, whose particles are points), any two may
+    join and the result sits at the mother's place or the mass-weighted one (eq. 17).
 
-    ``merge`` and ``nearest`` are inner functions, which numba inlines: a call
-    to a separate kernel increfs and decrefs every array it is given (~10 ns
-    each), more than a merge's own work.
+    The steps are inner functions, which numba inlines: a call to a separate kernel
+    increfs and decrefs every array it is given (~10 ns each), more than a merge's own
+    work.
     """
 
-    def merge(keep, gone, at_mother):
-        """Combine particle ``gone`` into ``keep`` (eqs. 17, 18)."""
+    def union_box(p, q):
+        """The bounding box of particles p's and q's boxes: low_x, high_x, low_y, high_y."""
+        return (
+            min(x[p] - 0.5 * extent_x[p], x[q] - 0.5 * extent_x[q]),
+            max(x[p] + 0.5 * extent_x[p], x[q] + 0.5 * extent_x[q]),
+            min(y[p] - 0.5 * extent_y[p], y[q] - 0.5 * extent_y[q]),
+            max(y[p] + 0.5 * extent_y[p], y[q] + 0.5 * extent_y[q]),
+        )
+
+    def joinable(p, q, cell):
+        """Whether p and q together fill their bounding box, or their material its cell."""
+        if not boxes or fraction_flat[material[p], cell] >= PURE:
+            return True
+        low_x, high_x, low_y, high_y = union_box(p, q)
+        area = extent_x[p] * extent_y[p] + extent_x[q] * extent_y[q]
+        return (high_x - low_x) * (high_y - low_y) <= (1.0 + BOX_FILL) * area
+
+    def merge(keep, gone, at_mother, cell):
+        """Combine particle ``gone`` into ``keep`` (eq. 18)."""
         m_keep = density[keep] * volume[keep]
         m_gone = density[gone] * volume[gone]
         mass = m_keep + m_gone
         w = m_gone / mass if mass > 0.0 else 0.5
-        if not at_mother:
-            x[keep] += (x[gone] - x[keep]) * w
-            y[keep] += (y[gone] - y[keep]) * w
+        if not boxes:
+            if not at_mother:
+                x[keep] += (x[gone] - x[keep]) * w
+                y[keep] += (y[gone] - y[keep]) * w
+        elif joinable(keep, gone, cell):  # the union is their bounding box
+            low_x, high_x, low_y, high_y = union_box(keep, gone)
+            x[keep], y[keep] = 0.5 * (low_x + high_x), 0.5 * (low_y + high_y)
+            extent_x[keep], extent_y[keep] = high_x - low_x, high_y - low_y
+        elif extent_x[gone] * extent_y[gone] > extent_x[keep] * extent_y[keep]:
+            x[keep], y[keep] = x[gone], y[gone]
+            extent_x[keep], extent_y[keep] = extent_x[gone], extent_y[gone]
         u[keep] += (u[gone] - u[keep]) * w
         v[keep] += (v[gone] - v[keep]) * w
         energy[keep] = (energy[keep] * m_keep + energy[gone] * m_gone) / mass if mass > 0.0 else 0.0
         new_volume = volume[keep] + volume[gone]
-        density[keep] = mass / new_volume
+        density[keep] = mass / new_volume if new_volume > 0.0 else density[keep]
         volume[keep] = new_volume
         peak_pressure[keep] = max(peak_pressure[keep], peak_pressure[gone])
         if not at_mother and m_gone > m_keep:
@@ -54,16 +99,19 @@ def combine_particles(
             mother[keep] = -1
         cell_i[gone] = REMOVED
 
-    def nearest(p, start, stop):
-        """The particle of p's material in p's cell nearest to p (-1 if none)."""
+    def partner(p, start, stop, cell):
+        """The particle of p's material in p's cell to take p: the nearest it is joinable
+        with, else the nearest (-1 if none)."""
         best = -1
         best_d2 = 0.0
+        best_joinable = False
         for q in range(start, stop):
             if q == p or cell_i[q] == REMOVED or material[q] != material[p]:
                 continue
             d2 = (x[q] - x[p]) ** 2 + (y[q] - y[p]) ** 2
-            if best < 0 or d2 < best_d2:
-                best, best_d2 = q, d2
+            fits = joinable(p, q, cell)
+            if best < 0 or (fits and not best_joinable) or (fits == best_joinable and d2 < best_d2):
+                best, best_d2, best_joinable = q, d2, fits
         return best
 
     for cell in range(offsets.size - 1):
@@ -76,17 +124,18 @@ def combine_particles(
             for p in range(start, stop):
                 if cell_i[p] == REMOVED:
                     continue
-                if (
-                    mother[p] == CREATED
-                    or volume[p] < small_volume[material[p]] * (cell_volume_flat[cell])
-                ):
-                    q = nearest(p, start, stop)
-                    if q >= 0:
-                        merge(q, p, False)
+                small = volume[p] < small_volume[material[p]] * cell_volume_flat[cell]
+                scrap = volume[p] < SCRAP * cell_volume_flat[cell]
+                if mother[p] == CREATED or small:
+                    q = partner(p, start, stop, cell)
+                    if q >= 0 and (mother[p] == CREATED or scrap or joinable(p, q, cell)):
+                        merge(q, p, False, cell)
                         merged = True
                         continue
                 for q in range(p + 1, stop):
                     if cell_i[q] == REMOVED or material[q] != material[p]:
+                        continue
+                    if not joinable(p, q, cell):
                         continue
                     q_of_p = daughter[q] and mother[q] == ident[p]
                     p_of_q = daughter[p] and mother[p] == ident[q]
@@ -94,11 +143,11 @@ def combine_particles(
                     close2 = (merge_distance[material[p]] * cell_size) ** 2
                     near = (x[q] - x[p]) ** 2 + (y[q] - y[p]) ** 2 < close2
                     if q_of_p:
-                        merge(p, q, True)
+                        merge(p, q, True, cell)
                     elif p_of_q:
-                        merge(q, p, True)
+                        merge(q, p, True, cell)
                     elif sisters or near:
-                        merge(p, q, False)
+                        merge(p, q, False, cell)
                     else:
                         continue
                     merged = True
@@ -120,4 +169,22 @@ def combine_particles(
                             smallest = p
                 if count <= max_per_cell[k]:
                     break
-                merge(nearest(smallest, start, stop), smallest, False)
+                merge(partner(smallest, start, stop, cell), smallest, False, cell)
+
+    if not boxes:
+        return
+    for cell in range(offsets.size - 1):
+        start, stop = offsets[cell], offsets[cell + 1]
+        i, j = cell // nj, cell % nj
+        for k in range(max_per_cell.size):
+            if fraction_flat[k, cell] < PURE:
+                continue
+            count = 0
+            last = -1
+            for p in range(start, stop):
+                if cell_i[p] != REMOVED and material[p] == k:
+                    count += 1
+                    last = p
+            if count == 1:
+                x[last], y[last] = 0.5 * (x_all[i] + x_all[i + 1]), 0.5 * (y_all[j] + y_all[j + 1])
+                extent_x[last], extent_y[last] = x_all[i + 1] - x_all[i], y_all[j + 1] - y_all[j]

@@ -5,7 +5,9 @@ nodes of its (logical) cell, so its velocity is the bilinear interpolation of
 the nodes' time-centred velocities (section 3.3, step 1, eq. 3).  The
 velocities are then scaled, per cell and component, so the particles carry
 the cell's momentum (eqs. 1, 2, 4).  Densities, energies and volumes change
-as their material's do in the cell (eqs. 5-7), which keeps eq. 8.
+as their material's do in the cell (eqs. 5-7), which keeps eq. 8.  A
+particle's box (its widths ``extent_x``, ``extent_y``) moves with the grid
+too: each side with the interpolated velocity at its middle.
 """
 
 import numba
@@ -20,6 +22,12 @@ def _bilinear(field, i, j, xi, eta):
         + (1.0 - xi) * eta * field[i, j + 1]
         + xi * eta * field[i + 1, j + 1]
     )
+
+
+@numba.njit(cache=True, inline="always")
+def _time_centred(field0, field1, i, j, xi, eta):
+    """The time-centred node field, 0.5 (field0 + field1), interpolated in cell (i, j)."""
+    return 0.5 * (_bilinear(field0, i, j, xi, eta) + _bilinear(field1, i, j, xi, eta))
 
 
 @numba.njit(cache=True, inline="always")
@@ -41,7 +49,7 @@ def _momentum_scale(cell_momentum, particle_momentum, particle_speed_sum):
 def move_particles(
     dt, x_all, y_all, offsets, nj, xvel0, yvel0, xvel1, yvel1,
     fraction, mat_density0, mat_density1, mat_energy0, mat_energy1, mat_pressure,
-    x, y, u, v, material, density, energy, volume, peak_pressure,
+    x, y, u, v, extent_x, extent_y, material, density, energy, volume, peak_pressure,
 ):  # fmt: skip
     """Advance every particle through the Lagrangian step (paper eqs. 1-7).
 
@@ -71,8 +79,18 @@ def move_particles(
         for p in range(start, stop):
             xi = (x[p] - x_all[i]) / dx
             eta = (y[p] - y_all[j]) / dy
-            u[p] = 0.5 * (_bilinear(xvel0, i, j, xi, eta) + _bilinear(xvel1, i, j, xi, eta))
-            v[p] = 0.5 * (_bilinear(yvel0, i, j, xi, eta) + _bilinear(yvel1, i, j, xi, eta))
+            u[p] = _time_centred(xvel0, xvel1, i, j, xi, eta)
+            v[p] = _time_centred(yvel0, yvel1, i, j, xi, eta)
+            half_x = 0.5 * extent_x[p] / dx
+            half_y = 0.5 * extent_y[p] / dy
+            stretch_x = _time_centred(xvel0, xvel1, i, j, xi + half_x, eta) - _time_centred(
+                xvel0, xvel1, i, j, xi - half_x, eta
+            )
+            stretch_y = _time_centred(yvel0, yvel1, i, j, xi, eta + half_y) - _time_centred(
+                yvel0, yvel1, i, j, xi, eta - half_y
+            )
+            extent_x[p] = max(extent_x[p] + dt * stretch_x, 0.0)
+            extent_y[p] = max(extent_y[p] + dt * stretch_y, 0.0)
             m = density[p] * volume[p]
             mass += m
             px += m * u[p]

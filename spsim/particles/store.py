@@ -1,8 +1,10 @@
 """The particle store: a structure of plain numpy arrays that grows geometrically.
 
 A particle carries what the paper's sections 2, 3, 5.2, 7 and 8 need: position
-and velocity, its material and its thermodynamic state (density, specific
-internal energy, volume; the mass is density * volume), the logical cell
+and velocity, the box of its cell its material occupies (centred on the
+position, widths ``extent_x`` and ``extent_y``), its material and its
+thermodynamic state (density, specific internal energy, volume; the mass is
+density * volume), the logical cell
 (i, j) in the mesh index space (the split-particle sweeps move a particle to
 its acceptor cell independently of its true position), its lineage and user
 history fields.  Lineage follows section 5.2: a daughter carries the ``ident``
@@ -26,6 +28,8 @@ FIELDS = {
     "density": np.float64,
     "energy": np.float64,
     "volume": np.float64,
+    "extent_x": np.float64,
+    "extent_y": np.float64,
     "mother": np.int64,
     "daughter": np.bool_,
     "ident": np.int64,

@@ -2,31 +2,38 @@
 monotonic split-particle algorithm (paper sections 5, 6) and, with splitting
 off, the classical PIC transport it is compared with.
 
-A particle crosses a face when its coordinate along the sweep lies beyond the
-face of its logical cell on the side the face's flux leaves through; it then
-changes logical cell (its true position stays, section 5.2).
+A particle is a box: its position (x, y) is the box's centre and
+(``extent_x``, ``extent_y``) its widths, the part of its cell its material
+occupies.  The part of a particle's box beyond a face of its logical cell, on
+the side the face's flux leaves through, is its *crossing* part (along the
+radius of rz, by volume); a box of no width is the paper's point particle,
+all or nothing crosses.  A particle that crosses changes logical cell, its
+true position stays (section 5.2).
 
-Per face, the grid's volume flux dV is shared as the standard (PLIC) scheme
-shares it: the particle-free materials of the donor give their PLIC
-parts of the swept strip (section 6), and the particles must give the rest,
-dV_p (all of dV in a cell of particle materials only) -- "the volume of matter
-flowing out of the cell corresponds to the volume calculated according to
-standard schemes" (the paper's abstract).  With crossing volume S (eq. 11):
+Per face, in a donor whose particles are of one material (with any
+particle-free ones beside them, section 6), with the grid's volume flux dV and
+the crossing volume S of the donor's particles (eq. 11):
 
-* S >= dV_p: every crossing particle splits; the mother moves with
-  V dV_p / S (eq. 12), a daughter of the rest stays on the face (eq. 13);
-* S < dV_p: the crossing particles move whole, and the rest is taken from the
-  donor's particles nearest to the face (those of the acceptor's material
-  first when the acceptor is pure, section 5.1), split as needed: a daughter
-  of the missing volume moves onto the face.
+* S >= dV: every crossing part splits off and moves, scaled by dV / S
+  (eq. 12); the rest of each particle stays, a daughter on the donor's side of
+  the face (eq. 13);
+* S < dV: the crossing parts move whole; the particle-free materials give the
+  rest, shared among them as the standard (PLIC) scheme shares the face, each
+  up to what it holds (section 6); what is still missing is split off the
+  particles nearest the face, their pieces moved onto it (section 5.1).
 
-PIC moves crossing particles whole, whatever dV_p is, and the particle-free
-materials give their PLIC parts.  A particle leaving the grid, or entering a
-cell that holds its material without particles (section 7, fig. 6a), is
-removed (its mass and energy join the cell's grid state); a carried material
-entering from a donor that holds it without particles (an inflow, or a cell
-outside the near-interface band) becomes a new particle on the face (fig. 6b)
-that the combination step merges.
+The boxes say where the material is, so the order in which section 5.1 takes
+a mixed donor's materials when its acceptor is pure follows from them.  A
+donor holding several particle materials gives each material's PLIC share,
+each particle material through its particles (crossing parts first, then its
+particles nearest the face): their boxes are independent approximations and
+may overlap.  PIC moves a particle whole when its centre crosses, and the
+particle-free materials give their PLIC parts.  A particle leaving the grid,
+or entering a cell that holds its material without particles (section 7, fig.
+6a), is removed (its mass and energy join the cell's grid state); a carried
+material entering from a donor that holds it without particles (an inflow, or
+a cell outside the near-interface band) becomes a new particle, the slab of
+its volume on the face (fig. 6b), that the combination step merges.
 Daughters carry the ident of the original mother (section 5.2).
 """
 
@@ -38,27 +45,58 @@ REMOVED = -1  # ``cell_i`` of a particle that left the grid
 
 
 @numba.njit(cache=True, inline="always")
-def _face_centre(di, face, x_all, y_all, i, j):
-    """The centre of the sweep's face at ``face`` of cell (i, j): where daughters sit
-    ("coordinates on the cell side", section 5.1)."""
-    if di == 1:
-        return face, 0.5 * (y_all[j] + y_all[j + 1])
-    return 0.5 * (x_all[i] + x_all[i + 1]), face
+def slab_volume(low, high, radial):
+    """Volume per unit transverse size of the slab [low, high] along a sweep: its width,
+    or along the radius of rz, (high^2 - low^2) / 2 over r >= 0."""
+    if high <= low:
+        return 0.0
+    if not radial:
+        return high - low
+    low = max(low, 0.0)
+    high = max(high, 0.0)
+    return 0.5 * (high * high - low * low)
 
 
-@numba.njit(cache=True, inline="always")
-def _beyond(p, di, x, y, face, sign):
-    """Whether particle p lies beyond ``face`` on the side ``sign`` points to."""
-    coordinate = x[p] if di == 1 else y[p]
-    return sign * (coordinate - face) > 0.0
+@numba.njit(cache=True)
+def _fill_by_shares(volume, free, share):
+    """Share ``volume`` among the particle-free materials in proportion to their PLIC
+    shares ``share`` (their held volumes ``free`` where all shares are zero), none
+    giving more than it holds; the excess goes to those with room (section 6).
+    ``share`` is overwritten with what each gives."""
+    nmat = free.shape[0]
+    weights = 0.0
+    for m in range(nmat):
+        weights += share[m]
+    if weights <= 0.0:
+        for m in range(nmat):
+            share[m] = free[m]
+            weights += free[m]
+    if weights <= 0.0 or volume <= 0.0:
+        share[:] = 0.0
+        return
+    for m in range(nmat):
+        share[m] = volume * share[m] / weights
+    for _ in range(nmat):
+        excess = 0.0
+        room = 0.0
+        for m in range(nmat):
+            if share[m] > free[m]:
+                excess += share[m] - free[m]
+                share[m] = free[m]
+            room += free[m] - share[m]
+        if excess <= 0.0 or room <= 0.0:
+            return
+        taken = min(excess, room)
+        for m in range(nmat):
+            share[m] += taken * (free[m] - share[m]) / room
 
 
 @numba.njit(cache=True)
 def transport_sweep(
-    di, dj, split, g, nx, ny, x_all, y_all, volume_flux, carried, holds, mat_density,
-    mat_energy, offsets, nj,
-    x, y, u, v, material, cell_i, cell_j, density, energy, volume, mother, daughter, ident,
-    x0, y0, peak_pressure, moved, n, next_ident,
+    di, dj, split, radial, g, nx, ny, x_all, y_all, volume_flux, carried, holds, fraction,
+    pre_vol, mat_density, mat_energy, offsets, nj,
+    x, y, u, v, extent_x, extent_y, material, cell_i, cell_j, density, energy, volume, mother,
+    daughter, ident, x0, y0, peak_pressure, moved, n, next_ident,
     mat_volume_flux, particle_mass_flux, particle_energy_flux, particle_face,
 ):  # fmt: skip
     """Move particle volume through every face of the sweep with an interior cell beside it.
@@ -73,7 +111,9 @@ def transport_sweep(
     interface only, section 7, for the others).  A carried material flowing from
     a cell that does not hold it into one that does becomes a new particle
     (fig. 6b); its particles flowing into a cell that does not hold it are
-    removed into that cell's grid state (fig. 6a).  Particles are sorted by cell
+    removed into that cell's grid state (fig. 6a).  ``fraction`` and ``pre_vol``
+    give what the donor holds of its particle-free materials; ``radial``: the
+    sweep runs along the radius of rz.  Particles are sorted by cell
     (``offsets``: CSR over the flat cell index i*nj + j) and the arrays have
     room for one new particle per particle and per face after ``n``.
     Returns the new ``n`` and ``next_ident``.
@@ -90,13 +130,40 @@ def transport_sweep(
     given = np.zeros(nmat)
     mass_flux = np.zeros(nmat)
     energy_flux = np.zeros(nmat)
+    free_volume = np.zeros(nmat)
+    free_share = np.zeros(nmat)
 
-    def split_off(p, n, next_ident, piece, at_x, at_y, ci, cj):
-        """Split volume ``piece`` off particle p into a new daughter (slot n) at (at_x, at_y)
-        in cell (ci, cj): same state, and she remembers the original mother (section 5.2).
-        Returns n, next_ident."""
+    def box(p):
+        """Particle p's box along the sweep: (low, high)."""
+        if di == 1:
+            return x[p] - 0.5 * extent_x[p], x[p] + 0.5 * extent_x[p]
+        return y[p] - 0.5 * extent_y[p], y[p] + 0.5 * extent_y[p]
+
+    def set_box(p, low, high):
+        if di == 1:
+            x[p], extent_x[p] = 0.5 * (low + high), high - low
+        else:
+            y[p], extent_y[p] = 0.5 * (low + high), high - low
+
+    def crossing_part(p, face, sign):
+        """The fraction of particle p's volume beyond the face, on the side ``sign``
+        points to: its box's part there (a box of no width: all or nothing)."""
+        low, high = box(p)
+        whole = slab_volume(low, high, radial)
+        if whole <= 0.0:
+            centre = 0.5 * (low + high)
+            return 1.0 if sign * (centre - face) > 0.0 else 0.0
+        if sign > 0.0:
+            return min(slab_volume(max(low, face), high, radial) / whole, 1.0)
+        return min(slab_volume(low, min(high, face), radial) / whole, 1.0)
+
+    def split_off(p, n, next_ident, piece, ci, cj):
+        """Split volume ``piece`` off particle p into a new daughter (slot n) in cell
+        (ci, cj), with p's box for now: same state, and she remembers the original
+        mother (section 5.2).  Returns n, next_ident."""
         volume[p] -= piece
-        x[n], y[n], u[n], v[n] = at_x, at_y, u[p], v[p]
+        x[n], y[n], u[n], v[n] = x[p], y[p], u[p], v[p]
+        extent_x[n], extent_y[n] = extent_x[p], extent_y[p]
         material[n] = material[p]
         cell_i[n], cell_j[n] = ci, cj
         density[n], energy[n], volume[n] = density[p], energy[p], piece
@@ -113,6 +180,8 @@ def transport_sweep(
         y[a], y[b] = y[b], y[a]
         u[a], u[b] = u[b], u[a]
         v[a], v[b] = v[b], v[a]
+        extent_x[a], extent_x[b] = extent_x[b], extent_x[a]
+        extent_y[a], extent_y[b] = extent_y[b], extent_y[a]
         density[a], density[b] = density[b], density[a]
         energy[a], energy[b] = energy[b], energy[a]
         volume[a], volume[b] = volume[b], volume[a]
@@ -140,122 +209,215 @@ def transport_sweep(
         else:
             cell_i[p], cell_j[p] = REMOVED, REMOVED
 
-    def create(m, share, rho, e, at_x, at_y, a_i, a_j, n, next_ident):
+    def create(m, share, rho, e, face, sign, a_i, a_j, n, next_ident):
         """A particle-free donor's flux ``share`` of material m (state rho, e) becomes a
-        new particle on the face in cell (a_i, a_j), marked CREATED so that the
-        combination step joins it to a neighbour at once (section 7, fig. 6b).
-        Returns n, next_ident."""
-        x[n], y[n], u[n], v[n] = at_x, at_y, 0.0, 0.0
+        new particle in cell (a_i, a_j), marked CREATED so that the combination step
+        joins it to a neighbour at once (section 7, fig. 6b): the slab of that volume on
+        the face's acceptor side (PIC: a point at the face's centre, as the classical
+        method's particles are points).  Returns n, next_ident."""
+        x[n], y[n] = 0.5 * (x_all[a_i] + x_all[a_i + 1]), 0.5 * (y_all[a_j] + y_all[a_j + 1])
+        extent_x[n], extent_y[n] = x_all[a_i + 1] - x_all[a_i], y_all[a_j + 1] - y_all[a_j]
+        width = share / pre_vol[a_i, a_j] * (extent_x[n] if di == 1 else extent_y[n])
+        if not split:
+            width = extent_x[n] = extent_y[n] = 0.0
+        if sign > 0.0:
+            set_box(n, face, face + width)
+        else:
+            set_box(n, face - width, face)
+        u[n], v[n] = 0.0, 0.0
         material[n] = m
         cell_i[n], cell_j[n] = a_i, a_j
         density[n], energy[n], volume[n] = rho, e, share
         mother[n] = CREATED
         daughter[n] = False
         ident[n] = next_ident
-        x0[n], y0[n], peak_pressure[n] = at_x, at_y, 0.0
+        x0[n], y0[n], peak_pressure[n] = x[n], y[n], 0.0
         moved[n] = True
         mass_flux[m] += share * rho
         energy_flux[m] += share * rho * e
         return n + 1, next_ident + 1
 
-    def material_gives(m, target, face, sign, d_i, d_j, a_i, a_j, inside, start, stop,
-                       n, next_ident):  # fmt: skip
-        """The particles of material m in donor (d_i, d_j) (``start:stop``) give volume
-        ``target`` through the face into (a_i, a_j) (removed unless ``inside``).
-        Returns n, next_ident."""
-        crossing = 0.0
-        for p in range(start, stop):
-            if material[p] == m and not moved[p] and _beyond(p, di, x, y, face, sign):
-                crossing += volume[p]
-        if crossing >= target:
-            # delta V <= 0: every crossing particle splits (eqs. 12, 13).
-            ratio = target / crossing
-            for p in range(start, stop):
-                if material[p] != m or moved[p] or not _beyond(p, di, x, y, face, sign):
-                    continue
-                stay = volume[p] * (1.0 - ratio)
-                mover = p
-                if stay > 0.0:
-                    at_x, at_y = _face_centre(di, face, x_all, y_all, d_i, d_j)
-                    n, next_ident = split_off(p, n, next_ident, stay, at_x, at_y, d_i, d_j)
-                    # The daughter takes the mother's slot, so she stays among the donor's
-                    # particles (its other face may need her); the mother moves from the
-                    # new slot.
-                    mover = n - 1
-                    swap(p, mover)
-                    moved[p] = False  # on the face, not beyond it: free for the other face
-                    if not inside:  # her mother is removed: she becomes ordinary
-                        daughter[p] = False
-                        mother[p] = -1
-                move(mover, a_i, a_j, inside)
-            return n, next_ident
-        for p in range(start, stop):
-            if material[p] == m and not moved[p] and _beyond(p, di, x, y, face, sign):
-                move(p, a_i, a_j, inside)
-        # delta V > 0: the particles nearest the face make up the rest (section 5.1).
-        missing = target - crossing
+    def cross(p, ratio, face, sign, d_i, d_j, a_i, a_j, inside, n, next_ident):
+        """Particle p's part beyond the face moves, its volume scaled by ``ratio``
+        (eq. 12); the rest stays in the donor as a daughter, her box the part on the
+        donor's side (eq. 13).  Returns n, next_ident."""
+        part = crossing_part(p, face, sign)
+        low, high = box(p)
+        stay = volume[p] * (1.0 - part * ratio)
+        mover = p
+        if stay > 0.0:
+            n, next_ident = split_off(p, n, next_ident, stay, d_i, d_j)
+            # The daughter takes the mother's slot, so she stays among the donor's
+            # particles (its other face may need her); the mother moves from the new slot.
+            mover = n - 1
+            swap(p, mover)
+            moved[p] = False  # not beyond the face: free for the other face
+            if sign > 0.0:
+                set_box(p, min(low, face), face)
+            else:
+                set_box(p, face, max(high, face))
+            if not inside:  # her mother is removed: she becomes ordinary
+                daughter[p] = False
+                mother[p] = -1
+        if sign > 0.0:
+            set_box(mover, max(low, face), max(high, face))
+        else:
+            set_box(mover, min(low, face), min(high, face))
+        move(mover, a_i, a_j, inside)
+        return n, next_ident
+
+    def force_split(missing, face, sign, d_i, d_j, a_i, a_j, acceptor_inside, start, stop,
+                    only, n, next_ident):  # fmt: skip
+        """delta V > 0: the donor's particles nearest the face (of material ``only``; -1:
+        any) make up ``missing`` volume, the last one split: the slab of her box on the
+        face side, of the missing volume, moves onto the face (section 5.1).
+        Returns what is still missing, n, next_ident."""
         while missing > 0.0:
             best = -1
             best_distance = 0.0
             for p in range(start, stop):
-                if material[p] != m or moved[p]:
+                if moved[p] or (only >= 0 and material[p] != only):
                     continue
-                distance = abs((x[p] if di == 1 else y[p]) - face)
+                low, high = box(p)
+                distance = face - high if sign > 0.0 else low - face
                 if best < 0 or distance < best_distance:
                     best, best_distance = p, distance
             if best < 0:
-                break  # the donor has no particle of m left: its volume cannot be made up
-            at_x, at_y = _face_centre(di, face, x_all, y_all, d_i, d_j)
-            if volume[best] <= missing:
-                missing -= volume[best]
-                x[best], y[best] = at_x, at_y
-                move(best, a_i, a_j, inside)
+                break  # the donor has no particle left: its volume cannot be made up
+            inside = acceptor_inside and holds[material[best], a_i, a_j]
+            low, high = box(best)
+            mover = best
+            piece = volume[best]
+            if piece > missing:
+                piece = missing
+                n, next_ident = split_off(best, n, next_ident, missing, a_i, a_j)
+                mover = n - 1
+                width = (high - low) * piece / (piece + volume[best])
+                if sign > 0.0:
+                    set_box(best, low, high - width)
+                else:
+                    set_box(best, low + width, high)
             else:
-                n, next_ident = split_off(best, n, next_ident, missing, at_x, at_y, a_i, a_j)
-                move(n - 1, a_i, a_j, inside)
-                missing = 0.0
+                width = high - low
+            if sign > 0.0:
+                set_box(mover, face, face + width)
+            else:
+                set_box(mover, face - width, face)
+            missing -= piece
+            move(mover, a_i, a_j, inside)
+        return missing, n, next_ident
+
+    def free_materials_give(face, sign, d_i, d_j, a_i, a_j, acceptor_inside, i, j, n,
+                            next_ident):  # fmt: skip
+        """The particle-free materials of the donor give ``free_share`` (section 6); a carried
+        one becomes a particle if the acceptor holds it with particles (fig. 6b).
+        Returns the volume given, n, next_ident."""
+        gave = 0.0
+        for m in range(nmat):
+            if free_share[m] <= 0.0:
+                continue
+            gave += free_share[m]
+            given[m] += free_share[m]
+            if not carried[m]:
+                continue
+            if acceptor_inside and holds[m, a_i, a_j]:
+                n, next_ident = create(
+                    m, free_share[m], mat_density[m, d_i, d_j], mat_energy[m, d_i, d_j], face,
+                    sign, a_i, a_j, n, next_ident,
+                )  # fmt: skip
+            else:
+                particle_face[m, i, j] = False  # grid to grid: the grid's flux
+        return gave, n, next_ident
+
+    def shares_through_particles(face, sign, d_i, d_j, a_i, a_j, acceptor_inside, i, j, start,
+                                 stop, n, next_ident):  # fmt: skip
+        """A donor holding several particle materials: every material gives its PLIC share,
+        the particle-free ones directly, each particle material through its particles
+        (their crossing parts, split by eq. 12 if they exceed the share, else made up
+        from its particles nearest the face).  Returns n, next_ident."""
+        for m in range(nmat):
+            target = abs(mat_volume_flux[m, i, j])
+            free_share[m] = 0.0 if carried[m] and holds[m, d_i, d_j] else target
+            if free_share[m] > 0.0 or target <= 0.0:
+                continue
+            crossing = 0.0
+            for p in range(start, stop):
+                if material[p] == m and not moved[p]:
+                    crossing += volume[p] * crossing_part(p, face, sign)
+            ratio = min(target / crossing, 1.0) if crossing > 0.0 else 1.0
+            inside = acceptor_inside and holds[m, a_i, a_j]
+            for p in range(start, stop):
+                if material[p] == m and not moved[p] and crossing_part(p, face, sign) > 0.0:
+                    n, next_ident = cross(
+                        p, ratio, face, sign, d_i, d_j, a_i, a_j, inside, n, next_ident
+                    )
+            if crossing < target:
+                _, n, next_ident = force_split(
+                    target - crossing, face, sign, d_i, d_j, a_i, a_j, acceptor_inside, start,
+                    stop, m, n, next_ident,
+                )  # fmt: skip
+        _, n, next_ident = free_materials_give(
+            face, sign, d_i, d_j, a_i, a_j, acceptor_inside, i, j, n, next_ident
+        )
         return n, next_ident
 
     def through_face(face, sign, d_i, d_j, a_i, a_j, acceptor_inside, i, j, n, next_ident):
-        """Interior donor (d_i, d_j) gives its flux through face (i, j): sections 5.1, 6, 7.
-
-        Every material gives its part of the flux as the standard (PLIC) scheme shares
-        it (``mat_volume_flux``): particle-free materials directly, particle materials
-        through their particles.  PIC moves the crossing particles whole instead.  A
-        carried material the donor holds without particles flows as grid matter,
-        becoming a particle if the acceptor holds it with particles (fig. 6b).
-        Returns n, next_ident.
+        """Interior donor (d_i, d_j) gives its flux through face (i, j): sections 5.1, 6, 7
+        (see the module's docstring).  A carried material the donor holds without
+        particles is particle-free there; it becomes a particle if the acceptor holds it
+        with particles (fig. 6b).  Returns n, next_ident.
         """
         start, stop = offsets[d_i * nj + d_j], offsets[d_i * nj + d_j + 1]
+        total = abs(volume_flux[i, j])
+        carried_here = 0
         for m in range(nmat):
-            share = abs(mat_volume_flux[m, i, j])
-            if not carried[m]:
-                given[m] += share
-            elif not holds[m, d_i, d_j]:
-                given[m] += share
-                if share > 0.0 and acceptor_inside and holds[m, a_i, a_j]:
-                    at_x, at_y = _face_centre(di, face, x_all, y_all, a_i, a_j)
-                    n, next_ident = create(
-                        m, share, mat_density[m, d_i, d_j], mat_energy[m, d_i, d_j], at_x,
-                        at_y, a_i, a_j, n, next_ident,
-                    )  # fmt: skip
-                else:
-                    particle_face[m, i, j] = False  # grid to grid: the grid's flux
-        if not split:
+            if carried[m] and holds[m, d_i, d_j] and fraction[m, d_i, d_j] > 0.0:
+                carried_here += 1
+        if split and carried_here > 1:
+            return shares_through_particles(
+                face, sign, d_i, d_j, a_i, a_j, acceptor_inside, i, j, start, stop, n,
+                next_ident,
+            )  # fmt: skip
+        if split:
+            crossing = 0.0
             for p in range(start, stop):
-                if not moved[p] and _beyond(p, di, x, y, face, sign):
-                    move(p, a_i, a_j, acceptor_inside)
-            return n, next_ident
+                if not moved[p]:
+                    crossing += volume[p] * crossing_part(p, face, sign)
+            ratio = min(total / crossing, 1.0) if crossing > 0.0 else 1.0
+            for p in range(start, stop):
+                if not moved[p] and crossing_part(p, face, sign) > 0.0:
+                    inside = acceptor_inside and holds[material[p], a_i, a_j]
+                    n, next_ident = cross(
+                        p, ratio, face, sign, d_i, d_j, a_i, a_j, inside, n, next_ident
+                    )
+            missing = total - crossing * ratio
+        else:
+            for p in range(start, stop):
+                if not moved[p] and sign * ((x[p] if di == 1 else y[p]) - face) > 0.0:
+                    move(p, a_i, a_j, acceptor_inside and holds[material[p], a_i, a_j])
+            missing = 0.0
+        # The particle-free materials: what the donor still holds of each, and its PLIC share.
         for m in range(nmat):
-            target = abs(mat_volume_flux[m, i, j])
-            if carried[m] and holds[m, d_i, d_j] and target > 0.0:
-                # Into a cell holding m without particles, the particles are removed into
-                # its grid state (fig. 6a).
-                inside = acceptor_inside and holds[m, a_i, a_j]
-                n, next_ident = material_gives(
-                    m, target, face, sign, d_i, d_j, a_i, a_j, inside, start, stop, n,
-                    next_ident,
-                )  # fmt: skip
+            free_volume[m] = 0.0
+            free_share[m] = 0.0
+            if carried[m] and holds[m, d_i, d_j]:
+                continue
+            free_volume[m] = fraction[m, d_i, d_j] * pre_vol[d_i, d_j]
+            if sign > 0.0 and volume_flux[i - di, j - dj] < 0.0:  # it left by the low face too
+                free_volume[m] -= abs(mat_volume_flux[m, i - di, j - dj])
+            free_volume[m] = max(free_volume[m], 0.0)
+            free_share[m] = abs(mat_volume_flux[m, i, j])
+        if split:
+            _fill_by_shares(missing, free_volume, free_share)
+        gave, n, next_ident = free_materials_give(
+            face, sign, d_i, d_j, a_i, a_j, acceptor_inside, i, j, n, next_ident
+        )
+        missing -= gave
+        if split and missing > 0.0:
+            missing, n, next_ident = force_split(
+                missing, face, sign, d_i, d_j, a_i, a_j, acceptor_inside, start, stop, -1, n,
+                next_ident,
+            )  # fmt: skip
         return n, next_ident
 
     hi_i = g + nx + 1 if di == 1 else g + nx
@@ -280,7 +442,6 @@ def transport_sweep(
                 pass
             elif not donor_inside:
                 # Matter entering from outside the grid: carried materials become particles.
-                at_x, at_y = _face_centre(di, face, x_all, y_all, a_i, a_j)
                 for m in range(nmat):
                     share = abs(mat_volume_flux[m, i, j])
                     given[m] = share
@@ -290,8 +451,8 @@ def transport_sweep(
                         particle_face[m, i, j] = False  # grid to grid: the grid's flux
                         continue
                     n, next_ident = create(
-                        m, share, mat_density[m, d_i, d_j], mat_energy[m, d_i, d_j], at_x,
-                        at_y, a_i, a_j, n, next_ident,
+                        m, share, mat_density[m, d_i, d_j], mat_energy[m, d_i, d_j], face,
+                        sign, a_i, a_j, n, next_ident,
                     )  # fmt: skip
             else:
                 n, next_ident = through_face(
