@@ -321,7 +321,7 @@ class ParticleHydro(GridHydro):
         w.particle_face[...] = False
         mark_holding(store.cell_i, store.cell_j, store.material, ~self.near_interface, self.holds)
         n, next_ident = transport_sweep(
-            di, dj, self.split, m.rz and dj == 1, GHOSTS, m.nx, m.ny, m.x_all, m.y_all,
+            di, dj, self.split, m.rz, GHOSTS, m.nx, m.ny, m.x_all, m.y_all,
             volume_flux, self.carried, self.holds, s.fraction, w.pre_vol, s.mat_density1,
             s.mat_energy1, offsets, m.shape[1],
             a["x"], a["y"], a["u"], a["v"], a["extent_x"], a["extent_y"],

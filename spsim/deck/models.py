@@ -266,16 +266,16 @@ class Particles(_Model):
         ge=0,
         description=(
             "Two particles of the material in a cell closer than this are combined, in cell "
-            "sizes (>= 0); the default, one cell, combines nearly all of them after each "
-            "cycle's transport (docs/sp-method.md, section 8, has the measurements)."
+            "sizes (>= 0), if their boxes together fill their bounding box or the material "
+            "fills the cell (docs/sp-method.md, section 8)."
         ),
     )
     small_volume: float = Field(
         0.01,
         ge=0,
         description=(
-            "A particle smaller than this is combined with a neighbour; a fraction of the cell "
-            "volume (>= 0)."
+            "A particle smaller than this, a fraction of the cell volume (>= 0), is combined "
+            "with a neighbour whose box it completes."
         ),
     )
 

@@ -22,6 +22,14 @@ the crossing volume S of the donor's particles (eq. 11):
   up to what it holds (section 6); what is still missing is split off the
   particles nearest the face, their pieces moved onto it (section 5.1).
 
+Where the donor's particles hold exactly their boxes' volumes, the boxes are
+where the material is and the particle-free materials are the rest of the
+cell.  Where they do not (a box bounding a curved piece of material, pieces
+of unequal compression joined), the particle-free materials give at most
+their PLIC shares before the particles make up the rest, and more only if the
+particles run out: else a particle-free material at the far side of the cell
+(vacuum behind a curved shell) would leak through.
+
 The boxes say where the material is, so the order in which section 5.1 takes
 a mixed donor's materials when its acceptor is pure follows from them.  A
 donor holding several particle materials gives each material's PLIC share,
@@ -40,6 +48,7 @@ Daughters carry the ident of the original mother (section 5.2).
 import numba
 import numpy as np
 
+EXACT = 1e-9
 CREATED = -2  # ``mother`` of a particle made from a particle-free donor's flux
 REMOVED = -1  # ``cell_i`` of a particle that left the grid
 
@@ -93,7 +102,7 @@ def _fill_by_shares(volume, free, share):
 
 @numba.njit(cache=True)
 def transport_sweep(
-    di, dj, split, radial, g, nx, ny, x_all, y_all, volume_flux, carried, holds, fraction,
+    di, dj, split, rz, g, nx, ny, x_all, y_all, volume_flux, carried, holds, fraction,
     pre_vol, mat_density, mat_energy, offsets, nj,
     x, y, u, v, extent_x, extent_y, material, cell_i, cell_j, density, energy, volume, mother,
     daughter, ident, x0, y0, peak_pressure, moved, n, next_ident,
@@ -112,8 +121,8 @@ def transport_sweep(
     a cell that does not hold it into one that does becomes a new particle
     (fig. 6b); its particles flowing into a cell that does not hold it are
     removed into that cell's grid state (fig. 6a).  ``fraction`` and ``pre_vol``
-    give what the donor holds of its particle-free materials; ``radial``: the
-    sweep runs along the radius of rz.  Particles are sorted by cell
+    give what the donor holds of its particle-free materials; ``rz``: y is the
+    radius.  Particles are sorted by cell
     (``offsets``: CSR over the flat cell index i*nj + j) and the arrays have
     room for one new particle per particle and per face after ``n``.
     Returns the new ``n`` and ``next_ident``.
@@ -125,6 +134,7 @@ def transport_sweep(
     per material, without the sweep's sign.
     """
     nmat = mat_volume_flux.shape[0]
+    radial = rz and dj == 1  # the sweep runs along the radius
     for p in range(n):
         moved[p] = False
     given = np.zeros(nmat)
@@ -132,6 +142,7 @@ def transport_sweep(
     energy_flux = np.zeros(nmat)
     free_volume = np.zeros(nmat)
     free_share = np.zeros(nmat)
+    free_limit = np.zeros(nmat)
 
     def box(p):
         """Particle p's box along the sweep: (low, high)."""
@@ -156,6 +167,20 @@ def transport_sweep(
         if sign > 0.0:
             return min(slab_volume(max(low, face), high, radial) / whole, 1.0)
         return min(slab_volume(low, min(high, face), radial) / whole, 1.0)
+
+    def boxes_hold_volumes(start, stop, cell_volume):
+        """Whether each of the donor's particles holds its box's volume (to ``EXACT`` of
+        the cell's): then the boxes are where the material is, and the particle-free
+        materials are the rest."""
+        for p in range(start, stop):
+            if moved[p]:
+                continue
+            measure = extent_x[p] * slab_volume(
+                y[p] - 0.5 * extent_y[p], y[p] + 0.5 * extent_y[p], rz
+            )
+            if abs(volume[p] - measure) > EXACT * cell_volume:
+                return False
+        return True
 
     def split_off(p, n, next_ident, piece, ci, cj):
         """Split volume ``piece`` off particle p into a new daughter (slot n) in cell
@@ -407,8 +432,11 @@ def transport_sweep(
                 free_volume[m] -= abs(mat_volume_flux[m, i - di, j - dj])
             free_volume[m] = max(free_volume[m], 0.0)
             free_share[m] = abs(mat_volume_flux[m, i, j])
+        capped = split and not boxes_hold_volumes(start, stop, pre_vol[d_i, d_j])
         if split:
-            _fill_by_shares(missing, free_volume, free_share)
+            for m in range(nmat):
+                free_limit[m] = min(free_volume[m], free_share[m]) if capped else free_volume[m]
+            _fill_by_shares(missing, free_limit, free_share)
         gave, n, next_ident = free_materials_give(
             face, sign, d_i, d_j, a_i, a_j, acceptor_inside, i, j, n, next_ident
         )
@@ -418,6 +446,14 @@ def transport_sweep(
                 missing, face, sign, d_i, d_j, a_i, a_j, acceptor_inside, start, stop, -1, n,
                 next_ident,
             )  # fmt: skip
+        if capped and missing > 0.0:
+            for m in range(nmat):
+                free_limit[m] = max(free_volume[m] - free_share[m], 0.0)
+                free_share[m] = free_limit[m]
+            _fill_by_shares(missing, free_limit, free_share)
+            gave, n, next_ident = free_materials_give(
+                face, sign, d_i, d_j, a_i, a_j, acceptor_inside, i, j, n, next_ident
+            )
         return n, next_ident
 
     hi_i = g + nx + 1 if di == 1 else g + nx
