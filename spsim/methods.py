@@ -319,7 +319,10 @@ class ParticleHydro(GridHydro):
         if self.moved.size < store.capacity:
             self.moved = np.zeros(store.capacity, dtype=np.bool_)
         w.particle_face[...] = False
-        mark_holding(store.cell_i, store.cell_j, store.material, ~self.near_interface, self.holds)
+        mark_holding(
+            store.cell_i, store.cell_j, store.material, ~self.near_interface, s.fraction,
+            self.holds,
+        )  # fmt: skip
         n, next_ident = transport_sweep(
             di, dj, self.split, m.rz, GHOSTS, m.nx, m.ny, m.x_all, m.y_all,
             volume_flux, self.carried, self.holds, s.fraction, w.pre_vol, s.mat_density1,

@@ -27,11 +27,15 @@ def interface_band(g, nx, ny, fraction, m, in_band):
 
 
 @numba.njit(cache=True)
-def mark_holding(cell_i, cell_j, material, everywhere, holds):
-    """``holds[m, i, j]``: cell (i, j) represents material m by particles; everywhere for
-    the materials with particles in every cell (``everywhere[m]``), else where m has one."""
+def mark_holding(cell_i, cell_j, material, everywhere, fraction, holds):
+    """``holds[m, i, j]``: cell (i, j) may take material m as particles: everywhere for
+    the materials with particles in every cell (``everywhere[m]``), else where m has
+    one, or where the cell holds none of m (no grid matter of m for them to meet: the
+    interface moving into a cell brings its particles, and the cell joins the band)."""
     for m in range(holds.shape[0]):
-        holds[m, :, :] = everywhere[m]
+        for i in range(holds.shape[1]):
+            for j in range(holds.shape[2]):
+                holds[m, i, j] = everywhere[m] or fraction[m, i, j] <= 0.0
     for p in range(cell_i.size):
         holds[material[p], cell_i[p], cell_j[p]] = True
 

@@ -48,7 +48,12 @@ Daughters carry the ident of the original mother (section 5.2).
 import numba
 import numpy as np
 
+# Parts of the donor cell's volume: a particle holds its box's volume to EXACT; a crossing
+# part or the rest of a particle under SLIVER is none or all of it; a missing volume under
+# ROUND_OFF is round-off, not split off a particle (it would be a fragment of no use).
 EXACT = 1e-9
+SLIVER = 1e-9
+ROUND_OFF = 1e-13
 CREATED = -2  # ``mother`` of a particle made from a particle-free donor's flux
 REMOVED = -1  # ``cell_i`` of a particle that left the grid
 
@@ -158,15 +163,24 @@ def transport_sweep(
 
     def crossing_part(p, face, sign):
         """The fraction of particle p's volume beyond the face, on the side ``sign``
-        points to: its box's part there (a box of no width: all or nothing)."""
+        points to: its box's part there (a box of no width: all or nothing), rounded to
+        none or all where it or the rest would be a sliver (under ``SLIVER`` of the
+        cell's volume, which the split would leave as a fragment of no use)."""
         low, high = box(p)
         whole = slab_volume(low, high, radial)
         if whole <= 0.0:
             centre = 0.5 * (low + high)
             return 1.0 if sign * (centre - face) > 0.0 else 0.0
         if sign > 0.0:
-            return min(slab_volume(max(low, face), high, radial) / whole, 1.0)
-        return min(slab_volume(low, min(high, face), radial) / whole, 1.0)
+            part = min(slab_volume(max(low, face), high, radial) / whole, 1.0)
+        else:
+            part = min(slab_volume(low, min(high, face), radial) / whole, 1.0)
+        sliver = SLIVER * pre_vol[cell_i[p], cell_j[p]]
+        if part * volume[p] < sliver:
+            return 0.0
+        if (1.0 - part) * volume[p] < sliver:
+            return 1.0
+        return part
 
     def boxes_hold_volumes(start, stop, cell_volume):
         """Whether each of the donor's particles holds its box's volume (to ``EXACT`` of
@@ -295,9 +309,10 @@ def transport_sweep(
                     only, n, next_ident):  # fmt: skip
         """delta V > 0: the donor's particles nearest the face (of material ``only``; -1:
         any) make up ``missing`` volume, the last one split: the slab of her box on the
-        face side, of the missing volume, moves onto the face (section 5.1).
-        Returns what is still missing, n, next_ident."""
-        while missing > 0.0:
+        face side, of the missing volume, moves onto the face (section 5.1); a round-off
+        remainder (``ROUND_OFF`` of the cell) is left.  Returns what is still missing, n,
+        next_ident."""
+        while missing > ROUND_OFF * pre_vol[d_i, d_j]:
             best = -1
             best_distance = 0.0
             for p in range(start, stop):
