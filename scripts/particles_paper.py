@@ -39,8 +39,8 @@ def test1() -> None:
         exact = cross_fraction(m.x_nodes, m.y_nodes, sim.state.time)
         error = np.abs(beta - exact).sum() * m.dx * m.dy
         mixed = np.count_nonzero((beta > 1e-9) & (beta < 1 - 1e-9))
-        print(f"test 1 {method:4s}: L1 {error:.4f}, mixed cells {mixed} (exact "
-              f"{np.count_nonzero((exact > 0) & (exact < 1))}), density in "
+        print(f"test 1 {method:4s}: L1 {error:.4g}, mixed cells {mixed} (exact "
+              f"{np.count_nonzero((exact > 1e-9) & (exact < 1 - 1e-9))}), density in "
               f"[{rho.min():.6g}, {rho.max():.6g}], particles {count(sim)}")  # fmt: skip
 
 
