@@ -88,6 +88,12 @@ def test_particles_match_their_cells_every_cycle(method, deck, overrides):
             assert np.abs(fractions.sum(axis=0) - 1.0).max() < 1e-9
             assert not stray_fragments(sim)
         store, nj = sim.solver.store, sim.mesh.shape[1]
+        # A particle's box is a part of its cell (extrapolating the flow beyond the cell
+        # once grew a box without bound, to NaN, in test 4's expanding shell).
+        m = sim.mesh
+        assert store.extent_x.max() <= m.dx * (1 + 1e-12) and store.extent_y.max() <= m.dy * (
+            1 + 1e-12
+        )
         for k in np.flatnonzero(sim.solver.carried):  # max_per_cell bounds every cell's count
             mine = store.material == k
             per_cell = np.bincount(store.cell_i[mine] * nj + store.cell_j[mine])

@@ -78,8 +78,11 @@ def combine_particles(
             if not at_mother:
                 x[keep] += (x[gone] - x[keep]) * w
                 y[keep] += (y[gone] - y[keep]) * w
-        elif joinable(keep, gone, cell):  # the union is their bounding box
+        elif joinable(keep, gone, cell):  # the union is their bounding box, in the cell
             low_x, high_x, low_y, high_y = union_box(keep, gone)
+            i, j = cell // nj, cell % nj
+            low_x, high_x = max(low_x, x_all[i]), min(high_x, x_all[i + 1])
+            low_y, high_y = max(low_y, y_all[j]), min(high_y, y_all[j + 1])
             x[keep], y[keep] = 0.5 * (low_x + high_x), 0.5 * (low_y + high_y)
             extent_x[keep], extent_y[keep] = high_x - low_x, high_y - low_y
         elif extent_x[gone] * extent_y[gone] > extent_x[keep] * extent_y[keep]:

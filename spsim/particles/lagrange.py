@@ -7,7 +7,8 @@ velocities are then scaled, per cell and component, so the particles carry
 the cell's momentum (eqs. 1, 2, 4).  Densities, energies and volumes change
 as their material's do in the cell (eqs. 5-7), which keeps eq. 8.  A
 particle's box (its widths ``extent_x``, ``extent_y``) moves with the grid
-too: each side with the interpolated velocity at its middle.
+too: each side with the interpolated velocity at its middle, the sides taken
+within the cell and the box no wider than the cell.
 """
 
 import numba
@@ -28,6 +29,12 @@ def _bilinear(field, i, j, xi, eta):
 def _time_centred(field0, field1, i, j, xi, eta):
     """The time-centred node field, 0.5 (field0 + field1), interpolated in cell (i, j)."""
     return 0.5 * (_bilinear(field0, i, j, xi, eta) + _bilinear(field1, i, j, xi, eta))
+
+
+@numba.njit(cache=True, inline="always")
+def _within(xi):
+    """A local coordinate clamped into its cell, [0, 1]."""
+    return min(max(xi, 0.0), 1.0)
 
 
 @numba.njit(cache=True, inline="always")
@@ -81,16 +88,17 @@ def move_particles(
             eta = (y[p] - y_all[j]) / dy
             u[p] = _time_centred(xvel0, xvel1, i, j, xi, eta)
             v[p] = _time_centred(yvel0, yvel1, i, j, xi, eta)
-            half_x = 0.5 * extent_x[p] / dx
-            half_y = 0.5 * extent_y[p] / dy
-            stretch_x = _time_centred(xvel0, xvel1, i, j, xi + half_x, eta) - _time_centred(
-                xvel0, xvel1, i, j, xi - half_x, eta
+            # The box's sides, within the cell (a box is a part of its cell).
+            left, right = _within(xi - 0.5 * extent_x[p] / dx), _within(xi + 0.5 * extent_x[p] / dx)
+            low, high = _within(eta - 0.5 * extent_y[p] / dy), _within(eta + 0.5 * extent_y[p] / dy)
+            stretch_x = _time_centred(xvel0, xvel1, i, j, right, eta) - _time_centred(
+                xvel0, xvel1, i, j, left, eta
             )
-            stretch_y = _time_centred(yvel0, yvel1, i, j, xi, eta + half_y) - _time_centred(
-                yvel0, yvel1, i, j, xi, eta - half_y
+            stretch_y = _time_centred(yvel0, yvel1, i, j, xi, high) - _time_centred(
+                yvel0, yvel1, i, j, xi, low
             )
-            extent_x[p] = max(extent_x[p] + dt * stretch_x, 0.0)
-            extent_y[p] = max(extent_y[p] + dt * stretch_y, 0.0)
+            extent_x[p] = min(max(extent_x[p] + dt * stretch_x, 0.0), dx)
+            extent_y[p] = min(max(extent_y[p] + dt * stretch_y, 0.0), dy)
             m = density[p] * volume[p]
             mass += m
             px += m * u[p]
