@@ -25,19 +25,28 @@ EXIT_INTERRUPTED = 130
 EXIT_TERMINATED = 143  # 128 + SIGTERM
 
 
-def _terminate(signum, frame) -> NoReturn:
+def _terminate(signum, frame) -> None:
     stop.request(stop.Terminated)
 
 
-def _interrupt(signum, frame) -> NoReturn:
+def _interrupt(signum, frame) -> None:
     stop.request(KeyboardInterrupt)
 
 
-def _catch_stops() -> None:
-    """Ctrl-C and SIGTERM stop the run at once, or after the cycle (``spsim.stop``)."""
+def _terminate_now(signum, frame) -> NoReturn:
+    raise stop.Terminated()
+
+
+def _catch_stops(now: bool = False) -> None:
+    """Ctrl-C and SIGTERM stop a run after its cycle (``spsim.stop``), or with ``now``
+    (compare, which waits on its runs) at once."""
     stop.clear()
-    signal.signal(signal.SIGTERM, _terminate)
-    signal.signal(signal.SIGINT, _interrupt)
+    if now:
+        signal.signal(signal.SIGTERM, _terminate_now)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    else:
+        signal.signal(signal.SIGTERM, _terminate)
+        signal.signal(signal.SIGINT, _interrupt)
 
 
 def _stopped(stopped: KeyboardInterrupt) -> NoReturn:
@@ -240,7 +249,7 @@ def compare(
 
     started = time.perf_counter()
     workers = jobs or min(len(chosen), os.cpu_count() or 1)
-    _catch_stops()
+    _catch_stops(now=True)
     try:
         results = run_methods(deck, chosen, overrides or [], out_dir, workers, finished)
     except KeyboardInterrupt as stopped:

@@ -227,7 +227,7 @@ def time_steps(sim: Simulation, schedule: OutputSchedule):
         remaining = stop - state.time
         dt = sim.solver.step(remaining)
         state.time = stop if dt >= remaining else state.time + dt
-        stops.raise_if_requested()  # a Ctrl-C or SIGTERM an ignored callback swallowed
+        stops.raise_if_requested()  # a Ctrl-C or SIGTERM the run's handler recorded
         yield dt, state.time >= run.t_end or schedule.due(state.time, state.cycle)
 
 

@@ -1,13 +1,11 @@
 """Stopping a run from outside (Ctrl-C, SIGTERM) at a safe point.
 
-A signal handler raises where the interpreter happens to be; when that is a
-callback whose exceptions Python ignores (a weakref or ``__del__``, e.g.
-while numba compiles), the exception is lost.  So the handler also records
-the stop, and the time loop raises it again after the cycle
-(``raise_if_requested``).
+A signal handler that raises does so where the interpreter happens to be:
+in a callback whose exceptions Python ignores (a weakref, or llvmlite's
+while numba compiles) the exception is lost, or it leaves numba's compiler
+half done.  So a run's handler only records the stop (``request``), and the
+time loop raises it after the cycle (``raise_if_requested``).
 """
-
-from typing import NoReturn
 
 
 class Terminated(KeyboardInterrupt):
@@ -17,10 +15,9 @@ class Terminated(KeyboardInterrupt):
 _requested: list[type[KeyboardInterrupt]] = []
 
 
-def request(kind: type[KeyboardInterrupt]) -> NoReturn:
-    """Record a stop of ``kind`` and raise it now."""
+def request(kind: type[KeyboardInterrupt]) -> None:
+    """Record a stop of ``kind``; the time loop raises it after the cycle."""
     _requested.append(kind)
-    raise kind()
 
 
 def raise_if_requested() -> None:
