@@ -252,7 +252,7 @@ class ParticleHydro(GridHydro):
     materials that have ``particles`` carried by them (paper sections 3-9)."""
 
     def __init__(
-        self, mesh, state, eos_list, boundaries, hydro, run, materials, split: bool, boxes=None
+        self, mesh, state, eos_list, boundaries, hydro, run, materials, split: bool, pieces=None
     ):
         super().__init__(mesh, state, eos_list, boundaries, hydro, run)
         self.split = split
@@ -275,7 +275,7 @@ class ParticleHydro(GridHydro):
         self._mark_bands(state.fraction)
         self._seed(
             self.per_cell, state.fraction, state.mat_density0, state.mat_energy0,
-            state.xvel0, state.yvel0, boxes,
+            state.xvel0, state.yvel0, pieces,
         )  # fmt: skip
 
     def _mark_bands(self, fraction) -> None:
@@ -284,17 +284,22 @@ class ParticleHydro(GridHydro):
         for k in np.flatnonzero(self.near_interface):
             interface_band(GHOSTS, m.nx, m.ny, fraction, k, self.in_band[k])
 
-    def _seed(self, materials, fraction, mat_density, mat_energy, xvel, yvel, boxes=None) -> None:
+    def _seed(self, materials, fraction, mat_density, mat_energy, xvel, yvel, pieces=None) -> None:
         """Seed ``per_cell`` particles of the ``materials`` in every cell holding one
         without them: at t = 0 all its cells, or for a near-interface material its
-        band's (``in_band``, section 7); later, the band cells that have just entered it."""
+        band's (``in_band``, section 7); later, the band cells that have just entered it.
+        ``pieces``: the materials' boxes and their shares at t = 0 (``material_boxes``),
+        else whole cells."""
         m = self.mesh
         vacant = np.zeros_like(fraction)
         for k in materials:
             wanted = self.in_band[k] if self.near_interface[k] else fraction[k] > 0.0
             vacant[k] = np.where(wanted & (self.sums[0][k] == 0.0), fraction[k], 0.0)
         per_cell = {k: self.per_cell[k] for k in materials}
-        seed_particles(m, vacant, mat_density, mat_energy, xvel, yvel, per_cell, self.store, boxes)
+        boxes, shares = pieces if pieces is not None else (None, None)
+        seed_particles(
+            m, vacant, mat_density, mat_energy, xvel, yvel, per_cell, self.store, boxes, shares
+        )
 
     def _offsets(self) -> np.ndarray:
         return self.store.sort_by_cell(*self.mesh.shape)

@@ -74,7 +74,8 @@ def prepare(deck: Deck, deck_path: Path) -> Simulation:
     else:
         solver = ParticleHydro(
             mesh, state, eos_list, boundaries, deck.hydro, deck.run, deck.material,
-            split=deck.run.method == "sp", boxes=material_boxes(mesh, deck.region, names),
+            split=deck.run.method == "sp",
+            pieces=material_boxes(mesh, deck.region, names) if deck.run.method == "sp" else None,
         )  # fmt: skip
     return Simulation(deck=deck, deck_path=deck_path, mesh=mesh, solver=solver)
 

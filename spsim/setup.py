@@ -10,6 +10,7 @@ density and energy the volume- and mass-weighted means.  Node velocities come
 from the region at the node.
 """
 
+import numba
 import numpy as np
 
 from spsim.mesh import Mesh
@@ -58,31 +59,117 @@ def region_fractions(mesh: Mesh, shapes) -> np.ndarray:
     return fractions
 
 
-def material_boxes(mesh: Mesh, regions, material_names) -> np.ndarray:
-    """The box of every interior cell each material occupies: the cell, or in a cell a
-    region's boundary cuts, the bounding box of the material's sub-samples;
-    (nmat, 4, nx, ny) as x_low, x_high, y_low, y_high.  The initial particles fill
-    it (``spsim.particles.seeding``)."""
+@numba.njit(cache=True)
+def _full(mask, a0, a1, b0, b1):
+    """Whether every sample of mask[a0:a1, b0:b1] is set (an empty range is not)."""
+    if a1 <= a0 or b1 <= b0:
+        return False
+    for a in range(a0, a1):
+        for b in range(b0, b1):
+            if not mask[a, b]:
+                return False
+    return True
+
+
+@numba.njit(cache=True)
+def _bounds(mask, a0, a1, b0, b1):
+    """The sample-index bounding box (a_low, a_high, b_low, b_high), high exclusive, of
+    the set samples of mask[a0:a1, b0:b1]; (0, 0, 0, 0) for none."""
+    lo_a, hi_a, lo_b, hi_b = a1, a0, b1, b0
+    for a in range(a0, a1):
+        for b in range(b0, b1):
+            if mask[a, b]:
+                lo_a, hi_a = min(lo_a, a), max(hi_a, a + 1)
+                lo_b, hi_b = min(lo_b, b), max(hi_b, b + 1)
+    if hi_a <= lo_a:
+        return 0, 0, 0, 0
+    return lo_a, hi_a, lo_b, hi_b
+
+
+@numba.njit(cache=True)
+def material_pieces(masks, weights, pieces, shares):
+    """Each cut cell's material as one box or two: ``masks`` (ncut, S, S) its samples,
+    ``weights`` their volume weights; ``pieces`` (ncut, 2, 4) receives sample-index
+    boxes (a_low, a_high, b_low, b_high, high exclusive) and ``shares`` (ncut, 2) each
+    box's part of the material's volume.  Two boxes where one straight cut splits the
+    bounding box into two that the material fills (an L, a re-entrant corner), else the
+    bounding box (a second share of 0)."""
+    size = masks.shape[1]
+    for c in range(masks.shape[0]):
+        mask = masks[c]
+        box = _bounds(mask, 0, size, 0, size)
+        pieces[c, 0, :] = box
+        pieces[c, 1, :] = box
+        shares[c, 0], shares[c, 1] = 1.0, 0.0
+        a0, a1, b0, b1 = box
+        if _full(mask, a0, a1, b0, b1):
+            continue
+        for axis in range(2):
+            found = False
+            start, stop = (a0, a1) if axis == 0 else (b0, b1)
+            for cut in range(start + 1, stop):
+                if axis == 0:
+                    first = _bounds(mask, a0, cut, b0, b1)
+                    second = _bounds(mask, cut, a1, b0, b1)
+                else:
+                    first = _bounds(mask, a0, a1, b0, cut)
+                    second = _bounds(mask, a0, a1, cut, b1)
+                if _full(mask, first[0], first[1], first[2], first[3]) and _full(
+                    mask, second[0], second[1], second[2], second[3]
+                ):
+                    pieces[c, 0, :] = first
+                    pieces[c, 1, :] = second
+                    found = True
+                    break
+            if found:
+                total = 0.0
+                part = 0.0
+                for a in range(size):
+                    for b in range(size):
+                        if mask[a, b]:
+                            total += weights[c, a, b]
+                            if first[0] <= a < first[1] and first[2] <= b < first[3]:
+                                part += weights[c, a, b]
+                shares[c, 0], shares[c, 1] = part / total, 1.0 - part / total
+                break
+
+
+def material_boxes(mesh: Mesh, regions, material_names) -> tuple[np.ndarray, np.ndarray]:
+    """The boxes of every interior cell each material occupies, for the initial
+    particles (``spsim.particles.seeding``): the cell, or in a cell a region's boundary
+    cuts, the bounding box of the material's sub-samples, or two boxes where the
+    material is an L (``material_pieces``).  Returns boxes (nmat, 2, 4, nx, ny) as
+    x_low, x_high, y_low, y_high and each box's part of the material's volume
+    (nmat, 2, nx, ny), the second 0 where there is one box."""
     shapes = [shape_from_deck(region.shape) for region in regions]
     cut, sx, sy, sample_top = _cut_samples(mesh, shapes)
-    boxes = np.empty((len(material_names), 4, mesh.nx, mesh.ny))
-    boxes[:, 0] = mesh.x_nodes[:-1, None]
-    boxes[:, 1] = mesh.x_nodes[1:, None]
-    boxes[:, 2] = mesh.y_nodes[None, :-1]
-    boxes[:, 3] = mesh.y_nodes[None, 1:]
-    half_x, half_y = 0.5 * mesh.dx / SUBSAMPLES, 0.5 * mesh.dy / SUBSAMPLES
+    nmat = len(material_names)
+    boxes = np.empty((nmat, 2, 4, mesh.nx, mesh.ny))
+    boxes[:, :, 0] = mesh.x_nodes[:-1, None]
+    boxes[:, :, 1] = mesh.x_nodes[1:, None]
+    boxes[:, :, 2] = mesh.y_nodes[None, :-1]
+    boxes[:, :, 3] = mesh.y_nodes[None, 1:]
+    shares = np.zeros((nmat, 2, mesh.nx, mesh.ny))
+    shares[:, 0] = 1.0
     region_material = np.array([material_names.index(region.material) for region in regions])
-    for m in range(len(material_names)):
+    weights = (np.abs(sy) if mesh.rz else np.ones_like(sy)).reshape(-1, SUBSAMPLES, SUBSAMPLES)
+    x_low, y_low = np.meshgrid(mesh.x_nodes[:-1], mesh.y_nodes[:-1], indexing="ij")
+    step_x, step_y = mesh.dx / SUBSAMPLES, mesh.dy / SUBSAMPLES
+    for m in range(nmat):
         inside = (sample_top >= 0) & (region_material[np.maximum(sample_top, 0)] == m)
+        masks = inside.reshape(-1, SUBSAMPLES, SUBSAMPLES)
+        pieces = np.zeros((masks.shape[0], 2, 4), dtype=np.int64)
+        part = np.zeros((masks.shape[0], 2))
+        material_pieces(masks, weights, pieces, part)
         some = inside.any(axis=1)
-        for k, (samples, pick, half) in enumerate(
-            ((sx, np.min, -half_x), (sx, np.max, half_x), (sy, np.min, -half_y),
-             (sy, np.max, half_y))
-        ):  # fmt: skip
-            fill = np.inf if pick is np.min else -np.inf
-            edge = pick(np.where(inside, samples, fill), axis=1) + half
-            boxes[m, k][cut] = np.where(some, edge, boxes[m, k][cut])
-    return boxes
+        for k in range(2):
+            for side, (origin, step, column) in enumerate(
+                ((x_low, step_x, 0), (x_low, step_x, 1), (y_low, step_y, 2), (y_low, step_y, 3))
+            ):  # fmt: skip
+                edge = origin[cut] + step * pieces[:, k, column]
+                boxes[m, k, side][cut] = np.where(some, edge, boxes[m, k, side][cut])
+            shares[m, k][cut] = np.where(some, part[:, k], shares[m, k][cut])
+    return boxes, shares
 
 
 def node_velocity(mesh: Mesh, regions, shapes) -> tuple[np.ndarray, np.ndarray]:

@@ -327,11 +327,9 @@ def test_seeding_lattice_positions() -> None:
     assert store.volume.tolist() == [0.25] * 8
 
 
-def test_seeding_boxes_tile_the_material_in_each_cell() -> None:
-    """Each particle is a box of the k x k split of its material's box in the cell: the
-    whole cell, or where a region cuts it, the bounding box of the material there
-    (``material_boxes``, from the sub-samples: exact for a cut along sample lines)."""
-    deck = Deck.model_validate(
+def seeding_boxes_deck(shape) -> Deck:
+    """Material b in ``shape`` over a everywhere, on a 2 x 1 grid of unit cells."""
+    return Deck.model_validate(
         {
             "run": {"method": "sp", "t_end": 1.0},
             "mesh": {"x": [0.0, 2.0], "y": [0.0, 1.0], "cells": [2, 1]},
@@ -342,26 +340,54 @@ def test_seeding_boxes_tile_the_material_in_each_cell() -> None:
             ],
             "region": [
                 {"material": "a", "shape": {"kind": "everywhere"}, "rho": 1.0, "p": 1.0},
-                {"material": "b", "shape": {"kind": "box", "x": [0.0, 1.5], "y": [0.0, 1.0]},
-                 "rho": 1.0, "p": 1.0},
+                {"material": "b", "shape": shape, "rho": 1.0, "p": 1.0},
             ],
         }
     )  # fmt: skip
+
+
+def test_seeding_boxes_tile_the_material_in_each_cell() -> None:
+    """Each particle is a box of the k x k split of its material's box in the cell: the
+    whole cell, or where a region cuts it, the bounding box of the material there
+    (``material_boxes``, from the sub-samples: exact for a cut along sample lines)."""
+    deck = seeding_boxes_deck({"kind": "box", "x": [0.0, 1.5], "y": [0.0, 1.0]})
     mesh = build_mesh("planar", (0.0, 2.0), (0.0, 1.0), (2, 1))
-    boxes = material_boxes(mesh, deck.region, ["a", "b"])
-    np.testing.assert_allclose(boxes[1][:, :, 0].T, [[0.0, 1.0, 0.0, 1.0], [1.0, 1.5, 0.0, 1.0]])
-    np.testing.assert_allclose(boxes[0][:, 1, 0], [1.5, 2.0, 0.0, 1.0])
+    boxes, shares = material_boxes(mesh, deck.region, ["a", "b"])
+    np.testing.assert_allclose(boxes[1, 0][:, :, 0].T, [[0.0, 1.0, 0.0, 1.0], [1.0, 1.5, 0.0, 1.0]])
+    np.testing.assert_allclose(boxes[0, 0][:, 1, 0], [1.5, 2.0, 0.0, 1.0])
+    np.testing.assert_array_equal(shares[1, 1], 0.0)  # one box each
     fraction = np.zeros((2, *mesh.shape))
     fraction[1][mesh.interior] = [[1.0], [0.5]]
     zero = np.zeros(mesh.shape)
     store = ParticleStore()
-    seed_particles(mesh, fraction, fraction, fraction, zero, zero, {1: 4}, store, boxes)
+    seed_particles(mesh, fraction, fraction, fraction, zero, zero, {1: 4}, store, boxes, shares)
     right = store.cell_i == GHOSTS + 1
     assert store.x[right].tolist() == [1.125, 1.125, 1.375, 1.375]
     assert store.extent_x[right].tolist() == [0.25] * 4
     assert store.extent_x[~right].tolist() == [0.5] * 4
     assert store.extent_y.tolist() == [0.5] * 8
     assert store.volume[right].tolist() == [0.125] * 4  # eq. 16: they fill beta V
+
+
+def test_seeding_an_l_gives_one_particle_per_box() -> None:
+    """A cell the region leaves as an L (a re-entrant corner): with one particle per cell,
+    two particles, the L's two boxes, with their parts of the volume (eq. 16)."""
+    corner = [[0.5, 0.0], [2.0, 0.0], [2.0, 1.0], [0.0, 1.0], [0.0, 0.5], [0.5, 0.5]]
+    deck = seeding_boxes_deck({"kind": "polygon", "points": corner})
+    mesh = build_mesh("planar", (0.0, 2.0), (0.0, 1.0), (2, 1))
+    boxes, shares = material_boxes(mesh, deck.region, ["a", "b"])
+    fraction = np.zeros((2, *mesh.shape))
+    fraction[1][mesh.interior] = [[0.75], [1.0]]
+    zero = np.zeros(mesh.shape)
+    store = ParticleStore()
+    seed_particles(mesh, fraction, fraction, fraction, zero, zero, {1: 1}, store, boxes, shares)
+    left = store.cell_i == GHOSTS
+    pieces = sorted(
+        zip(store.x[left], store.y[left], store.extent_x[left], store.extent_y[left],
+            store.volume[left], strict=True)
+    )  # fmt: skip
+    np.testing.assert_allclose(pieces, [[0.25, 0.75, 0.5, 0.5, 0.25], [0.75, 0.5, 0.5, 1.0, 0.5]])
+    assert np.count_nonzero(~left) == 1
 
 
 def test_seeding_rejects_non_square_counts() -> None:

@@ -21,6 +21,7 @@ from spsim.cli import app
 from spsim.compare.exact.translation import translated_fractions
 from spsim.particles.store import cell_sums
 from spsim.run import OutputSchedule, history_row, prepare, time_steps
+from spsim.setup import material_boxes
 
 
 def particle_invariants(sim):
@@ -89,11 +90,12 @@ def test_particles_match_their_cells_every_cycle(method, deck, overrides):
             assert not stray_fragments(sim)
         store, nj = sim.solver.store, sim.mesh.shape[1]
         # A particle's box is a part of its cell (extrapolating the flow beyond the cell
-        # once grew a box without bound, to NaN, in test 4's expanding shell).
+        # once grew a box without bound, to NaN, in test 4's expanding shell); pic's
+        # particles are points.
         m = sim.mesh
-        assert store.extent_x.max() <= m.dx * (1 + 1e-12) and store.extent_y.max() <= m.dy * (
-            1 + 1e-12
-        )
+        if method == "sp":
+            assert store.extent_x.max() <= m.dx * (1 + 1e-12)
+            assert store.extent_y.max() <= m.dy * (1 + 1e-12)
         for k in np.flatnonzero(sim.solver.carried):  # max_per_cell bounds every cell's count
             mine = store.material == k
             per_cell = np.bincount(store.cell_i[mine] * nj + store.cell_j[mine])
@@ -114,7 +116,12 @@ def test_spsim_run_writes_particle_dumps(tmp_path):
         counts = [int(row["particles"]) for row in csv.DictReader(f)]
     with h5py.File(out / "fields.h5") as h5:
         touched = np.count_nonzero(h5["step_00000/volume_fraction_cross"][()] > 0.0)
-    assert counts[0] == touched  # per_cell = 1: one particle in each cell the cross touches
+    sim = prepare(load(CONFIGS / "paper/test1_cruciform.toml", args[6::2]), CONFIGS / "x.toml")
+    corners = np.count_nonzero(
+        material_boxes(sim.mesh, sim.deck.region, ["ambient", "cross"])[1][1, 1]
+    )
+    # per_cell = 1: a particle in each cell the cross touches, two where it leaves an L
+    assert counts[0] == touched + corners and corners > 0
     with h5py.File(out / "particles.h5") as h5:
         steps = sorted(name for name in h5 if name.startswith("step_"))
         assert [h5[s].attrs["time"] for s in steps] == pytest.approx([0.0, 0.5, 1.0])
