@@ -165,7 +165,8 @@ def transport_sweep(
         """The fraction of particle p's volume beyond the face, on the side ``sign``
         points to: its box's part there (a box of no width: all or nothing), rounded to
         none or all where it or the rest would be a sliver (under ``SLIVER`` of the
-        cell's volume, which the split would leave as a fragment of no use)."""
+        cell's volume, which the split would leave as a fragment of no use); a particle
+        under two slivers crosses whole when half of it is beyond."""
         low, high = box(p)
         whole = slab_volume(low, high, radial)
         if whole <= 0.0:
@@ -176,6 +177,8 @@ def transport_sweep(
         else:
             part = min(slab_volume(low, min(high, face), radial) / whole, 1.0)
         sliver = SLIVER * pre_vol[cell_i[p], cell_j[p]]
+        if volume[p] < 2.0 * sliver:  # a particle this small goes whole, or not at all
+            return 1.0 if part >= 0.5 else 0.0
         if part * volume[p] < sliver:
             return 0.0
         if (1.0 - part) * volume[p] < sliver:
