@@ -21,7 +21,7 @@ def request(kind: type[KeyboardInterrupt]) -> None:
 
 
 def raise_if_requested() -> None:
-    """Raise the first stop recorded, if any: one an ignored callback swallowed."""
+    """Raise the first stop recorded, if any."""
     if _requested:
         raise _requested[0]()
 

@@ -157,8 +157,8 @@ def combine_particles(
                     break
 
     # While a material has more than its max_per_cell particles in a cell, its
-    # smallest particle there joins its nearest neighbour (cells do not interact,
-    # so this can follow the criteria in all cells).
+    # smallest particle there joins a neighbour (cells do not interact, so this can
+    # follow the criteria in all cells).
     for cell in range(offsets.size - 1):
         start, stop = offsets[cell], offsets[cell + 1]
         for k in range(max_per_cell.size):
@@ -173,21 +173,12 @@ def combine_particles(
                 if count <= max_per_cell[k]:
                     break
                 merge(partner(smallest, start, stop, cell), smallest, False, cell)
-
-    if not boxes:
-        return
-    for cell in range(offsets.size - 1):
-        start, stop = offsets[cell], offsets[cell + 1]
-        i, j = cell // nj, cell % nj
-        for k in range(max_per_cell.size):
-            if fraction_flat[k, cell] < PURE:
-                continue
-            count = 0
-            last = -1
-            for p in range(start, stop):
-                if cell_i[p] != REMOVED and material[p] == k:
-                    count += 1
-                    last = p
-            if count == 1:
-                x[last], y[last] = 0.5 * (x_all[i] + x_all[i + 1]), 0.5 * (y_all[j] + y_all[j + 1])
-                extent_x[last], extent_y[last] = x_all[i + 1] - x_all[i], y_all[j + 1] - y_all[j]
+            if boxes and count == 1 and fraction_flat[k, cell] >= PURE:
+                # The one particle of a material that fills its cell: the cell's box.
+                i, j = cell // nj, cell % nj
+                x[smallest], y[smallest] = (
+                    0.5 * (x_all[i] + x_all[i + 1]),
+                    0.5 * (y_all[j] + y_all[j + 1]),
+                )
+                extent_x[smallest] = x_all[i + 1] - x_all[i]
+                extent_y[smallest] = y_all[j + 1] - y_all[j]

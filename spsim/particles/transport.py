@@ -372,6 +372,26 @@ def transport_sweep(
                 particle_face[m, i, j] = False  # grid to grid: the grid's flux
         return gave, n, next_ident
 
+    def cross_parts(target, only, face, sign, d_i, d_j, a_i, a_j, acceptor_inside, start,
+                    stop, n, next_ident):  # fmt: skip
+        """The crossing parts of the donor's particles (of material ``only``; -1: any)
+        move, scaled by eq. 12 where together they exceed ``target`` (eq. 11).
+        Returns the volume moved, n, next_ident."""
+        crossing = 0.0
+        for p in range(start, stop):
+            if not moved[p] and (only < 0 or material[p] == only):
+                crossing += volume[p] * crossing_part(p, face, sign)
+        ratio = min(target / crossing, 1.0) if crossing > 0.0 else 1.0
+        for p in range(start, stop):
+            if moved[p] or (only >= 0 and material[p] != only):
+                continue
+            if crossing_part(p, face, sign) > 0.0:
+                inside = acceptor_inside and holds[material[p], a_i, a_j]
+                n, next_ident = cross(
+                    p, ratio, face, sign, d_i, d_j, a_i, a_j, inside, n, next_ident
+                )
+        return crossing * ratio, n, next_ident
+
     def shares_through_particles(face, sign, d_i, d_j, a_i, a_j, acceptor_inside, i, j, start,
                                  stop, n, next_ident):  # fmt: skip
         """A donor holding several particle materials: every material gives its PLIC share,
@@ -383,20 +403,13 @@ def transport_sweep(
             free_share[m] = 0.0 if carried[m] and holds[m, d_i, d_j] else target
             if free_share[m] > 0.0 or target <= 0.0:
                 continue
-            crossing = 0.0
-            for p in range(start, stop):
-                if material[p] == m and not moved[p]:
-                    crossing += volume[p] * crossing_part(p, face, sign)
-            ratio = min(target / crossing, 1.0) if crossing > 0.0 else 1.0
-            inside = acceptor_inside and holds[m, a_i, a_j]
-            for p in range(start, stop):
-                if material[p] == m and not moved[p] and crossing_part(p, face, sign) > 0.0:
-                    n, next_ident = cross(
-                        p, ratio, face, sign, d_i, d_j, a_i, a_j, inside, n, next_ident
-                    )
-            if crossing < target:
+            gave, n, next_ident = cross_parts(
+                target, m, face, sign, d_i, d_j, a_i, a_j, acceptor_inside, start, stop, n,
+                next_ident,
+            )  # fmt: skip
+            if gave < target:
                 _, n, next_ident = force_split(
-                    target - crossing, face, sign, d_i, d_j, a_i, a_j, acceptor_inside, start,
+                    target - gave, face, sign, d_i, d_j, a_i, a_j, acceptor_inside, start,
                     stop, m, n, next_ident,
                 )  # fmt: skip
         _, n, next_ident = free_materials_give(
@@ -422,18 +435,11 @@ def transport_sweep(
                 next_ident,
             )  # fmt: skip
         if split:
-            crossing = 0.0
-            for p in range(start, stop):
-                if not moved[p]:
-                    crossing += volume[p] * crossing_part(p, face, sign)
-            ratio = min(total / crossing, 1.0) if crossing > 0.0 else 1.0
-            for p in range(start, stop):
-                if not moved[p] and crossing_part(p, face, sign) > 0.0:
-                    inside = acceptor_inside and holds[material[p], a_i, a_j]
-                    n, next_ident = cross(
-                        p, ratio, face, sign, d_i, d_j, a_i, a_j, inside, n, next_ident
-                    )
-            missing = total - crossing * ratio
+            gave, n, next_ident = cross_parts(
+                total, -1, face, sign, d_i, d_j, a_i, a_j, acceptor_inside, start, stop, n,
+                next_ident,
+            )  # fmt: skip
+            missing = total - gave
         else:
             for p in range(start, stop):
                 if not moved[p] and sign * ((x[p] if di == 1 else y[p]) - face) > 0.0:
@@ -495,19 +501,13 @@ def transport_sweep(
             if flux == 0.0:
                 pass
             elif not donor_inside:
-                # Matter entering from outside the grid: carried materials become particles.
+                # Matter entering from outside the grid is particle-free: carried materials
+                # become particles where the acceptor holds them so.
                 for m in range(nmat):
-                    share = abs(mat_volume_flux[m, i, j])
-                    given[m] = share
-                    if not carried[m] or share == 0.0:
-                        continue
-                    if not holds[m, a_i, a_j]:
-                        particle_face[m, i, j] = False  # grid to grid: the grid's flux
-                        continue
-                    n, next_ident = create(
-                        m, share, mat_density[m, d_i, d_j], mat_energy[m, d_i, d_j], face,
-                        sign, a_i, a_j, n, next_ident,
-                    )  # fmt: skip
+                    free_share[m] = abs(mat_volume_flux[m, i, j])
+                _, n, next_ident = free_materials_give(
+                    face, sign, d_i, d_j, a_i, a_j, acceptor_inside, i, j, n, next_ident
+                )
             else:
                 n, next_ident = through_face(
                     face, sign, d_i, d_j, a_i, a_j, acceptor_inside, i, j, n, next_ident
