@@ -21,6 +21,9 @@ from spsim.compare.metrics import front_radius, l1_error, observed_orders, shell
 from spsim.deck import Deck, load_deck
 from spsim.run import OutputSchedule, history_row, prepare, time_steps
 
+# Test 4's converged peak of the mean gas density, from a 1D spherical Lagrangian run
+# (DESIGN.md, "EOS"; the paper's "about 25").
+REFERENCE_1D = 25.1
 ROOT = Path(__file__).resolve().parent.parent
 CONFIGS = ROOT / "configs"
 sys.path.insert(0, str(ROOT / "tests"))
@@ -146,16 +149,23 @@ def noh() -> None:
 
 
 def test4() -> None:
-    for cells in (110, 220):
+    cells, peaks = [55, 110, 220], []
+    for n in cells:
         sim, rows = run(CONFIGS / "paper" / "test4_converging_shell.toml",
-                        [f"mesh.cells=[{cells},{cells}]"])  # fmt: skip
+                        [f"mesh.cells=[{n},{n}]"])  # fmt: skip
         mean = np.array([r["gas_mean_density"] for r in rows])
         times = np.array([r["time"] for r in rows])
         k = int(np.argmax(mean))
-        print(f"Test 4 (egak) {cells}^2: max mean gas density {mean[k]:.3f} at t = {times[k]:.4f}; "
+        peaks.append(mean[k])
+        print(f"Test 4 (egak) {n}^2: max mean gas density {mean[k]:.3f} at t = {times[k]:.4f}; "
               f"gas mass drift {drift(rows, 'mass_gas'):.1e}, "
               f"shell mass drift {drift(rows, 'mass_shell'):.1e}, "
               f"energy drift {drift(rows, 'total_energy'):.1e}")  # fmt: skip
+    errors = [REFERENCE_1D - peak for peak in peaks]
+    print(
+        f"  below the 1D reference {REFERENCE_1D}: {np.round(errors, 3)}; "
+        f"orders {np.round(observed_orders(cells, errors), 2)}"
+    )
 
 
 SECTIONS = {"tube": tube, "cross": cross, "vacuum": vacuum, "sedov": sedov, "test3": test3,

@@ -6,8 +6,8 @@ diagonal of some region's boundary are sub-sampled on a uniform
 ``SUBSAMPLES x SUBSAMPLES`` lattice (in rz each sample weighted by its
 radius, so fractions are of volume); the others take the region at their
 centre.  A material's volume fraction is the sum over its regions, its
-density and energy the volume- and mass-weighted means.  Node velocities come
-from the region at the node.
+density and energy the volume- and mass-weighted means.  Node velocities are
+the regions' momentum over their mass in the node's quarter cells.
 """
 
 import numba
@@ -172,21 +172,54 @@ def material_boxes(mesh: Mesh, regions, material_names) -> tuple[np.ndarray, np.
     return boxes, shares
 
 
-def node_velocity(mesh: Mesh, regions, shapes) -> tuple[np.ndarray, np.ndarray]:
-    """Velocity components at the interior and boundary nodes from the region at each node."""
+def _region_velocity(region, xn, yn):
+    """The velocity field (u, v) a region prescribes, evaluated at the points (xn, yn)."""
+    if region.u_radial is None:
+        return np.full(xn.shape, region.u[0]), np.full(xn.shape, region.u[1])
+    rx, ry = xn - region.center[0], yn - region.center[1]
+    radius = np.hypot(rx, ry)
+    scale = np.divide(region.u_radial, radius, out=np.zeros_like(radius), where=radius > 0)
+    return scale * rx, scale * ry
+
+
+def _quarter_sums(cell_values: np.ndarray) -> np.ndarray:
+    """Per node, a quarter of the sum over its (up to four) interior cells, (nx+1, ny+1):
+    the share of each cell's mass the momentum equation gives a node."""
+    padded = np.pad(cell_values, 1)
+    return 0.25 * (padded[:-1, :-1] + padded[1:, :-1] + padded[1:, 1:] + padded[:-1, 1:])
+
+
+def node_velocity(mesh: Mesh, regions, shapes, fractions) -> tuple[np.ndarray, np.ndarray]:
+    """Velocity components at the interior and boundary nodes: the momentum of the
+    regions' matter in the node's four quarter cells over its mass, each region's
+    velocity field taken at the node.  A node with no matter around it takes the
+    velocity of the region at the node.
+
+    The node carries a quarter of each surrounding cell's mass (the nodal mass of
+    the Lagrangian step), so a node beside a region's edge moves with the matter
+    it carries: a free surface's outer nodes move with the surface, where the
+    region at the node (the vacuum) would hold them at rest and stretch its cells.
+    """
     xn, yn = np.meshgrid(mesh.x_nodes, mesh.y_nodes, indexing="ij")
+    volume = mesh.volume[mesh.interior]
+    mass = np.zeros(xn.shape)
+    momentum_x = np.zeros(xn.shape)
+    momentum_y = np.zeros(xn.shape)
+    velocities = [_region_velocity(region, xn, yn) for region in regions]
+    for index, (region, (u, v)) in enumerate(zip(regions, velocities, strict=True)):
+        node_mass = _quarter_sums(fractions[index] * region.rho * volume)
+        mass += node_mass
+        momentum_x += node_mass * u
+        momentum_y += node_mass * v
     top = _top_region(shapes, xn, yn)
     u = np.zeros(xn.shape)
     v = np.zeros(xn.shape)
-    for index, region in enumerate(regions):
-        here = top == index
-        if region.u_radial is not None:
-            rx, ry = xn[here] - region.center[0], yn[here] - region.center[1]
-            radius = np.hypot(rx, ry)
-            scale = np.divide(region.u_radial, radius, out=np.zeros_like(radius), where=radius > 0)
-            u[here], v[here] = scale * rx, scale * ry
-        else:
-            u[here], v[here] = region.u
+    for index, (region_u, region_v) in enumerate(velocities):
+        here = (top == index) & (mass <= 0.0)
+        u[here], v[here] = region_u[here], region_v[here]
+    moving = mass > 0.0
+    u[moving] = momentum_x[moving] / mass[moving]
+    v[moving] = momentum_y[moving] / mass[moving]
     return u, v
 
 
@@ -233,7 +266,7 @@ def initial_state(mesh: Mesh, regions, material_names, eos_list) -> State:
         state.mat_energy0[m][cells] = np.divide(
             internal, mass, out=np.zeros_like(mass), where=mass > 0
         )
-    u, v = node_velocity(mesh, regions, shapes)
+    u, v = node_velocity(mesh, regions, shapes, fractions)
     state.xvel0[mesh.nodes] = u
     state.yvel0[mesh.nodes] = v
     return state

@@ -1,15 +1,17 @@
 """Multi-material grid hydro (egak): exact solutions and conservation laws with
 several materials, mixed cells, vacuum and rz geometry."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
-from simulate import CONFIGS, cell_centres_x, cell_field, run
+from simulate import CONFIGS, cell_centres_x, cell_field, load, run
 
 from spsim.compare.exact.riemann import GasState, star_state
 from spsim.compare.exact.sedov import shock_radius
 from spsim.compare.metrics import front_radius, l1_error, observed_orders, shell_statistics
 from spsim.mesh import build_mesh
-from spsim.run import history_row
+from spsim.run import history_row, prepare
 from spsim.setup import region_fractions
 from spsim.shapes import Annulus
 
@@ -249,3 +251,80 @@ def test_painted_shell_volume_in_rz():
     exact = (1.0**3 - 0.8**3) / 3  # per radian, the quarter annulus revolved about the axis
     cut = np.count_nonzero((fractions > 0) & (fractions < 1))
     assert abs(np.sum(fractions * volumes) - exact) <= cut * 3 * volumes.max() / 16
+
+
+def moving_disc(geometry):
+    """A tension-free Mie-Grueneisen disc at rho0, e = 0 (so P = 0) moving through vacuum."""
+    return {
+        "run": {"t_end": 0.25, "cfl": 0.5},
+        "mesh": {"geometry": geometry, "x": [0.0, 1.0], "y": [0.0, 1.0], "cells": [20, 20]},
+        "boundary": {side: {"kind": "outflow"} for side in ("xmin", "xmax", "ymax")}
+        | {"ymin": {"kind": "wall"}},
+        "material": [
+            {"name": "metal", "eos": {"kind": "mie_gruneisen", "rho0": 10.0, "c0": 4.0,
+                                      "n": 5.0, "gamma": 2.0}},
+            {"name": "void", "eos": {"kind": "vacuum"}},
+        ],
+        "region": [
+            {"material": "void", "shape": {"kind": "everywhere"}, "rho": 0.0},
+            {"material": "metal", "shape": {"kind": "circle", "center": [0.35, 0.0],
+                                            "radius": 0.25}, "rho": 10.0, "e": 0.0,
+             "u": [1.0, 0.0]},
+        ],
+    }  # fmt: skip
+
+
+@pytest.mark.parametrize("geometry", ["planar", "rz"])
+def test_every_node_with_matter_starts_with_the_matters_velocity(geometry):
+    """A node beside a region's edge carries a quarter of its cut cells' mass, so it
+    starts with the region's velocity: the nodal momentum is the region's, to round-off.
+    (Taking the region *at* the node left the disc's outer nodes at rest.)"""
+    sim = prepare(load(moving_disc(geometry)), Path("disc.toml"))
+    nodes, cells = sim.mesh.nodes, sim.mesh.interior
+    quarter = 0.25 * np.pad(sim.state.density0[cells] * sim.mesh.volume[cells], 1)
+    nodal_mass = quarter[:-1, :-1] + quarter[1:, :-1] + quarter[1:, 1:] + quarter[:-1, 1:]
+    carried = nodal_mass > 0
+    assert np.count_nonzero(carried) > np.count_nonzero(sim.state.density0[cells] >= 10.0)
+    np.testing.assert_array_equal(sim.state.xvel0[nodes][carried], 1.0)
+    np.testing.assert_array_equal(sim.state.yvel0[nodes][carried], 0.0)
+
+
+@pytest.mark.parametrize("geometry", ["planar", "rz"])
+def test_a_pressureless_disc_translates_through_vacuum_unchanged(geometry):
+    """P = 0 and a uniform velocity: the exact solution is a translation.  The metal
+    keeps rho0 in every cell it reaches and its mass and momentum to round-off; none
+    of it is stretched below rho0 (a tension-free metal never recompresses)."""
+    deck = moving_disc(geometry)
+    start = history_row(prepare(load(deck), Path("disc.toml")))
+    sim = run(deck)
+    end = history_row(sim)
+    assert sim.state.time == pytest.approx(0.25)
+    metal = material(sim, "fraction", 0) > 0
+    np.testing.assert_allclose(material(sim, "mat_density0", 0)[metal], 10.0, rtol=1e-12)
+    assert end["mass_metal"] == pytest.approx(start["mass_metal"], rel=1e-12)
+    moving = sim.state.xvel0[sim.mesh.nodes] != 0.0
+    np.testing.assert_allclose(sim.state.xvel0[sim.mesh.nodes][moving], 1.0, rtol=1e-12)
+
+
+@pytest.mark.parametrize("method", ["egak", "sp"])
+def test_converging_shell_stays_compact(method):
+    """Test 4 to t = 0.2 on 22^2: the tension-free shell converges as one piece.
+
+    Its outer surface only moves inward (a 1D Lagrangian run has it at r = 0.87,
+    and its least density about 8.1).  On 22^2 and 44^2 the shell's outermost cell
+    moves in from r = 1.03 / 1.01 to 0.90 / 0.89, its least density 8.3 / 7.9 under
+    both methods.  With the outer nodes of the cut cells left at rest, the surface
+    spalled: shell out to r = 1.03-1.09 and densities down to 0.3.
+    """
+    overrides = ["mesh.cells=[22,22]", "run.t_end=0.2", f"run.method={method}"]
+    deck = CONFIGS / "paper" / "test4_converging_shell.toml"
+    states = [prepare(load(deck, overrides), Path("test4.toml")), run(deck, overrides)]
+    outermost, least = [], []
+    for sim in states:
+        xc, yc = sim.mesh.cell_centres()
+        shell = material(sim, "fraction", 1) > 0
+        outermost.append(np.hypot(xc, yc)[shell].max())
+        least.append(material(sim, "mat_density0", 1)[shell].min())
+    assert states[1].state.time == pytest.approx(0.2)
+    assert outermost[1] < outermost[0] - 0.1
+    assert least[1] > 0.75 * 10.0
