@@ -18,6 +18,7 @@ import numpy as np
 from spsim.compare.exact.riemann import GasState, star_state
 from spsim.compare.exact.sedov import shock_radius
 from spsim.compare.metrics import front_radius, l1_error, observed_orders, shell_statistics
+from spsim.compare.problem import MIXED
 from spsim.deck import Deck, load_deck
 from spsim.run import OutputSchedule, history_row, prepare, time_steps
 
@@ -78,8 +79,8 @@ def cross() -> None:
         rho = interior(sim, sim.state.density0)
         exact = cross_fraction(sim.mesh.x_nodes, sim.mesh.y_nodes, 7.08)
         errors.append(np.sum(np.abs(beta - exact)) * sim.mesh.dx * sim.mesh.dy)
-        mixed = np.count_nonzero((beta > 0) & (beta < 1))
-        exact_mixed = np.count_nonzero((exact > 0) & (exact < 1))
+        mixed = np.count_nonzero((beta > MIXED) & (beta < 1 - MIXED))
+        exact_mixed = np.count_nonzero((exact > MIXED) & (exact < 1 - MIXED))
         print(f"  {n:3d}^2: L1 {errors[-1]:.4f}, mixed cells {mixed} (exact {exact_mixed}), "
               f"fraction in [{beta.min():.1e}, 1 + {beta.max() - 1:.1e}], "
               f"density in [1 - {1 - rho.min():.1e}, 10 + {rho.max() - 10:.1e}]")  # fmt: skip

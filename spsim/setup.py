@@ -17,7 +17,10 @@ from spsim.mesh import Mesh
 from spsim.shapes import shape_from_deck
 from spsim.state import State
 
-SUBSAMPLES = 16
+# 20 x 20 samples paint a straight edge at a multiple of 0.05 cell exactly (decimal
+# coordinates on a decimal grid: test 1's edges lie 0.6 cell into cells); a curved
+# edge misassigns at most the ~3 S samples it crosses.
+SUBSAMPLES = 20
 
 
 def _top_region(shapes, x, y):

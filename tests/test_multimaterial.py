@@ -12,7 +12,7 @@ from spsim.compare.exact.sedov import shock_radius
 from spsim.compare.metrics import front_radius, l1_error, observed_orders, shell_statistics
 from spsim.mesh import build_mesh
 from spsim.run import history_row, prepare
-from spsim.setup import region_fractions
+from spsim.setup import SUBSAMPLES, region_fractions
 from spsim.shapes import Annulus
 
 
@@ -56,16 +56,16 @@ def cross_fraction(x_nodes, y_nodes, shift):
         h = np.clip(np.minimum(y1, by[1] + shift) - np.maximum(y0, by[0] + shift), 0, None)
         return w * h
 
-    area = overlap((0.6, 4.6), (2.0, 3.2)) + overlap((2.0, 3.2), (0.6, 4.6))
-    area -= overlap((2.0, 3.2), (2.0, 3.2))
+    area = overlap((0.72, 4.72), (2.12, 3.32)) + overlap((2.12, 3.32), (0.72, 4.72))
+    area -= overlap((2.12, 3.32), (2.12, 3.32))
     return area / ((x1 - x0) * (y1 - y0))
 
 
 def test_translation_of_the_cross():
     """Paper test 1 (egak): fractions in [0, 1], density in [1, 10], L1 error decreasing.
 
-    Measured (scripts/verify_multimaterial.py) L1 (fraction x area): 1.704,
-    0.620, 0.305 at 30^2, 60^2, 120^2 (orders 1.46, 1.03); the test runs the
+    Measured (scripts/verify_multimaterial.py) L1 (fraction x area): 1.811,
+    0.628, 0.311 at 30^2, 60^2, 120^2 (orders 1.53, 1.01); the test runs the
     first two and asks for order 0.9.
     """
     errors = []
@@ -211,7 +211,7 @@ def test_painted_fractions_match_the_exact_volume(geometry):
     # the volume of revolution of the quarter disc about the x axis divided by 2 pi.
     exact = np.pi * radius**2 / 4 if geometry == "planar" else radius**3 / 3
     cut = np.count_nonzero((fractions > 0) & (fractions < 1))
-    assert abs(painted - exact) <= cut * 3 * volumes.max() / 16
+    assert abs(painted - exact) <= cut * 3 * volumes.max() / SUBSAMPLES
     assert abs(painted - exact) < 1e-3 * exact
 
 
@@ -250,7 +250,7 @@ def test_painted_shell_volume_in_rz():
     volumes = mesh.volume[mesh.interior]
     exact = (1.0**3 - 0.8**3) / 3  # per radian, the quarter annulus revolved about the axis
     cut = np.count_nonzero((fractions > 0) & (fractions < 1))
-    assert abs(np.sum(fractions * volumes) - exact) <= cut * 3 * volumes.max() / 16
+    assert abs(np.sum(fractions * volumes) - exact) <= cut * 3 * volumes.max() / SUBSAMPLES
 
 
 def moving_disc(geometry):

@@ -148,8 +148,10 @@ def test_steady_shock_plateau_as_flat_as_egak():
 
 def test_split_particles_move_the_cross_exactly():
     """Test 1 (60^2, one particle per cell in the cross, t = 7.08): the split particles'
-    boxes carry the cross without error, to round-off (measured 6e-13), where egak's
-    PLIC smears it (L1 0.62); density stays in [1, 10] and pic's does not (issue 4)."""
+    boxes carry the cross without error, to round-off (measured 4.6e-13), and end with
+    its edges on faces as the exact solution does (no mixed cell), where egak's PLIC
+    smears it (L1 0.63, 100 mixed cells); density stays in [1, 10] and pic's does not
+    (issue 4)."""
     figures = {}
     for method in ("egak", "sp", "pic"):
         sim = run(CONFIGS / "paper/test1_cruciform.toml", [f"run.method={method}"])
@@ -161,9 +163,9 @@ def test_split_particles_move_the_cross_exactly():
         figures[method] = (np.abs(beta - exact).sum() * m.dx * m.dy, mixed, rho.min(), rho.max())
     exact_mixed = np.count_nonzero((exact > 1e-9) & (exact < 1.0 - 1e-9))
     sp_error, sp_mixed, sp_low, sp_high = figures["sp"]
-    assert sp_error < 1e-9 and sp_mixed == exact_mixed == 80
+    assert sp_error < 1e-9 and sp_mixed == exact_mixed == 0
     assert sp_low > 1.0 - 1e-12 and sp_high < 10.0 * (1.0 + 1e-12)
-    assert figures["egak"][0] > 0.5
+    assert figures["egak"][0] > 0.5 and figures["egak"][1] > 50
     assert figures["pic"][2] < 0.9  # classical PIC's density is not monotone
 
 
