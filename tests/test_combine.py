@@ -97,8 +97,15 @@ def test_small_and_new_particles_join_the_piece_they_complete() -> None:
         store, 1, [box(1.0, 1.5, 0.0, 0.5), box(1.6, 1.7, 0.6, 0.7)], density=1.0,
         mother=[-1, CREATED],
     )  # fmt: skip
-    removed = combine(store, fraction=[0.39, 0.26, 0.0], small_volume=0.06)
-    assert store.ident[removed].tolist() == [2, 4]
+    # Cell 2: a round-off scrap whose box (the cell) is far bigger than its volume
+    # joins the material's piece, which keeps its own box: the larger by volume.
+    append_boxes(store, 2, [box(2.8, 3.0, 0.0, 0.5)], density=1.0)
+    scrap = {"x": 2.25, "y": 0.5, "extent_x": 0.5, "extent_y": 1.0, "volume": 1e-12}
+    append_boxes(store, 2, [scrap], density=1.0)
+    removed = combine(store, fraction=[0.39, 0.26, 0.1], small_volume=0.06)
+    assert store.ident[removed].tolist() == [2, 4, 6]
+    kept = store.ident == 5
+    np.testing.assert_allclose([store.x[kept][0], store.extent_x[kept][0]], [2.9, 0.2])
     joined = store.ident == 0
     np.testing.assert_allclose(
         [store.x[joined][0], store.extent_x[joined][0], store.volume[joined][0]],
@@ -108,7 +115,7 @@ def test_small_and_new_particles_join_the_piece_they_complete() -> None:
     np.testing.assert_allclose(
         [store.x[took][0], store.extent_x[took][0], store.volume[took][0]], [1.25, 0.5, 0.26]
     )
-    assert store.mother[~removed].tolist() == [-1, -1, -1]  # CREATED is cleared
+    assert store.mother[~removed].tolist() == [-1, -1, -1, -1]  # CREATED is cleared
 
 
 def test_count_limit_in_every_cell() -> None:

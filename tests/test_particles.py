@@ -169,6 +169,20 @@ def test_split_particles_move_the_cross_exactly():
     assert figures["pic"][2] < 0.9  # classical PIC's density is not monotone
 
 
+def test_near_interface_particles_move_the_cross_exactly():
+    """Test 1 with the cross near-interface (section 7): the band's particles carry the
+    cross as exactly as particles everywhere do (measured L1 4.6e-13, no mixed cell).
+    A sweep's round-off left in a cell whose particles had all crossed used to make the
+    next particles grid matter, and a scrap's box took over its partner's (L1 0.46)."""
+    band = 'material[1].particles.band="interface"'
+    sim = run(CONFIGS / "paper/test1_cruciform.toml", ["run.method=sp", band])
+    m = sim.mesh
+    beta = sim.state.fraction[1][m.interior]
+    exact = translated_fractions(sim.deck.region[1].shape, (7.08, 7.08), m.x_nodes, m.y_nodes)
+    assert np.abs(beta - exact).sum() * m.dx * m.dy < 1e-9
+    assert np.count_nonzero((beta > 1e-9) & (beta < 1.0 - 1e-9)) == 0
+
+
 CLOSED_BOX = """
 [run]
 method = "sp"

@@ -17,8 +17,8 @@ box is then that bounding box, centred on its middle (in place of eq. 17's
 mass-weighted place, which is that middle for pieces of one state).  A small
 particle joins the nearest particle it fills a box with, if any (a round-off
 scrap, ``SCRAP``, joins anyway); a new (inflow) or surplus particle joins that
-one, else the nearest, whose box it then takes (the smaller piece's place is
-lost).
+one, else the nearest, and the result takes the box of the larger of the two by
+volume (the smaller piece's place is lost).
 """
 
 import numba
@@ -85,7 +85,7 @@ def combine_particles(
             low_y, high_y = max(low_y, y_all[j]), min(high_y, y_all[j + 1])
             x[keep], y[keep] = 0.5 * (low_x + high_x), 0.5 * (low_y + high_y)
             extent_x[keep], extent_y[keep] = high_x - low_x, high_y - low_y
-        elif extent_x[gone] * extent_y[gone] > extent_x[keep] * extent_y[keep]:
+        elif volume[gone] > volume[keep]:  # a lossy join: the larger piece's box
             x[keep], y[keep] = x[gone], y[gone]
             extent_x[keep], extent_y[keep] = extent_x[gone], extent_y[gone]
         u[keep] += (u[gone] - u[keep]) * w
