@@ -10,6 +10,7 @@ from simulate import CONFIGS, cell_centres_x, cell_field, load, run
 from spsim.compare.exact.riemann import GasState, star_state
 from spsim.compare.exact.sedov import shock_radius
 from spsim.compare.metrics import front_radius, l1_error, observed_orders, shell_statistics
+from spsim.hydro.mixture import fraction_weighted_sum, mix_state
 from spsim.mesh import build_mesh
 from spsim.run import history_row, prepare
 from spsim.setup import SUBSAMPLES, region_fractions
@@ -328,3 +329,25 @@ def test_converging_shell_stays_compact(method):
     assert states[1].state.time == pytest.approx(0.2)
     assert outermost[1] < outermost[0] - 0.1
     assert least[1] > 0.75 * 10.0
+
+
+def test_round_off_of_a_material_takes_no_part_in_its_cell():
+    """A sweep can leave 1e-15 of a material whose particles all left (its state the
+    cancellation of near-equal masses: here rho = -0.0015, P = -2e5).  With vacuum
+    beside it, the cell must neither push (P = 0) nor weigh (rho = 0): left in, that
+    pressure drove a node carrying nothing else to |u| ~ 1e4 (test 4 near-interface,
+    t = 0.499).  A material at 1e-12 of the cell still counts."""
+    fraction = np.array([1e-15, 1.0 - 1e-15]).reshape(2, 1, 1)
+    density = np.array([-0.0015, 0.0]).reshape(2, 1, 1)
+    energy = np.array([-1.3e8, 0.0]).reshape(2, 1, 1)
+    pressure = np.array([-2.0e5, 0.0]).reshape(2, 1, 1)
+    sound = np.zeros((2, 1, 1))
+    cell = [np.full((1, 1), np.nan) for _ in range(4)]
+    mix_state(fraction, density, energy, pressure, sound, *cell)
+    assert [c[0, 0] for c in cell] == [0.0, 0.0, 0.0, 0.0]
+    summed = np.full((1, 1), np.nan)
+    fraction_weighted_sum(fraction, pressure, summed)
+    assert summed[0, 0] == 0.0
+    fraction[:, 0, 0] = [1e-12, 1.0 - 1e-12]
+    fraction_weighted_sum(fraction, pressure, summed)
+    assert summed[0, 0] == pytest.approx(-2.0e-7)
