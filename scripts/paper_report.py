@@ -59,7 +59,12 @@ TESTS = {
             ),
             ("its time", "time_of_max_gas_mean_density", "SP 0.368, EGAK 0.369"),
             ("particles initial", "particles_initial", ""),
-            ("particles final", "particles_final", "falls as the materials compress"),
+            ("most particles", "particles_max", ""),
+            (
+                "particles at the largest density",
+                "particles_at_max_gas_mean_density",
+                "falls as the materials compress",
+            ),
         ],
     ),
 }

@@ -174,7 +174,7 @@ def fake_run(folder: Path, deck_text: str, density: np.ndarray, history: dict) -
 def test_steady_shock_metrics_of_a_step_profile(tmp_path):
     density = np.where(np.arange(50) < 40, 2.0, 1.0)[:, None] * np.ones((1, 2))
     density[30, 0] = 2.2  # one bump on the plateau (24 <= x <= 38: cells 24..37)
-    history = {"time": [0.0, 4.0, 10.0], "mass": [1.0, 3.0, 2.0]}
+    history = {"time": [0.0, 4.0, 10.0], "mass": [1.0, 3.0, 2.0], "particles": [8, 6, 7]}
     deck, run = fake_run(tmp_path, STEADY_SHOCK, density, history)
     metrics = run_metrics(deck, run)
     assert list(metrics) == list(metric_descriptions(deck))
@@ -187,6 +187,7 @@ def test_steady_shock_metrics_of_a_step_profile(tmp_path):
     assert metrics["plateau_deviation"] == pytest.approx(0.1)
     assert metrics["overshoot"] == pytest.approx(0.1) and metrics["undershoot"] == 0.0
     assert (metrics["max_mass"], metrics["time_of_max_mass"]) == (3.0, 4.0)
+    assert metrics["particles_at_max_mass"] == 6
 
 
 def test_a_profile_without_a_shock_keeps_the_other_metrics(tmp_path):

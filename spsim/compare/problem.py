@@ -83,6 +83,7 @@ def metric_descriptions(deck: Deck) -> dict[str, str]:
     for column in compare.history_max:
         found[f"max_{column}"] = f"largest {column} (history.csv)"
         found[f"time_of_max_{column}"] = f"time of the largest {column}"
+        found[f"particles_at_max_{column}"] = f"particles at the time of the largest {column}"
     for column in compare.history_final:
         found[f"final_{column}"] = f"final {column} (history.csv)"
     return found
@@ -209,6 +210,9 @@ def run_metrics(deck: Deck, run: RunOutput) -> dict[str, float]:
         if column in history:
             top, when = peak(history["time"], history[column])
             values |= {f"max_{column}": top, f"time_of_max_{column}": when}
+            if "particles" in history:
+                at = int(np.argmax(history[column]))
+                values[f"particles_at_max_{column}"] = int(history["particles"][at])
     for column in compare.history_final:
         if column in history:
             values[f"final_{column}"] = float(history[column][-1])

@@ -586,7 +586,10 @@ class Compare(_Model):
     symmetry: Symmetry | None = Field(None, description="Symmetry spread in radius shells.")
     history_max: list[str] = Field(
         default_factory=list,
-        description="history.csv columns whose largest value and its time are reported.",
+        description=(
+            "history.csv columns whose largest value, its time and (pic, sp) the particle "
+            "count then are reported."
+        ),
     )
     history_final: list[str] = Field(
         default_factory=list, description="history.csv columns whose final value is reported."
