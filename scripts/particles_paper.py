@@ -3,6 +3,8 @@
 
     python scripts/particles_paper.py                 # tests 1-4 (a few minutes)
     python scripts/particles_paper.py test1 test4     # some of them
+    python scripts/particles_paper.py test4_convergence test4_variants
+                                 # test 4 on 55^2/110^2/220^2; near-interface, planar
 
 Test 1: L1 of the cross's fraction against the exact translation, mixed
 cells, density bounds. Test 2: shock position, plateau std and overshoot.
@@ -71,16 +73,39 @@ def test3() -> None:
               f"{spread.max():.3f}, max std {np.nanmax(stats[behind, 4]):.3f}")  # fmt: skip
 
 
+def test4_figures(label: str, overrides) -> None:
+    """Test 4's largest mean gas density, its time, and the particle counts: at
+    t = 0, their largest (and when) and at the peak."""
+    _, rows = simulate("test4_converging_shell.toml", overrides)
+    mean = np.array([r["gas_mean_density"] for r in rows])
+    times = np.array([r["time"] for r in rows])
+    counts = np.array([r.get("particles", 0) for r in rows])
+    k, most = int(np.argmax(mean)), int(np.argmax(counts))
+    print(f"test 4 {label}: largest mean gas density {mean[k]:.3f} at t = {times[k]:.4f}; "
+          f"particles {counts[0]} -> {counts[most]} at t = {times[most]:.4f} -> "
+          f"{counts[k]} at the peak")  # fmt: skip
+
+
 def test4() -> None:
     for method in ("egak", "sp"):
-        sim, rows = simulate("test4_converging_shell.toml", [f"run.method={method}"])
-        mean = np.array([r["gas_mean_density"] for r in rows])
-        times = np.array([r["time"] for r in rows])
-        k = int(np.argmax(mean))
-        counts = [r.get("particles", 0) for r in rows]
-        print(f"test 4 {method:4s}: largest mean gas density {mean[k]:.3f} at t = "
-              f"{times[k]:.4f}; particles {counts[0]} -> {counts[k]} at the peak -> "
-              f"{counts[-1]}")  # fmt: skip
+        test4_figures(f"{method:4s}", [f"run.method={method}"])
+
+
+def test4_convergence() -> None:
+    """55^2, 110^2, 220^2 (sp on 220^2 takes a few minutes)."""
+    for cells in (55, 110, 220):
+        for method in ("egak", "sp"):
+            grid = f"mesh.cells=[{cells},{cells}]"
+            test4_figures(f"{method:4s} {cells}^2", [f"run.method={method}", grid])
+
+
+def test4_variants() -> None:
+    """Gas and shell near-interface (section 7); the planar (cylindrical) shell."""
+    band = [f'material[{k}].particles.band="interface"' for k in (0, 1)]
+    test4_figures("sp, near-interface", ["run.method=sp", *band])
+    planar = ['mesh.geometry="planar"', "run.t_end=0.6"]  # the cylinder's peak is later
+    for method in ("egak", "sp"):
+        test4_figures(f"{method}, planar", [f"run.method={method}", *planar])
 
 
 def count(sim) -> int:
@@ -89,8 +114,10 @@ def count(sim) -> int:
 
 
 METHODS = ("egak", "sp", "pic")
-SECTIONS = {"test1": test1, "test2": test2, "test3": test3, "test4": test4}
+SECTIONS = {"test1": test1, "test2": test2, "test3": test3, "test4": test4,
+            "test4_convergence": test4_convergence, "test4_variants": test4_variants}  # fmt: skip
+DEFAULT = ("test1", "test2", "test3", "test4")
 
 if __name__ == "__main__":
-    for section in sys.argv[1:] or SECTIONS:
+    for section in sys.argv[1:] or DEFAULT:
         SECTIONS[section]()
