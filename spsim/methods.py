@@ -355,7 +355,7 @@ class ParticleHydro(GridHydro):
         m, s, p = self.mesh, self.state, self.store
         offsets = self._offsets()
         combine_particles(
-            self.split, offsets, m.shape[1], m.x_all, m.y_all, m.volume.ravel(),
+            self.split, m.rz, offsets, m.shape[1], m.x_all, m.y_all, m.volume.ravel(),
             s.fraction.reshape(len(self.eos_list), -1), min(m.dx, m.dy), self.merge_distance,
             self.small_volume, self.max_per_cell, p.x, p.y, p.u, p.v, p.extent_x, p.extent_y,
             p.material, p.cell_i, p.density, p.energy, p.volume, p.mother, p.daughter, p.ident,

@@ -21,10 +21,11 @@ def combine(store: ParticleStore, fraction, max_per_cell=16, small_volume=0.0) -
     offsets = store.sort_by_cell(NI, NJ)
     p = store
     combine_particles(
-        True, offsets, NJ, X_NODES, Y_NODES, np.ones(NI * NJ), np.array([fraction], dtype=float),
-        1.0, np.array([1.0]), np.array([small_volume]), np.array([max_per_cell]), p.x, p.y,
-        p.u, p.v, p.extent_x, p.extent_y, p.material, p.cell_i, p.density, p.energy,
-        p.volume, p.mother, p.daughter, p.ident, p.x0, p.y0, p.peak_pressure,
+        True, False, offsets, NJ, X_NODES, Y_NODES, np.ones(NI * NJ),
+        np.array([fraction], dtype=float), 1.0, np.array([1.0]), np.array([small_volume]),
+        np.array([max_per_cell]), p.x, p.y, p.u, p.v, p.extent_x, p.extent_y, p.material,
+        p.cell_i, p.density, p.energy, p.volume, p.mother, p.daughter, p.ident, p.x0, p.y0,
+        p.peak_pressure,
     )  # fmt: skip
     return p.cell_i == REMOVED
 
@@ -130,3 +131,35 @@ def test_count_limit_in_every_cell() -> None:
         )  # fmt: skip
     removed = combine(store, fraction=[0.5, 0.5, 0.5], max_per_cell=2)
     assert np.bincount(store.cell_i[~removed], minlength=NI).tolist() == [2, 2, 2]
+
+
+def test_a_staircase_of_pieces_is_rebuilt_as_the_boxes_of_its_union() -> None:
+    """Cell 0 holds the L [0, 1]^2 minus [0.35, 1]^2 in six pieces, cut so that no two
+    make a box and no straight line parts them into two groups that each do (a
+    re-entrant corner after diagonal transport, test 1): they become two particles,
+    the L's two boxes, holding the pieces' volume, mass and energy (eq. 18)."""
+    store = ParticleStore()
+    pieces = [
+        box(0.0, 0.1, 0.0, 0.2), box(0.0, 0.2, 0.2, 1.0), box(0.1, 1.0, 0.0, 0.1),
+        box(0.1, 0.2, 0.1, 0.2), box(0.2, 0.35, 0.1, 1.0), box(0.35, 1.0, 0.1, 0.35),
+    ]  # fmt: skip
+    append_boxes(store, 0, pieces, density=[1.0, 2.0, 3.0, 4.0, 5.0, 6.0],
+                 energy=[1.0, 0.0, 2.0, 0.0, 3.0, 1.0])  # fmt: skip
+    volume, mass = store.volume.sum(), store.mass.sum()
+    energy = (store.mass * store.energy).sum()
+
+    removed = combine(store, fraction=[0.5775, 0.6, 0.0])
+
+    kept = ~removed & (store.cell_i == 0)
+    assert np.count_nonzero(kept) == 2
+    boxes = sorted(
+        (store.x[p] - 0.5 * store.extent_x[p], store.x[p] + 0.5 * store.extent_x[p],
+         store.y[p] - 0.5 * store.extent_y[p], store.y[p] + 0.5 * store.extent_y[p])
+        for p in np.flatnonzero(kept)
+    )  # fmt: skip
+    np.testing.assert_allclose(boxes, [(0.0, 0.35, 0.0, 1.0), (0.35, 1.0, 0.0, 0.35)], atol=1e-15)
+    areas = store.extent_x[kept] * store.extent_y[kept]
+    np.testing.assert_allclose(store.volume[kept], areas * volume / areas.sum(), rtol=1e-14)
+    np.testing.assert_allclose(store.mass[kept].sum(), mass, rtol=1e-14)
+    np.testing.assert_allclose((store.mass * store.energy)[kept].sum(), energy, rtol=1e-14)
+    np.testing.assert_allclose(store.density[kept], mass / volume, rtol=1e-14)

@@ -22,6 +22,7 @@ volume (the smaller piece's place is lost).
 """
 
 import numba
+import numpy as np
 
 from spsim.particles.transport import CREATED, REMOVED
 from spsim.remap.interfaces import PURE
@@ -34,9 +35,9 @@ SCRAP = 1e-9
 
 @numba.njit(cache=True)
 def combine_particles(
-    boxes, offsets, nj, x_all, y_all, cell_volume_flat, fraction_flat, cell_size, merge_distance,
-    small_volume, max_per_cell, x, y, u, v, extent_x, extent_y, material, cell_i, density,
-    energy, volume, mother, daughter, ident, x0, y0, peak_pressure,
+    boxes, rz, offsets, nj, x_all, y_all, cell_volume_flat, fraction_flat, cell_size,
+    merge_distance, small_volume, max_per_cell, x, y, u, v, extent_x, extent_y, material,
+    cell_i, density, energy, volume, mother, daughter, ident, x0, y0, peak_pressure,
 ):  # fmt: skip
     """Apply the combination criteria in every cell (particles sorted by cell, CSR
     ``offsets`` over the flat index i*nj + j; ``fraction_flat[m, cell]`` the materials'
@@ -50,6 +51,14 @@ def combine_particles(
     increfs and decrefs every array it is given (~10 ns each), more than a merge's own
     work.
     """
+
+    most = 0  # scratch for one cell's pieces of a material (rebuild)
+    for cell in range(offsets.size - 1):
+        most = max(most, offsets[cell + 1] - offsets[cell])
+    members = np.empty(most, dtype=np.int64)
+    edges_x = np.empty(2 * most, dtype=np.float64)
+    edges_y = np.empty(2 * most, dtype=np.float64)
+    covered = np.zeros((2 * most, 2 * most), dtype=np.bool_)
 
     def union_box(p, q):
         """The bounding box of particles p's and q's boxes: low_x, high_x, low_y, high_y."""
@@ -117,6 +126,147 @@ def combine_particles(
                 best, best_d2, best_joinable = q, d2, fits
         return best
 
+    def sorted_edges(edges, n, low, high):
+        """Sort ``edges[:n]`` (cut to [low, high]), dropping near-duplicates; their count."""
+        tolerance = BOX_FILL * cell_size
+        for a in range(n):
+            edges[a] = min(max(edges[a], low), high)
+        edges[:n].sort()
+        count = 1
+        for a in range(1, n):
+            if edges[a] > edges[count - 1] + tolerance:
+                edges[count] = edges[a]
+                count += 1
+        return count
+
+    def full(a0, a1, b0, b1):
+        """Whether the sub-rectangles [a0, a1) x [b0, b1) are all covered (none: False)."""
+        if a1 <= a0 or b1 <= b0:
+            return False
+        for a in range(a0, a1):
+            for b in range(b0, b1):
+                if not covered[a, b]:
+                    return False
+        return True
+
+    def covered_bounds(a0, a1, b0, b1):
+        """Index bounds (a_low, a_high, b_low, b_high) of the covered sub-rectangles in
+        [a0, a1) x [b0, b1); (0, 0, 0, 0) for none."""
+        lo_a, hi_a, lo_b, hi_b = a1, a0, b1, b0
+        for a in range(a0, a1):
+            for b in range(b0, b1):
+                if covered[a, b]:
+                    lo_a, hi_a = min(lo_a, a), max(hi_a, a + 1)
+                    lo_b, hi_b = min(lo_b, b), max(hi_b, b + 1)
+        if hi_a <= lo_a:
+            return 0, 0, 0, 0
+        return lo_a, hi_a, lo_b, hi_b
+
+    def box_volume(low_x, high_x, low_y, high_y):
+        """A box's volume per radian in rz (y the radius), its area in planar."""
+        if rz:
+            return (high_x - low_x) * 0.5 * abs(high_y * abs(high_y) - low_y * abs(low_y))
+        return (high_x - low_x) * (high_y - low_y)
+
+    def set_box(p, low_x, high_x, low_y, high_y):
+        x[p], y[p] = 0.5 * (low_x + high_x), 0.5 * (low_y + high_y)
+        extent_x[p], extent_y[p] = high_x - low_x, high_y - low_y
+
+    def rebuild(start, stop, cell, k):
+        """Material k's pieces in the cell, three or more of which no two make a box (a
+        staircase at a re-entrant corner of the material): where they do not overlap
+        and their union is one box, or two that one straight cut parts (an L), they
+        become one particle per box, of their combined state (eq. 18), the volume
+        shared by the boxes' volumes."""
+        n = 0
+        for p in range(start, stop):
+            if cell_i[p] != REMOVED and material[p] == k:
+                members[n] = p
+                n += 1
+        if n < 3:
+            return
+        i, j = cell // nj, cell % nj
+        for a in range(n):
+            p = members[a]
+            edges_x[2 * a], edges_x[2 * a + 1] = x[p] - 0.5 * extent_x[p], x[p] + 0.5 * extent_x[p]
+            edges_y[2 * a], edges_y[2 * a + 1] = y[p] - 0.5 * extent_y[p], y[p] + 0.5 * extent_y[p]
+        nx_ = sorted_edges(edges_x, 2 * n, x_all[i], x_all[i + 1]) - 1
+        ny_ = sorted_edges(edges_y, 2 * n, y_all[j], y_all[j + 1]) - 1
+        union_area = 0.0
+        for a in range(nx_):
+            for b in range(ny_):
+                middle_x = 0.5 * (edges_x[a] + edges_x[a + 1])
+                middle_y = 0.5 * (edges_y[b] + edges_y[b + 1])
+                covered[a, b] = False
+                for c in range(n):
+                    p = members[c]
+                    if (
+                        abs(middle_x - x[p]) < 0.5 * extent_x[p]
+                        and abs(middle_y - y[p]) < 0.5 * extent_y[p]
+                    ):
+                        covered[a, b] = True
+                        break
+                if covered[a, b]:
+                    union_area += (edges_x[a + 1] - edges_x[a]) * (edges_y[b + 1] - edges_y[b])
+        pieces_area = 0.0
+        for c in range(n):
+            pieces_area += extent_x[members[c]] * extent_y[members[c]]
+        if abs(union_area - pieces_area) > BOX_FILL * pieces_area:
+            return  # the pieces overlap (boxes bounding a curved material)
+        whole = covered_bounds(0, nx_, 0, ny_)
+        first, second = whole, (0, 0, 0, 0)
+        if not full(whole[0], whole[1], whole[2], whole[3]):
+            found = False
+            for axis in range(2):
+                lo, hi = (whole[0], whole[1]) if axis == 0 else (whole[2], whole[3])
+                for cut in range(lo + 1, hi):
+                    if axis == 0:
+                        first = covered_bounds(whole[0], cut, whole[2], whole[3])
+                        second = covered_bounds(cut, whole[1], whole[2], whole[3])
+                    else:
+                        first = covered_bounds(whole[0], whole[1], whole[2], cut)
+                        second = covered_bounds(whole[0], whole[1], cut, whole[3])
+                    if full(first[0], first[1], first[2], first[3]) and full(
+                        second[0], second[1], second[2], second[3]
+                    ):
+                        found = True
+                        break
+                if found:
+                    break
+            if not found:
+                return
+        keep, other = members[0], members[1]
+        for c in range(n):
+            p = members[c]
+            if density[p] * volume[p] > density[keep] * volume[keep]:
+                keep = p
+        for c in range(n):
+            if members[c] != keep and (other == keep or members[c] != other):
+                other = members[c]
+                break
+        for c in range(n):
+            if members[c] != keep:
+                merge(keep, members[c], False, cell)
+        box_a = (edges_x[first[0]], edges_x[first[1]], edges_y[first[2]], edges_y[first[3]])
+        set_box(keep, box_a[0], box_a[1], box_a[2], box_a[3])
+        if second[1] <= second[0]:
+            return
+        box_b = (edges_x[second[0]], edges_x[second[1]], edges_y[second[2]], edges_y[second[3]])
+        volume_a = box_volume(box_a[0], box_a[1], box_a[2], box_a[3])
+        volume_b = box_volume(box_b[0], box_b[1], box_b[2], box_b[3])
+        total = volume[keep]
+        # ``other`` comes back as the second box's particle: the combined state, its
+        # share of the volume, a daughter of the combined particle's lineage.
+        cell_i[other] = cell_i[keep]
+        density[other], energy[other] = density[keep], energy[keep]
+        u[other], v[other] = u[keep], v[keep]
+        x0[other], y0[other], peak_pressure[other] = x0[keep], y0[keep], peak_pressure[keep]
+        mother[other] = mother[keep] if daughter[keep] else ident[keep]
+        daughter[other] = True
+        volume[keep] = total * volume_a / (volume_a + volume_b)
+        volume[other] = total - volume[keep]
+        set_box(other, box_b[0], box_b[1], box_b[2], box_b[3])
+
     for cell in range(offsets.size - 1):
         start, stop = offsets[cell], offsets[cell + 1]
         if stop - start < 2:
@@ -155,6 +305,10 @@ def combine_particles(
                         continue
                     merged = True
                     break
+        if boxes:
+            for k in range(max_per_cell.size):
+                if fraction_flat[k, cell] < PURE:
+                    rebuild(start, stop, cell, k)
 
     # While a material has more than its max_per_cell particles in a cell, its
     # smallest particle there joins a neighbour (cells do not interact, so this can
