@@ -14,6 +14,7 @@ import numba
 import numpy as np
 
 from spsim.mesh import Mesh
+from spsim.particles.boxes import one_or_two_boxes
 from spsim.shapes import shape_from_deck
 from spsim.state import State
 
@@ -63,33 +64,6 @@ def region_fractions(mesh: Mesh, shapes) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _full(mask, a0, a1, b0, b1):
-    """Whether every sample of mask[a0:a1, b0:b1] is set (an empty range is not)."""
-    if a1 <= a0 or b1 <= b0:
-        return False
-    for a in range(a0, a1):
-        for b in range(b0, b1):
-            if not mask[a, b]:
-                return False
-    return True
-
-
-@numba.njit(cache=True)
-def _bounds(mask, a0, a1, b0, b1):
-    """The sample-index bounding box (a_low, a_high, b_low, b_high), high exclusive, of
-    the set samples of mask[a0:a1, b0:b1]; (0, 0, 0, 0) for none."""
-    lo_a, hi_a, lo_b, hi_b = a1, a0, b1, b0
-    for a in range(a0, a1):
-        for b in range(b0, b1):
-            if mask[a, b]:
-                lo_a, hi_a = min(lo_a, a), max(hi_a, a + 1)
-                lo_b, hi_b = min(lo_b, b), max(hi_b, b + 1)
-    if hi_a <= lo_a:
-        return 0, 0, 0, 0
-    return lo_a, hi_a, lo_b, hi_b
-
-
-@numba.njit(cache=True)
 def material_pieces(masks, weights, pieces, shares):
     """Each cut cell's material as one box or two: ``masks`` (ncut, S, S) its samples,
     ``weights`` their volume weights; ``pieces`` (ncut, 2, 4) receives sample-index
@@ -100,41 +74,20 @@ def material_pieces(masks, weights, pieces, shares):
     size = masks.shape[1]
     for c in range(masks.shape[0]):
         mask = masks[c]
-        box = _bounds(mask, 0, size, 0, size)
-        pieces[c, 0, :] = box
-        pieces[c, 1, :] = box
+        count, first, second = one_or_two_boxes(mask, size, size)
+        pieces[c, 0, :] = first
+        pieces[c, 1, :] = second
         shares[c, 0], shares[c, 1] = 1.0, 0.0
-        a0, a1, b0, b1 = box
-        if _full(mask, a0, a1, b0, b1):
-            continue
-        for axis in range(2):
-            found = False
-            start, stop = (a0, a1) if axis == 0 else (b0, b1)
-            for cut in range(start + 1, stop):
-                if axis == 0:
-                    first = _bounds(mask, a0, cut, b0, b1)
-                    second = _bounds(mask, cut, a1, b0, b1)
-                else:
-                    first = _bounds(mask, a0, a1, b0, cut)
-                    second = _bounds(mask, a0, a1, cut, b1)
-                if _full(mask, first[0], first[1], first[2], first[3]) and _full(
-                    mask, second[0], second[1], second[2], second[3]
-                ):
-                    pieces[c, 0, :] = first
-                    pieces[c, 1, :] = second
-                    found = True
-                    break
-            if found:
-                total = 0.0
-                part = 0.0
-                for a in range(size):
-                    for b in range(size):
-                        if mask[a, b]:
-                            total += weights[c, a, b]
-                            if first[0] <= a < first[1] and first[2] <= b < first[3]:
-                                part += weights[c, a, b]
-                shares[c, 0], shares[c, 1] = part / total, 1.0 - part / total
-                break
+        if count == 2:
+            total = 0.0
+            part = 0.0
+            for a in range(size):
+                for b in range(size):
+                    if mask[a, b]:
+                        total += weights[c, a, b]
+                        if first[0] <= a < first[1] and first[2] <= b < first[3]:
+                            part += weights[c, a, b]
+            shares[c, 0], shares[c, 1] = part / total, 1.0 - part / total
 
 
 def material_boxes(mesh: Mesh, regions, material_names) -> tuple[np.ndarray, np.ndarray]:

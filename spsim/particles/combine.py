@@ -24,6 +24,7 @@ volume (the smaller piece's place is lost).
 import numba
 import numpy as np
 
+from spsim.particles.boxes import one_or_two_boxes
 from spsim.particles.transport import CREATED, REMOVED
 from spsim.remap.interfaces import PURE
 
@@ -139,29 +140,6 @@ def combine_particles(
                 count += 1
         return count
 
-    def full(a0, a1, b0, b1):
-        """Whether the sub-rectangles [a0, a1) x [b0, b1) are all covered (none: False)."""
-        if a1 <= a0 or b1 <= b0:
-            return False
-        for a in range(a0, a1):
-            for b in range(b0, b1):
-                if not covered[a, b]:
-                    return False
-        return True
-
-    def covered_bounds(a0, a1, b0, b1):
-        """Index bounds (a_low, a_high, b_low, b_high) of the covered sub-rectangles in
-        [a0, a1) x [b0, b1); (0, 0, 0, 0) for none."""
-        lo_a, hi_a, lo_b, hi_b = a1, a0, b1, b0
-        for a in range(a0, a1):
-            for b in range(b0, b1):
-                if covered[a, b]:
-                    lo_a, hi_a = min(lo_a, a), max(hi_a, a + 1)
-                    lo_b, hi_b = min(lo_b, b), max(hi_b, b + 1)
-        if hi_a <= lo_a:
-            return 0, 0, 0, 0
-        return lo_a, hi_a, lo_b, hi_b
-
     def box_volume(low_x, high_x, low_y, high_y):
         """A box's volume per radian in rz (y the radius), its area in planar."""
         if rz:
@@ -213,28 +191,9 @@ def combine_particles(
             pieces_area += extent_x[members[c]] * extent_y[members[c]]
         if abs(union_area - pieces_area) > BOX_FILL * pieces_area:
             return  # the pieces overlap (boxes bounding a curved material)
-        whole = covered_bounds(0, nx_, 0, ny_)
-        first, second = whole, (0, 0, 0, 0)
-        if not full(whole[0], whole[1], whole[2], whole[3]):
-            found = False
-            for axis in range(2):
-                lo, hi = (whole[0], whole[1]) if axis == 0 else (whole[2], whole[3])
-                for cut in range(lo + 1, hi):
-                    if axis == 0:
-                        first = covered_bounds(whole[0], cut, whole[2], whole[3])
-                        second = covered_bounds(cut, whole[1], whole[2], whole[3])
-                    else:
-                        first = covered_bounds(whole[0], whole[1], whole[2], cut)
-                        second = covered_bounds(whole[0], whole[1], cut, whole[3])
-                    if full(first[0], first[1], first[2], first[3]) and full(
-                        second[0], second[1], second[2], second[3]
-                    ):
-                        found = True
-                        break
-                if found:
-                    break
-            if not found:
-                return
+        count, first, second = one_or_two_boxes(covered, nx_, ny_)
+        if count == 0:
+            return
         keep, other = members[0], members[1]
         for c in range(n):
             p = members[c]
@@ -249,7 +208,7 @@ def combine_particles(
                 merge(keep, members[c], False, cell)
         box_a = (edges_x[first[0]], edges_x[first[1]], edges_y[first[2]], edges_y[first[3]])
         set_box(keep, box_a[0], box_a[1], box_a[2], box_a[3])
-        if second[1] <= second[0]:
+        if count == 1:
             return
         box_b = (edges_x[second[0]], edges_x[second[1]], edges_y[second[2]], edges_y[second[3]])
         volume_a = box_volume(box_a[0], box_a[1], box_a[2], box_a[3])
