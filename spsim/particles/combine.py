@@ -140,6 +140,14 @@ def combine_particles(
                 count += 1
         return count
 
+    def edge_range(edges, count, centre, extent):
+        """The sub-rectangle index range [first, last) a box of this centre and extent
+        spans between ``edges[:count + 1]`` (which hold its sides)."""
+        tolerance = BOX_FILL * cell_size
+        first = np.searchsorted(edges[: count + 1], centre - 0.5 * extent - tolerance)
+        last = np.searchsorted(edges[: count + 1], centre + 0.5 * extent - tolerance)
+        return first, last
+
     def box_volume(low_x, high_x, low_y, high_y):
         """A box's volume per radian in rz (y the radius), its area in planar."""
         if rz:
@@ -170,27 +178,16 @@ def combine_particles(
             edges_y[2 * a], edges_y[2 * a + 1] = y[p] - 0.5 * extent_y[p], y[p] + 0.5 * extent_y[p]
         nx_ = sorted_edges(edges_x, 2 * n, x_all[i], x_all[i + 1]) - 1
         ny_ = sorted_edges(edges_y, 2 * n, y_all[j], y_all[j + 1]) - 1
-        union_area = 0.0
-        for a in range(nx_):
-            for b in range(ny_):
-                middle_x = 0.5 * (edges_x[a] + edges_x[a + 1])
-                middle_y = 0.5 * (edges_y[b] + edges_y[b + 1])
-                covered[a, b] = False
-                for c in range(n):
-                    p = members[c]
-                    if (
-                        abs(middle_x - x[p]) < 0.5 * extent_x[p]
-                        and abs(middle_y - y[p]) < 0.5 * extent_y[p]
-                    ):
-                        covered[a, b] = True
-                        break
-                if covered[a, b]:
-                    union_area += (edges_x[a + 1] - edges_x[a]) * (edges_y[b + 1] - edges_y[b])
-        pieces_area = 0.0
-        for c in range(n):
-            pieces_area += extent_x[members[c]] * extent_y[members[c]]
-        if abs(union_area - pieces_area) > BOX_FILL * pieces_area:
-            return  # the pieces overlap (boxes bounding a curved material)
+        covered[:nx_, :ny_] = False
+        for c in range(n):  # each piece covers its sub-rectangles; two covering one overlap
+            p = members[c]
+            a0, a1 = edge_range(edges_x, nx_, x[p], extent_x[p])
+            b0, b1 = edge_range(edges_y, ny_, y[p], extent_y[p])
+            for a in range(a0, a1):
+                for b in range(b0, b1):
+                    if covered[a, b]:
+                        return  # the pieces overlap (boxes bounding a curved material)
+                    covered[a, b] = True
         count, first, second = one_or_two_boxes(covered, nx_, ny_)
         if count == 0:
             return
