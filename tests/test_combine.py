@@ -6,6 +6,7 @@ the material fills its cell.
 """
 
 import numpy as np
+import pytest
 
 from spsim.particles import ParticleStore
 from spsim.particles.combine import combine_particles
@@ -15,13 +16,13 @@ NI, NJ = 3, 1  # three unit cells in a row: cell c is [c, c + 1] x [0, 1]
 X_NODES, Y_NODES = np.arange(NI + 1.0), np.arange(NJ + 1.0)
 
 
-def combine(store: ParticleStore, fraction, max_per_cell=16, small_volume=0.0) -> np.ndarray:
+def combine(store: ParticleStore, fraction, max_per_cell=16, small_volume=0.0, rz=False):
     """Run the kernel (one material, merge distance one cell); returns which particles
     it combined away."""
     offsets = store.sort_by_cell(NI, NJ)
     p = store
     combine_particles(
-        True, False, offsets, NJ, X_NODES, Y_NODES, np.ones(NI * NJ),
+        True, rz, offsets, NJ, X_NODES, Y_NODES, np.ones(NI * NJ),
         np.array([fraction], dtype=float), 1.0, np.array([1.0]), np.array([small_volume]),
         np.array([max_per_cell]), p.x, p.y, p.u, p.v, p.extent_x, p.extent_y, p.material,
         p.cell_i, p.density, p.energy, p.volume, p.mother, p.daughter, p.ident, p.x0, p.y0,
@@ -133,11 +134,13 @@ def test_count_limit_in_every_cell() -> None:
     assert np.bincount(store.cell_i[~removed], minlength=NI).tolist() == [2, 2, 2]
 
 
-def test_a_staircase_of_pieces_is_rebuilt_as_the_boxes_of_its_union() -> None:
+@pytest.mark.parametrize("rz", [False, True])
+def test_a_staircase_of_pieces_is_rebuilt_as_the_boxes_of_its_union(rz) -> None:
     """Cell 0 holds the L [0, 1]^2 minus [0.35, 1]^2 in six pieces, cut so that no two
     make a box and no straight line parts them into two groups that each do (a
     re-entrant corner after diagonal transport, test 1): they become two particles,
-    the L's two boxes, holding the pieces' volume, mass and energy (eq. 18)."""
+    the L's two boxes, holding the pieces' volume, mass and energy (eq. 18), shared by
+    the boxes' volumes (in rz, y the radius: width * (y_high^2 - y_low^2) / 2)."""
     store = ParticleStore()
     pieces = [
         box(0.0, 0.1, 0.0, 0.2), box(0.0, 0.2, 0.2, 1.0), box(0.1, 1.0, 0.0, 0.1),
@@ -148,7 +151,7 @@ def test_a_staircase_of_pieces_is_rebuilt_as_the_boxes_of_its_union() -> None:
     volume, mass = store.volume.sum(), store.mass.sum()
     energy = (store.mass * store.energy).sum()
 
-    removed = combine(store, fraction=[0.5775, 0.6, 0.0])
+    removed = combine(store, fraction=[0.5775, 0.6, 0.0], rz=rz)
 
     kept = ~removed & (store.cell_i == 0)
     assert np.count_nonzero(kept) == 2
@@ -158,8 +161,10 @@ def test_a_staircase_of_pieces_is_rebuilt_as_the_boxes_of_its_union() -> None:
         for p in np.flatnonzero(kept)
     )  # fmt: skip
     np.testing.assert_allclose(boxes, [(0.0, 0.35, 0.0, 1.0), (0.35, 1.0, 0.0, 0.35)], atol=1e-15)
-    areas = store.extent_x[kept] * store.extent_y[kept]
-    np.testing.assert_allclose(store.volume[kept], areas * volume / areas.sum(), rtol=1e-14)
+    sizes = np.array([(b[1] - b[0]) * ((b[3] ** 2 - b[2] ** 2) / 2 if rz else b[3] - b[2])
+                      for b in boxes])  # fmt: skip
+    order = np.argsort(store.x[kept] - 0.5 * store.extent_x[kept])
+    np.testing.assert_allclose(store.volume[kept][order], sizes * volume / sizes.sum(), rtol=1e-14)
     np.testing.assert_allclose(store.mass[kept].sum(), mass, rtol=1e-14)
     np.testing.assert_allclose((store.mass * store.energy)[kept].sum(), energy, rtol=1e-14)
     np.testing.assert_allclose(store.density[kept], mass / volume, rtol=1e-14)

@@ -151,7 +151,7 @@ def combine_particles(
     def box_volume(low_x, high_x, low_y, high_y):
         """A box's volume per radian in rz (y the radius), its area in planar."""
         if rz:
-            return (high_x - low_x) * 0.5 * abs(high_y * abs(high_y) - low_y * abs(low_y))
+            return (high_x - low_x) * 0.5 * (high_y * high_y - low_y * low_y)
         return (high_x - low_x) * (high_y - low_y)
 
     def set_box(p, low_x, high_x, low_y, high_y):
@@ -176,30 +176,27 @@ def combine_particles(
             p = members[a]
             edges_x[2 * a], edges_x[2 * a + 1] = x[p] - 0.5 * extent_x[p], x[p] + 0.5 * extent_x[p]
             edges_y[2 * a], edges_y[2 * a + 1] = y[p] - 0.5 * extent_y[p], y[p] + 0.5 * extent_y[p]
-        nx_ = sorted_edges(edges_x, 2 * n, x_all[i], x_all[i + 1]) - 1
-        ny_ = sorted_edges(edges_y, 2 * n, y_all[j], y_all[j + 1]) - 1
-        covered[:nx_, :ny_] = False
+        columns = sorted_edges(edges_x, 2 * n, x_all[i], x_all[i + 1]) - 1
+        rows = sorted_edges(edges_y, 2 * n, y_all[j], y_all[j + 1]) - 1
+        covered[:columns, :rows] = False
         for c in range(n):  # each piece covers its sub-rectangles; two covering one overlap
             p = members[c]
-            a0, a1 = edge_range(edges_x, nx_, x[p], extent_x[p])
-            b0, b1 = edge_range(edges_y, ny_, y[p], extent_y[p])
+            a0, a1 = edge_range(edges_x, columns, x[p], extent_x[p])
+            b0, b1 = edge_range(edges_y, rows, y[p], extent_y[p])
             for a in range(a0, a1):
                 for b in range(b0, b1):
                     if covered[a, b]:
                         return  # the pieces overlap (boxes bounding a curved material)
                     covered[a, b] = True
-        count, first, second = one_or_two_boxes(covered, nx_, ny_)
+        count, first, second = one_or_two_boxes(covered, columns, rows)
         if count == 0:
             return
-        keep, other = members[0], members[1]
+        keep = members[0]
         for c in range(n):
             p = members[c]
             if density[p] * volume[p] > density[keep] * volume[keep]:
                 keep = p
-        for c in range(n):
-            if members[c] != keep and (other == keep or members[c] != other):
-                other = members[c]
-                break
+        other = members[0] if members[0] != keep else members[1]
         for c in range(n):
             if members[c] != keep:
                 merge(keep, members[c], False, cell)
