@@ -168,3 +168,18 @@ def test_a_staircase_of_pieces_is_rebuilt_as_the_boxes_of_its_union(rz) -> None:
     np.testing.assert_allclose(store.mass[kept].sum(), mass, rtol=1e-14)
     np.testing.assert_allclose((store.mass * store.energy)[kept].sum(), energy, rtol=1e-14)
     np.testing.assert_allclose(store.density[kept], mass / volume, rtol=1e-14)
+
+
+def test_boxes_bounding_a_curved_piece_join_on_closeness() -> None:
+    """A box that holds less than its area bounds a curved piece (a cut cell of a
+    circle, test 4): its geometry is approximate already, so two such particles join
+    on the paper's closeness criterion though their union is no box.  Exact boxes in
+    the same places (cell 1) stay apart."""
+    store = ParticleStore()
+    append_boxes(store, 0, [box(0.0, 0.5, 0.0, 0.5), box(0.6, 0.9, 0.1, 0.4)], density=1.0)
+    store.volume[:2] *= 0.8  # curved pieces: 80 % of their boxes
+    append_boxes(store, 1, [box(1.0, 1.5, 0.0, 0.5), box(1.6, 1.9, 0.1, 0.4)], density=1.0)
+    removed = combine(store, fraction=[0.28, 0.34, 0.0])
+    assert removed.tolist() == [False, True, False, False]
+    np.testing.assert_allclose(store.volume[0], 0.8 * (0.25 + 0.09))
+    np.testing.assert_allclose([store.x[0], store.extent_x[0], store.extent_y[0]], [0.45, 0.9, 0.5])

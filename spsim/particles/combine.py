@@ -12,9 +12,12 @@ the mother, or of the heavier one.
 Particles are boxes (``spsim.particles.transport``), and a combination must
 not lose where the material is: the first three criteria join two particles
 only when their boxes together fill their bounding box (the pieces a split
-cut apart, back together), or when the material fills the cell; the combined
-box is then that bounding box, centred on its middle (in place of eq. 17's
-mass-weighted place, which is that middle for pieces of one state).  A small
+cut apart, back together), when the material fills the cell, or when both
+boxes bound curved pieces (they hold less than their volume: approximate
+already, nothing exact is lost); the combined box is then that bounding box,
+centred on its middle (in place of eq. 17's mass-weighted place, which is that
+middle for pieces of one state).  Three or more pieces whose union is one box
+or two are rebuilt as those boxes.  A small
 particle joins the nearest particle it fills a box with, if any (a round-off
 scrap, ``SCRAP``, joins anyway); a new (inflow) or surplus particle joins that
 one, else the nearest, and the result takes the box of the larger of the two by
@@ -25,7 +28,7 @@ import numba
 import numpy as np
 
 from spsim.particles.boxes import one_or_two_boxes
-from spsim.particles.transport import CREATED, REMOVED
+from spsim.particles.transport import CREATED, EXACT, REMOVED
 from spsim.remap.interfaces import PURE
 
 # Two boxes "fill" their bounding box when it exceeds their areas by at most this part.
@@ -70,9 +73,25 @@ def combine_particles(
             max(y[p] + 0.5 * extent_y[p], y[q] + 0.5 * extent_y[q]),
         )
 
+    def box_volume(low_x, high_x, low_y, high_y):
+        """A box's volume per radian in rz (y the radius), its area in planar."""
+        if rz:
+            return (high_x - low_x) * 0.5 * (high_y * high_y - low_y * low_y)
+        return (high_x - low_x) * (high_y - low_y)
+
+    def holds_box(p):
+        """Whether particle p holds its box's volume (its piece is the box, not a curved
+        piece the box bounds)."""
+        low_x, high_x = x[p] - 0.5 * extent_x[p], x[p] + 0.5 * extent_x[p]
+        low_y, high_y = y[p] - 0.5 * extent_y[p], y[p] + 0.5 * extent_y[p]
+        return volume[p] >= (1.0 - EXACT) * box_volume(low_x, high_x, low_y, high_y)
+
     def joinable(p, q, cell):
-        """Whether p and q together fill their bounding box, or their material its cell."""
+        """Whether p and q together fill their bounding box, or their material its cell,
+        or both bound curved pieces."""
         if not boxes or fraction_flat[material[p], cell] >= PURE:
+            return True
+        if not holds_box(p) and not holds_box(q):  # both approximate: nothing exact lost
             return True
         low_x, high_x, low_y, high_y = union_box(p, q)
         area = extent_x[p] * extent_y[p] + extent_x[q] * extent_y[q]
@@ -147,12 +166,6 @@ def combine_particles(
         first = np.searchsorted(edges[: count + 1], centre - 0.5 * extent - tolerance)
         last = np.searchsorted(edges[: count + 1], centre + 0.5 * extent - tolerance)
         return first, last
-
-    def box_volume(low_x, high_x, low_y, high_y):
-        """A box's volume per radian in rz (y the radius), its area in planar."""
-        if rz:
-            return (high_x - low_x) * 0.5 * (high_y * high_y - low_y * low_y)
-        return (high_x - low_x) * (high_y - low_y)
 
     def set_box(p, low_x, high_x, low_y, high_y):
         x[p], y[p] = 0.5 * (low_x + high_x), 0.5 * (low_y + high_y)
