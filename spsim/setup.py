@@ -15,6 +15,7 @@ import numpy as np
 
 from spsim.mesh import Mesh
 from spsim.particles.boxes import one_or_two_boxes
+from spsim.remap.advection import node_mass
 from spsim.shapes import shape_from_deck
 from spsim.state import State
 
@@ -138,13 +139,6 @@ def _region_velocity(region, xn, yn):
     return scale * rx, scale * ry
 
 
-def _quarter_sums(cell_values: np.ndarray) -> np.ndarray:
-    """Per node, a quarter of the sum over its (up to four) interior cells, (nx+1, ny+1):
-    the share of each cell's mass the momentum equation gives a node."""
-    padded = np.pad(cell_values, 1)
-    return 0.25 * (padded[:-1, :-1] + padded[1:, :-1] + padded[1:, 1:] + padded[:-1, 1:])
-
-
 def node_velocity(mesh: Mesh, regions, shapes, fractions) -> tuple[np.ndarray, np.ndarray]:
     """Velocity components at the interior and boundary nodes: the momentum of the
     regions' matter in the node's four quarter cells over its mass, each region's
@@ -157,16 +151,19 @@ def node_velocity(mesh: Mesh, regions, shapes, fractions) -> tuple[np.ndarray, n
     region at the node (the vacuum) would hold them at rest and stretch its cells.
     """
     xn, yn = np.meshgrid(mesh.x_nodes, mesh.y_nodes, indexing="ij")
-    volume = mesh.volume[mesh.interior]
+    density = np.zeros(mesh.shape)  # one region's, the ghosts empty
+    nodal = np.zeros(mesh.shape)
     mass = np.zeros(xn.shape)
     momentum_x = np.zeros(xn.shape)
     momentum_y = np.zeros(xn.shape)
     velocities = [_region_velocity(region, xn, yn) for region in regions]
     for index, (region, (u, v)) in enumerate(zip(regions, velocities, strict=True)):
-        node_mass = _quarter_sums(fractions[index] * region.rho * volume)
-        mass += node_mass
-        momentum_x += node_mass * u
-        momentum_y += node_mass * v
+        density[mesh.interior] = fractions[index] * region.rho
+        node_mass(density, mesh.volume, nodal)
+        region_mass = nodal[mesh.nodes]
+        mass += region_mass
+        momentum_x += region_mass * u
+        momentum_y += region_mass * v
     top = _top_region(shapes, xn, yn)
     u = np.zeros(xn.shape)
     v = np.zeros(xn.shape)

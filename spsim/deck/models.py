@@ -266,8 +266,8 @@ class Particles(_Model):
         ge=0,
         description=(
             "Two particles of the material in a cell closer than this are combined, in cell "
-            "sizes (>= 0), if their boxes together fill their bounding box or the material "
-            "fills the cell (docs/sp-method.md, section 8)."
+            "sizes (>= 0), if their boxes together fill their bounding box, the material fills "
+            "the cell, or both boxes bound curved pieces (docs/sp-method.md, section 8)."
         ),
     )
     small_volume: float = Field(

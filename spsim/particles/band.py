@@ -8,19 +8,19 @@ carry all of the material there, or there are none.
 
 import numba
 
-from spsim.particles.transport import ROUND_OFF
+from spsim.hydro.mixture import NEGLIGIBLE
 from spsim.remap.interfaces import PURE
 
 
 @numba.njit(cache=True)
 def interface_band(g, nx, ny, fraction, m, in_band):
-    """``in_band[i, j]``: cell (i, j) holds material m (more than ``ROUND_OFF`` of it)
+    """``in_band[i, j]``: cell (i, j) holds material m (more than ``NEGLIGIBLE`` of it)
     and m is not pure in it or in one of its eight neighbours (a mixed cell, or a pure
     cell beside another material)."""
     in_band[:, :] = False
     for i in range(g, g + nx):
         for j in range(g, g + ny):
-            if fraction[m, i, j] <= ROUND_OFF:  # none of m, or a sweep's round-off
+            if fraction[m, i, j] <= NEGLIGIBLE:  # none of m, or a sweep's round-off
                 continue
             for a in range(i - 1, i + 2):
                 for b in range(j - 1, j + 2):
@@ -34,13 +34,13 @@ def mark_holding(cell_i, cell_j, material, everywhere, fraction, holds):
     the materials with particles in every cell (``everywhere[m]``), else where m has
     one, or where the cell holds none of m (no grid matter of m for them to meet: the
     interface moving into a cell brings its particles, and the cell joins the band).
-    None is up to ``ROUND_OFF`` of the cell: what a sweep leaves where all of a cell's
+    None is up to ``NEGLIGIBLE`` of the cell: what a sweep leaves where all of a cell's
     particles crossed its face, which would otherwise turn the particles that come next
     into grid matter."""
     for m in range(holds.shape[0]):
         for i in range(holds.shape[1]):
             for j in range(holds.shape[2]):
-                holds[m, i, j] = everywhere[m] or fraction[m, i, j] <= ROUND_OFF
+                holds[m, i, j] = everywhere[m] or fraction[m, i, j] <= NEGLIGIBLE
     for p in range(cell_i.size):
         holds[material[p], cell_i[p], cell_j[p]] = True
 

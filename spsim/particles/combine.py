@@ -28,7 +28,7 @@ import numba
 import numpy as np
 
 from spsim.particles.boxes import one_or_two_boxes
-from spsim.particles.transport import CREATED, EXACT, REMOVED
+from spsim.particles.transport import CREATED, EXACT, REMOVED, slab_volume
 from spsim.remap.interfaces import PURE
 
 # Two boxes "fill" their bounding box when it exceeds their areas by at most this part.
@@ -64,26 +64,34 @@ def combine_particles(
     edges_y = np.empty(2 * most, dtype=np.float64)
     covered = np.zeros((2 * most, 2 * most), dtype=np.bool_)
 
+    def sides(p):
+        """Particle p's box: low_x, high_x, low_y, high_y."""
+        return (
+            x[p] - 0.5 * extent_x[p], x[p] + 0.5 * extent_x[p],
+            y[p] - 0.5 * extent_y[p], y[p] + 0.5 * extent_y[p],
+        )  # fmt: skip
+
+    def set_box(p, low_x, high_x, low_y, high_y):
+        x[p], y[p] = 0.5 * (low_x + high_x), 0.5 * (low_y + high_y)
+        extent_x[p], extent_y[p] = high_x - low_x, high_y - low_y
+
     def union_box(p, q):
         """The bounding box of particles p's and q's boxes: low_x, high_x, low_y, high_y."""
+        p_low_x, p_high_x, p_low_y, p_high_y = sides(p)
+        q_low_x, q_high_x, q_low_y, q_high_y = sides(q)
         return (
-            min(x[p] - 0.5 * extent_x[p], x[q] - 0.5 * extent_x[q]),
-            max(x[p] + 0.5 * extent_x[p], x[q] + 0.5 * extent_x[q]),
-            min(y[p] - 0.5 * extent_y[p], y[q] - 0.5 * extent_y[q]),
-            max(y[p] + 0.5 * extent_y[p], y[q] + 0.5 * extent_y[q]),
-        )
+            min(p_low_x, q_low_x), max(p_high_x, q_high_x),
+            min(p_low_y, q_low_y), max(p_high_y, q_high_y),
+        )  # fmt: skip
 
     def box_volume(low_x, high_x, low_y, high_y):
         """A box's volume per radian in rz (y the radius), its area in planar."""
-        if rz:
-            return (high_x - low_x) * 0.5 * (high_y * high_y - low_y * low_y)
-        return (high_x - low_x) * (high_y - low_y)
+        return (high_x - low_x) * slab_volume(low_y, high_y, rz)
 
     def holds_box(p):
         """Whether particle p holds its box's volume (its piece is the box, not a curved
         piece the box bounds)."""
-        low_x, high_x = x[p] - 0.5 * extent_x[p], x[p] + 0.5 * extent_x[p]
-        low_y, high_y = y[p] - 0.5 * extent_y[p], y[p] + 0.5 * extent_y[p]
+        low_x, high_x, low_y, high_y = sides(p)
         return volume[p] >= (1.0 - EXACT) * box_volume(low_x, high_x, low_y, high_y)
 
     def joinable(p, q, cell):
@@ -112,8 +120,7 @@ def combine_particles(
             i, j = cell // nj, cell % nj
             low_x, high_x = max(low_x, x_all[i]), min(high_x, x_all[i + 1])
             low_y, high_y = max(low_y, y_all[j]), min(high_y, y_all[j + 1])
-            x[keep], y[keep] = 0.5 * (low_x + high_x), 0.5 * (low_y + high_y)
-            extent_x[keep], extent_y[keep] = high_x - low_x, high_y - low_y
+            set_box(keep, low_x, high_x, low_y, high_y)
         elif volume[gone] > volume[keep]:  # a lossy join: the larger piece's box
             x[keep], y[keep] = x[gone], y[gone]
             extent_x[keep], extent_y[keep] = extent_x[gone], extent_y[gone]
@@ -167,10 +174,6 @@ def combine_particles(
         last = np.searchsorted(edges[: count + 1], centre + 0.5 * extent - tolerance)
         return first, last
 
-    def set_box(p, low_x, high_x, low_y, high_y):
-        x[p], y[p] = 0.5 * (low_x + high_x), 0.5 * (low_y + high_y)
-        extent_x[p], extent_y[p] = high_x - low_x, high_y - low_y
-
     def rebuild(start, stop, cell, k):
         """Material k's pieces in the cell, three or more of which no two make a box (a
         staircase at a re-entrant corner of the material): where they do not overlap
@@ -186,9 +189,9 @@ def combine_particles(
             return
         i, j = cell // nj, cell % nj
         for a in range(n):
-            p = members[a]
-            edges_x[2 * a], edges_x[2 * a + 1] = x[p] - 0.5 * extent_x[p], x[p] + 0.5 * extent_x[p]
-            edges_y[2 * a], edges_y[2 * a + 1] = y[p] - 0.5 * extent_y[p], y[p] + 0.5 * extent_y[p]
+            edges_x[2 * a], edges_x[2 * a + 1], edges_y[2 * a], edges_y[2 * a + 1] = sides(
+                members[a]
+            )
         columns = sorted_edges(edges_x, 2 * n, x_all[i], x_all[i + 1]) - 1
         rows = sorted_edges(edges_y, 2 * n, y_all[j], y_all[j + 1]) - 1
         covered[:columns, :rows] = False
@@ -296,9 +299,4 @@ def combine_particles(
             if boxes and count == 1 and fraction_flat[k, cell] >= PURE:
                 # The one particle of a material that fills its cell: the cell's box.
                 i, j = cell // nj, cell % nj
-                x[smallest], y[smallest] = (
-                    0.5 * (x_all[i] + x_all[i + 1]),
-                    0.5 * (y_all[j] + y_all[j + 1]),
-                )
-                extent_x[smallest] = x_all[i + 1] - x_all[i]
-                extent_y[smallest] = y_all[j + 1] - y_all[j]
+                set_box(smallest, x_all[i], x_all[i + 1], y_all[j], y_all[j + 1])
