@@ -288,18 +288,19 @@ class ParticleHydro(GridHydro):
         """Seed ``per_cell`` particles of the ``materials`` in every cell holding one
         without them: at t = 0 all its cells, or for a near-interface material its
         band's (``in_band``, section 7); later, the band cells that have just entered it.
-        ``pieces``: the materials' boxes and their shares at t = 0 (``material_boxes``),
-        else whole cells."""
+        ``pieces``: the materials' boxes, their shares and lines at t = 0
+        (``material_boxes``), else whole cells."""
         m = self.mesh
         vacant = np.zeros_like(fraction)
         for k in materials:
             wanted = self.in_band[k] if self.near_interface[k] else fraction[k] > 0.0
             vacant[k] = np.where(wanted & (self.sums[0][k] == 0.0), fraction[k], 0.0)
         per_cell = {k: self.per_cell[k] for k in materials}
-        boxes, shares = pieces if pieces is not None else (None, None)
+        boxes, shares, cuts = pieces if pieces is not None else (None, None, None)
         seed_particles(
-            m, vacant, mat_density, mat_energy, xvel, yvel, per_cell, self.store, boxes, shares
-        )
+            m, vacant, mat_density, mat_energy, xvel, yvel, per_cell, self.store, boxes, shares,
+            cuts,
+        )  # fmt: skip
 
     def _offsets(self) -> np.ndarray:
         return self.store.sort_by_cell(*self.mesh.shape)
@@ -332,10 +333,10 @@ class ParticleHydro(GridHydro):
             di, dj, self.split, m.rz, GHOSTS, m.nx, m.ny, m.x_all, m.y_all,
             volume_flux, self.carried, self.holds, s.fraction, w.pre_vol, s.mat_density1,
             s.mat_energy1, offsets, m.shape[1],
-            a["x"], a["y"], a["u"], a["v"], a["extent_x"], a["extent_y"],
-            a["material"], a["cell_i"], a["cell_j"], a["density"], a["energy"], a["volume"],
-            a["mother"], a["daughter"],
-            a["ident"], a["x0"], a["y0"], a["peak_pressure"], self.moved, n, store.next_ident,
+            a["x"], a["y"], a["u"], a["v"], a["extent_x"], a["extent_y"], a["cut_s"],
+            a["cut_t"], a["cut_d"], a["material"], a["cell_i"], a["cell_j"], a["density"],
+            a["energy"], a["volume"], a["mother"], a["daughter"], a["ident"],
+            a["x0"], a["y0"], a["peak_pressure"], self.moved, n, store.next_ident,
             w.mat_volume_flux, w.particle_mass_flux, w.particle_energy_flux, w.particle_face,
         )  # fmt: skip
         store.set_count(n, next_ident)
@@ -358,8 +359,8 @@ class ParticleHydro(GridHydro):
             self.split, m.rz, offsets, m.shape[1], m.x_all, m.y_all, m.volume.ravel(),
             s.fraction.reshape(len(self.eos_list), -1), min(m.dx, m.dy), self.merge_distance,
             self.small_volume, self.max_per_cell, p.x, p.y, p.u, p.v, p.extent_x, p.extent_y,
-            p.material, p.cell_i, p.density, p.energy, p.volume, p.mother, p.daughter, p.ident,
-            p.x0, p.y0, p.peak_pressure,
+            p.cut_s, p.cut_t, p.cut_d, p.material, p.cell_i, p.density, p.energy, p.volume,
+            p.mother, p.daughter, p.ident, p.x0, p.y0, p.peak_pressure,
         )  # fmt: skip
         p.remove(p.cell_i == REMOVED)
         nmat = len(self.eos_list)

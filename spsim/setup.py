@@ -15,6 +15,7 @@ import numpy as np
 
 from spsim.mesh import Mesh
 from spsim.particles.boxes import one_or_two_boxes
+from spsim.particles.pieces import fit_cut
 from spsim.remap.advection import node_mass
 from spsim.shapes import shape_from_deck
 from spsim.state import State
@@ -91,13 +92,51 @@ def material_pieces(masks, weights, pieces, shares):
             shares[c, 0], shares[c, 1] = part / total, 1.0 - part / total
 
 
-def material_boxes(mesh: Mesh, regions, material_names) -> tuple[np.ndarray, np.ndarray]:
+@numba.njit(cache=True)
+def material_cuts(masks, weights, pieces, shares, y_low, step_y, radial, cuts):
+    """The line cutting each cut cell's material box where the material does not fill
+    it (a slanted or curved interface): ``cuts`` (ncut, 3) receives (cut_s, cut_t,
+    cut_d) in the box's unit coordinates (``spsim.particles.pieces``), by moment of
+    fluid: the line whose piece holds the material's sampled part of the box's volume
+    (``weights``) with the centroid of its samples; (0, 0, 0) where the material fills
+    its box (or its two boxes: ``shares``' second part, ``material_pieces``).
+    ``y_low``: each cell's lower y side, ``step_y`` the samples' spacing in y."""
+    for c in range(masks.shape[0]):
+        cuts[c, :] = 0.0
+        a_low, a_high, b_low, b_high = pieces[c, 0]
+        if shares[c, 1] > 0.0 or a_high <= a_low:
+            continue  # an L of two full boxes, or no material
+        inside = 0.0
+        total = 0.0
+        count = 0
+        centroid_s = 0.0
+        centroid_t = 0.0
+        for a in range(a_low, a_high):
+            for b in range(b_low, b_high):
+                total += weights[c, a, b]
+                if masks[c, a, b]:
+                    inside += weights[c, a, b]
+                    count += 1
+                    centroid_s += (a - a_low + 0.5) / (a_high - a_low)
+                    centroid_t += (b - b_low + 0.5) / (b_high - b_low)
+        if count == (a_high - a_low) * (b_high - b_low):
+            continue  # the material fills its box
+        low = y_low[c] + step_y * b_low
+        height = step_y * (b_high - b_low)
+        cuts[c, 0], cuts[c, 1], cuts[c, 2] = fit_cut(
+            inside / total, centroid_s / count, centroid_t / count, low, height, radial
+        )
+
+
+def material_boxes(mesh: Mesh, regions, material_names):
     """The boxes of every interior cell each material occupies, for the initial
     particles (``spsim.particles.seeding``): the cell, or in a cell a region's boundary
     cuts, the bounding box of the material's sub-samples, or two boxes where the
-    material is an L (``material_pieces``).  Returns boxes (nmat, 2, 4, nx, ny) as
-    x_low, x_high, y_low, y_high and each box's part of the material's volume
-    (nmat, 2, nx, ny), the second 0 where there is one box."""
+    material is an L (``material_pieces``), and the line that cuts a box the material
+    does not fill (``material_cuts``).  Returns boxes (nmat, 2, 4, nx, ny) as
+    x_low, x_high, y_low, y_high, each box's part of the material's volume
+    (nmat, 2, nx, ny), the second 0 where there is one box, and the boxes' lines
+    (nmat, 2, 3, nx, ny) as cut_s, cut_t, cut_d (0 for a whole box)."""
     shapes = [shape_from_deck(region.shape) for region in regions]
     cut, sx, sy, sample_top = _cut_samples(mesh, shapes)
     nmat = len(material_names)
@@ -108,6 +147,7 @@ def material_boxes(mesh: Mesh, regions, material_names) -> tuple[np.ndarray, np.
     boxes[:, :, 3] = mesh.y_nodes[None, 1:]
     shares = np.zeros((nmat, 2, mesh.nx, mesh.ny))
     shares[:, 0] = 1.0
+    cuts = np.zeros((nmat, 2, 3, mesh.nx, mesh.ny))
     region_material = np.array([material_names.index(region.material) for region in regions])
     weights = (np.abs(sy) if mesh.rz else np.ones_like(sy)).reshape(-1, SUBSAMPLES, SUBSAMPLES)
     x_low, y_low = np.meshgrid(mesh.x_nodes[:-1], mesh.y_nodes[:-1], indexing="ij")
@@ -118,7 +158,11 @@ def material_boxes(mesh: Mesh, regions, material_names) -> tuple[np.ndarray, np.
         pieces = np.zeros((masks.shape[0], 2, 4), dtype=np.int64)
         part = np.zeros((masks.shape[0], 2))
         material_pieces(masks, weights, pieces, part)
+        lines = np.zeros((masks.shape[0], 3))
+        material_cuts(masks, weights, pieces, part, y_low[cut], step_y, mesh.rz, lines)
         some = inside.any(axis=1)
+        for column in range(3):
+            cuts[m, 0, column][cut] = lines[:, column]
         for k in range(2):
             for side, (origin, step, column) in enumerate(
                 ((x_low, step_x, 0), (x_low, step_x, 1), (y_low, step_y, 2), (y_low, step_y, 3))
@@ -126,7 +170,7 @@ def material_boxes(mesh: Mesh, regions, material_names) -> tuple[np.ndarray, np.
                 edge = origin[cut] + step * pieces[:, k, column]
                 boxes[m, k, side][cut] = np.where(some, edge, boxes[m, k, side][cut])
             shares[m, k][cut] = np.where(some, part[:, k], shares[m, k][cut])
-    return boxes, shares
+    return boxes, shares, cuts
 
 
 def _region_velocity(region, xn, yn):

@@ -24,7 +24,8 @@ def combine(store: ParticleStore, fraction, max_per_cell=16, small_volume=0.0, r
     combine_particles(
         True, rz, offsets, NJ, X_NODES, Y_NODES, np.ones(NI * NJ),
         np.array([fraction], dtype=float), 1.0, np.array([1.0]), np.array([small_volume]),
-        np.array([max_per_cell]), p.x, p.y, p.u, p.v, p.extent_x, p.extent_y, p.material,
+        np.array([max_per_cell]), p.x, p.y, p.u, p.v, p.extent_x, p.extent_y, p.cut_s, p.cut_t,
+        p.cut_d, p.material,
         p.cell_i, p.density, p.energy, p.volume, p.mother, p.daughter, p.ident, p.x0, p.y0,
         p.peak_pressure,
     )  # fmt: skip
@@ -183,3 +184,79 @@ def test_boxes_bounding_a_curved_piece_join_on_closeness() -> None:
     assert removed.tolist() == [False, True, False, False]
     np.testing.assert_allclose(store.volume[0], 0.8 * (0.25 + 0.09))
     np.testing.assert_allclose([store.x[0], store.extent_x[0], store.extent_y[0]], [0.45, 0.9, 0.5])
+
+
+def cut_box(x_low, x_high, y_low, y_high, n_x, n_y, level) -> dict:
+    """Store fields of a particle holding the box cut by the line n . q <= level (n a unit
+    normal), its volume the piece's area (``spsim.particles.pieces``)."""
+    from spsim.particles.pieces import piece_measure
+
+    width, height = x_high - x_low, y_high - y_low
+    a, b, c = n_x * width, n_y * height, level - n_x * x_low - n_y * y_low
+    fields = box(x_low, x_high, y_low, y_high)
+    fields.update(cut_s=a, cut_t=b, cut_d=c)
+    fields["volume"] = piece_measure(x_low, x_high, y_low, y_high, a, b, c, False)
+    return fields
+
+
+SLANT = (np.sin(0.4), np.cos(0.4))  # a unit normal 23 degrees off the y axis
+
+
+def plane_line_of(store, p):
+    from spsim.particles.combine import plane_line
+
+    return plane_line(
+        store.x[p] - 0.5 * store.extent_x[p], store.x[p] + 0.5 * store.extent_x[p],
+        store.y[p] - 0.5 * store.extent_y[p], store.y[p] + 0.5 * store.extent_y[p],
+        store.cut_s[p], store.cut_t[p], store.cut_d[p],
+    )  # fmt: skip
+
+
+def test_pieces_of_one_slanted_line_join_with_it() -> None:
+    """Cell 0: a cut piece and her daughter, split at x = 0.4, join into the box of both,
+    cut by the same line, holding their volume.  Cell 1: two pieces of different
+    lines (a corner of the material) that make a box stay apart."""
+    store = ParticleStore()
+    level = 0.5 * SLANT[0] + 0.6 * SLANT[1]  # through (0.5, 0.6)
+    append_boxes(
+        store, 0, [cut_box(0.0, 0.4, 0.0, 1.0, *SLANT, level),
+                   cut_box(0.4, 1.0, 0.0, 1.0, *SLANT, level)],
+        density=1.0, mother=[-1, 0], daughter=[False, True],
+    )  # fmt: skip
+    other = (SLANT[1], SLANT[0])
+    append_boxes(
+        store, 1, [cut_box(1.0, 1.5, 0.0, 1.0, *SLANT, level + SLANT[0]),
+                   cut_box(1.5, 2.0, 0.0, 1.0, *other, 1.5 * other[0] + 0.6 * other[1])],
+        density=1.0,
+    )  # fmt: skip
+    volume = store.volume.copy()
+    removed = combine(store, fraction=[volume[:2].sum(), volume[2:].sum(), 0.0])
+    assert removed.tolist() == [False, True, False, False]
+    np.testing.assert_allclose(store.volume[0], volume[:2].sum(), rtol=1e-15)
+    np.testing.assert_allclose([store.x[0], store.extent_x[0]], [0.5, 1.0])
+    np.testing.assert_allclose(plane_line_of(store, 0), (*SLANT, level), atol=1e-14)
+
+
+def test_a_staircase_along_one_line_becomes_the_cell_cut_by_it() -> None:
+    """Cell 0 holds the part of the cell under a slanted line in four pieces of a
+    staircase (no two make a box; a straight interface after diagonal transport): they
+    become one particle, the cell cut by that line, with their volume, mass and
+    energy (eq. 18)."""
+    store = ParticleStore()
+    level = 0.5 * SLANT[0] + 0.55 * SLANT[1]
+    pieces = [
+        cut_box(0.0, 0.3, 0.0, 0.7, *SLANT, level), cut_box(0.0, 0.6, 0.7, 1.0, *SLANT, level),
+        cut_box(0.3, 1.0, 0.0, 0.4, *SLANT, level), cut_box(0.3, 1.0, 0.4, 0.7, *SLANT, level),
+    ]  # fmt: skip
+    pieces.append(cut_box(0.6, 1.0, 0.7, 1.0, *SLANT, level))  # the line misses it: empty
+    pieces = [p for p in pieces if p["volume"] > 0.0]
+    append_boxes(store, 0, pieces, density=[1.0, 2.0, 3.0, 4.0][: len(pieces)], energy=1.0)
+    volume, mass = store.volume.sum(), store.mass.sum()
+    removed = combine(store, fraction=[volume, 0.0, 0.0])
+    kept = np.flatnonzero(~removed)
+    assert kept.size == 1
+    p = kept[0]
+    np.testing.assert_allclose([store.x[p], store.y[p], store.extent_x[p]], [0.5, 0.5, 1.0])
+    np.testing.assert_allclose(store.volume[p], volume, rtol=1e-15)
+    np.testing.assert_allclose(store.mass[p], mass, rtol=1e-15)
+    np.testing.assert_allclose(plane_line_of(store, p), (*SLANT, level), atol=1e-12)

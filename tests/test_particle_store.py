@@ -352,7 +352,7 @@ def test_seeding_boxes_tile_the_material_in_each_cell() -> None:
     (``material_boxes``, from the sub-samples: exact for a cut along sample lines)."""
     deck = seeding_boxes_deck({"kind": "box", "x": [0.0, 1.5], "y": [0.0, 1.0]})
     mesh = build_mesh("planar", (0.0, 2.0), (0.0, 1.0), (2, 1))
-    boxes, shares = material_boxes(mesh, deck.region, ["a", "b"])
+    boxes, shares, cuts = material_boxes(mesh, deck.region, ["a", "b"])
     np.testing.assert_allclose(boxes[1, 0][:, :, 0].T, [[0.0, 1.0, 0.0, 1.0], [1.0, 1.5, 0.0, 1.0]])
     np.testing.assert_allclose(boxes[0, 0][:, 1, 0], [1.5, 2.0, 0.0, 1.0])
     np.testing.assert_array_equal(shares[1, 1], 0.0)  # one box each
@@ -360,7 +360,9 @@ def test_seeding_boxes_tile_the_material_in_each_cell() -> None:
     fraction[1][mesh.interior] = [[1.0], [0.5]]
     zero = np.zeros(mesh.shape)
     store = ParticleStore()
-    seed_particles(mesh, fraction, fraction, fraction, zero, zero, {1: 4}, store, boxes, shares)
+    seed_particles(
+        mesh, fraction, fraction, fraction, zero, zero, {1: 4}, store, boxes, shares, cuts
+    )
     right = store.cell_i == GHOSTS + 1
     assert store.x[right].tolist() == [1.125, 1.125, 1.375, 1.375]
     assert store.extent_x[right].tolist() == [0.25] * 4
@@ -375,12 +377,14 @@ def test_seeding_an_l_gives_one_particle_per_box() -> None:
     corner = [[0.5, 0.0], [2.0, 0.0], [2.0, 1.0], [0.0, 1.0], [0.0, 0.5], [0.5, 0.5]]
     deck = seeding_boxes_deck({"kind": "polygon", "points": corner})
     mesh = build_mesh("planar", (0.0, 2.0), (0.0, 1.0), (2, 1))
-    boxes, shares = material_boxes(mesh, deck.region, ["a", "b"])
+    boxes, shares, cuts = material_boxes(mesh, deck.region, ["a", "b"])
     fraction = np.zeros((2, *mesh.shape))
     fraction[1][mesh.interior] = [[0.75], [1.0]]
     zero = np.zeros(mesh.shape)
     store = ParticleStore()
-    seed_particles(mesh, fraction, fraction, fraction, zero, zero, {1: 1}, store, boxes, shares)
+    seed_particles(
+        mesh, fraction, fraction, fraction, zero, zero, {1: 1}, store, boxes, shares, cuts
+    )
     left = store.cell_i == GHOSTS
     pieces = sorted(
         zip(store.x[left], store.y[left], store.extent_x[left], store.extent_y[left],

@@ -10,6 +10,7 @@ measures the methods against the paper's tests.
 
 import csv
 import json
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -278,3 +279,36 @@ def test_near_interface_particles_follow_the_band(deck, overrides, materials):
             np.testing.assert_array_equal(holding[m.interior], band_cells(fraction, k))
     if "mass_cross" in start:
         assert history_row(sim)["mass_cross"] == pytest.approx(start["mass_cross"], rel=1e-12)
+
+
+ROTATED = {  # test 1's cross rotated about its centre, at 30^2
+    "cross 17": 17.0,
+    "cross 45": 45.0,
+    "cross 70": 70.0,
+}
+
+
+@pytest.mark.parametrize("degrees", ROTATED.values(), ids=ROTATED.keys())
+def test_split_particles_move_a_slanted_cross_better_than_the_grid(degrees):
+    """Test 1's cross rotated: the boxes cut by their material's line move it with a
+    smaller L1 of the fraction than egak's PLIC remap (measured on 60^2 with
+    scripts/shapes_translation.py: 1.7-13 times smaller; here 30^2), and the density
+    stays within its initial bounds [1, 10] in every cycle (pure translation)."""
+    import sys
+
+    sys.path.insert(0, str(CONFIGS.parent / "scripts"))
+    from shapes_translation import deck_of
+
+    from spsim.compare.exact.translation import polygon_fractions
+
+    errors = {}
+    for method in ("egak", "sp"):
+        deck, polygon = deck_of(f"cross{degrees:g}", method, 30)
+        sim = prepare(deck, Path("deck.toml"))
+        m = sim.mesh
+        for _ in time_steps(sim, OutputSchedule(deck.output, deck.run.t_end)):
+            rho = sim.state.density0[m.interior]
+            assert rho.min() >= 1.0 - 1e-12 and rho.max() <= 10.0 + 1e-12
+        exact = polygon_fractions(polygon + sim.state.time, m.x_nodes, m.y_nodes)
+        errors[method] = np.abs(sim.state.fraction[1][m.interior] - exact).sum() * m.dx * m.dy
+    assert errors["sp"] < errors["egak"]

@@ -28,19 +28,162 @@ import numba
 import numpy as np
 
 from spsim.particles.boxes import one_or_two_boxes
-from spsim.particles.transport import CREATED, EXACT, REMOVED, slab_volume
+from spsim.particles.pieces import box_measure, fit_line, piece_measure, unit_piece
+from spsim.particles.transport import CREATED, EXACT, REMOVED, WHOLE
 from spsim.remap.interfaces import PURE
+from spsim.setup import SUBSAMPLES
 
 # Two boxes "fill" their bounding box when it exceeds their areas by at most this part.
 BOX_FILL = 1e-9
 # A particle smaller than this part of its cell is round-off: it joins a neighbour anyway.
 SCRAP = 1e-9
+# Two pieces' lines are one where their unit normals and levels (in cell sizes) agree to
+# the resolution the setup paints with, one sub-sample: the lines of a straight interface,
+# fitted cell by cell to the painted volumes and centroids (``spsim.setup.material_cuts``),
+# differ by that much.
+SAME_LINE = 1.0 / SUBSAMPLES
+
+
+@numba.njit(cache=True)
+def is_cut_piece(low_x, high_x, low_y, high_y, cut_s, cut_t):
+    """Whether a piece is its box cut by a line (a box of no width, to round-off, is a
+    point, which has none)."""
+    return (cut_s != 0.0 or cut_t != 0.0) and high_x > low_x and high_y > low_y
+
+
+@numba.njit(cache=True)
+def plane_line(low_x, high_x, low_y, high_y, cut_s, cut_t, cut_d):
+    """A piece's line in the plane, n . q <= level with n a unit normal, from its box's
+    unit coordinates (``spsim.particles.pieces``): (n_x, n_y, level)."""
+    n_x, n_y = cut_s / (high_x - low_x), cut_t / (high_y - low_y)
+    norm = np.hypot(n_x, n_y)
+    return n_x / norm, n_y / norm, (cut_d + n_x * low_x + n_y * low_y) / norm
+
+
+@numba.njit(cache=True)
+def box_line(n_x, n_y, level, low_x, high_x, low_y, high_y):
+    """The plane's line n . q <= level in the unit coordinates of a box."""
+    return n_x * (high_x - low_x), n_y * (high_y - low_y), level - n_x * low_x - n_y * low_y
+
+
+@numba.njit(cache=True)
+def same_line(
+    p_low_x, p_high_x, p_low_y, p_high_y, p_s, p_t, p_d,
+    q_low_x, q_high_x, q_low_y, q_high_y, q_s, q_t, q_d, cell_size,
+):  # fmt: skip
+    """Whether piece q is its box cut by piece p's line (p is cut): q's line is p's (to
+    ``SAME_LINE``), or q is a whole box on the material's side of it."""
+    n_x, n_y, level = plane_line(p_low_x, p_high_x, p_low_y, p_high_y, p_s, p_t, p_d)
+    if is_cut_piece(q_low_x, q_high_x, q_low_y, q_high_y, q_s, q_t):
+        m_x, m_y, other = plane_line(q_low_x, q_high_x, q_low_y, q_high_y, q_s, q_t, q_d)
+        return (
+            abs(m_x - n_x) <= SAME_LINE and abs(m_y - n_y) <= SAME_LINE
+            and abs(other - level) <= SAME_LINE * cell_size
+        )  # fmt: skip
+    a, b, c = box_line(n_x, n_y, level, q_low_x, q_high_x, q_low_y, q_high_y)
+    return unit_piece(a, b, c)[0] >= 1.0 - WHOLE
+
+
+@numba.njit(cache=True)
+def joined_line(
+    p_low_x, p_high_x, p_low_y, p_high_y, p_s, p_t, p_d, p_volume,
+    q_low_x, q_high_x, q_low_y, q_high_y, q_s, q_t, q_d, q_volume,
+    low_x, high_x, low_y, high_y, approximate, rz,
+):  # fmt: skip
+    """The line of the union of pieces p and q (one of them cut) in the unit coordinates
+    of its box [low_x, high_x] x [low_y, high_y]: the cut one's line where the other is
+    a whole box, else the line of their volume-weighted mean normal whose piece holds
+    their volumes (for two approximate pieces, their pieces' volumes); (0, 0, 0) where
+    the union fills the box."""
+    n_x, n_y, level = 0.0, 0.0, 0.0
+    held = 0.0
+    volume_sum = p_volume + q_volume
+    lines = 0
+    largest, l_x, l_y = -1.0, 0.0, 0.0
+    for low, high, bottom, top, a, b, c, volume in (
+        (p_low_x, p_high_x, p_low_y, p_high_y, p_s, p_t, p_d, p_volume),
+        (q_low_x, q_high_x, q_low_y, q_high_y, q_s, q_t, q_d, q_volume),
+    ):
+        held += piece_measure(low, high, bottom, top, a, b, c, rz)
+        if is_cut_piece(low, high, bottom, top, a, b):
+            m_x, m_y, other = plane_line(low, high, bottom, top, a, b, c)
+            n_x, n_y = n_x + volume * m_x, n_y + volume * m_y
+            lines += 1
+            if volume > largest:  # the larger cut piece's line, where the normals cancel
+                largest, level, l_x, l_y = volume, other, m_x, m_y
+    whole = box_measure(low_x, high_x, low_y, high_y, rz)
+    if largest < 0.0 or whole <= 0.0:
+        return 0.0, 0.0, 0.0
+    norm = np.hypot(n_x, n_y)
+    if norm <= 1e-3 * largest:
+        n_x, n_y, norm = l_x, l_y, 1.0
+    a, b, c = box_line(n_x / norm, n_y / norm, level, low_x, high_x, low_y, high_y)
+    if lines == 2 or approximate:
+        norm = np.hypot(a, b)
+        a, b = a / norm, b / norm
+        fill = (held if approximate else volume_sum) / whole
+        c = fit_line(a, b, min(fill, 1.0), low_y, high_y - low_y, rz)
+    if unit_piece(a, b, c)[0] >= 1.0 - WHOLE:
+        return 0.0, 0.0, 0.0
+    return a, b, c
+
+
+@numba.njit(cache=True)
+def cell_side_line(members, n, x, y, extent_x, extent_y, cut_s, cut_t, cut_d, volume,
+                   low_x, high_x, low_y, high_y, cell_size, rz):  # fmt: skip
+    """Whether the pieces ``members[:n]`` of a material in the cell [low_x, high_x] x
+    [low_y, high_y] (some cut, each holding its volume) fill the cell's side of one line:
+    the cut ones' lines agree with their volume-weighted mean (to ``SAME_LINE``), the
+    whole boxes lie on its material side, and the mean normal's line through the cell
+    that holds their volumes is that line (to ``SAME_LINE`` cell sizes).  Returns
+    (whether, cut_s, cut_t, cut_d) with the line in the cell's unit coordinates."""
+    n_x, n_y, level, weight, total = 0.0, 0.0, 0.0, 0.0, 0.0
+    for k in range(n):
+        p = members[k]
+        total += volume[p]
+        p_low_x, p_high_x = x[p] - 0.5 * extent_x[p], x[p] + 0.5 * extent_x[p]
+        p_low_y, p_high_y = y[p] - 0.5 * extent_y[p], y[p] + 0.5 * extent_y[p]
+        if is_cut_piece(p_low_x, p_high_x, p_low_y, p_high_y, cut_s[p], cut_t[p]):
+            m_x, m_y, other = plane_line(p_low_x, p_high_x, p_low_y, p_high_y, cut_s[p],
+                                         cut_t[p], cut_d[p])  # fmt: skip
+            n_x, n_y = n_x + volume[p] * m_x, n_y + volume[p] * m_y
+            level += volume[p] * other
+            weight += volume[p]
+    norm = np.hypot(n_x, n_y)
+    if weight <= 0.0 or norm <= 0.0:
+        return False, 0.0, 0.0, 0.0
+    n_x, n_y, level = n_x / norm, n_y / norm, level / weight
+    for k in range(n):
+        p = members[k]
+        p_low_x, p_high_x = x[p] - 0.5 * extent_x[p], x[p] + 0.5 * extent_x[p]
+        p_low_y, p_high_y = y[p] - 0.5 * extent_y[p], y[p] + 0.5 * extent_y[p]
+        if is_cut_piece(p_low_x, p_high_x, p_low_y, p_high_y, cut_s[p], cut_t[p]):
+            m_x, m_y, other = plane_line(p_low_x, p_high_x, p_low_y, p_high_y, cut_s[p],
+                                         cut_t[p], cut_d[p])  # fmt: skip
+            if abs(m_x - n_x) > SAME_LINE or abs(m_y - n_y) > SAME_LINE:
+                return False, 0.0, 0.0, 0.0
+            if abs(other - level) > SAME_LINE * cell_size:
+                return False, 0.0, 0.0, 0.0
+        else:
+            a, b, c = box_line(n_x, n_y, level, p_low_x, p_high_x, p_low_y, p_high_y)
+            if unit_piece(a, b, c + SAME_LINE * cell_size)[0] < 1.0 - WHOLE:
+                return False, 0.0, 0.0, 0.0
+    a, b, c = box_line(n_x, n_y, level, low_x, high_x, low_y, high_y)
+    norm = np.hypot(a, b)
+    a, b = a / norm, b / norm
+    fill = total / box_measure(low_x, high_x, low_y, high_y, rz)
+    c = fit_line(a, b, min(fill, 1.0), low_y, high_y - low_y, rz)
+    _, _, fitted = plane_line(low_x, high_x, low_y, high_y, a, b, c)
+    if abs(fitted - level) > SAME_LINE * cell_size:
+        return False, 0.0, 0.0, 0.0
+    return True, a, b, c
 
 
 @numba.njit(cache=True)
 def combine_particles(
     boxes, rz, offsets, nj, x_all, y_all, cell_volume_flat, fraction_flat, cell_size,
-    merge_distance, small_volume, max_per_cell, x, y, u, v, extent_x, extent_y, material,
+    merge_distance, small_volume, max_per_cell, x, y, u, v, extent_x, extent_y, cut_s, cut_t,
+    cut_d, material,
     cell_i, density, energy, volume, mother, daughter, ident, x0, y0, peak_pressure,
 ):  # fmt: skip
     """Apply the combination criteria in every cell (particles sorted by cell, CSR
@@ -86,24 +229,68 @@ def combine_particles(
 
     def box_volume(low_x, high_x, low_y, high_y):
         """A box's volume per radian in rz (y the radius), its area in planar."""
-        return (high_x - low_x) * slab_volume(low_y, high_y, rz)
+        return box_measure(low_x, high_x, low_y, high_y, rz)
+
+    def is_cut(p):
+        low_x, high_x, low_y, high_y = sides(p)
+        return is_cut_piece(low_x, high_x, low_y, high_y, cut_s[p], cut_t[p])
 
     def holds_box(p):
-        """Whether particle p holds its box's volume (its piece is the box, not a curved
-        piece the box bounds)."""
+        """Whether particle p holds its piece's volume (its piece is where its material
+        is, not a curved piece the box and line approximate)."""
         low_x, high_x, low_y, high_y = sides(p)
-        return volume[p] >= (1.0 - EXACT) * box_volume(low_x, high_x, low_y, high_y)
+        held = piece_measure(low_x, high_x, low_y, high_y, cut_s[p], cut_t[p], cut_d[p], rz)
+        return volume[p] >= (1.0 - EXACT) * held
+
+    def one_line(p, q):
+        """Whether p's and q's pieces are their boxes cut by one line (or by none)."""
+        if not is_cut(p) and not is_cut(q):
+            return True
+        if not is_cut(p):
+            p, q = q, p
+        p_low_x, p_high_x, p_low_y, p_high_y = sides(p)
+        q_low_x, q_high_x, q_low_y, q_high_y = sides(q)
+        return same_line(
+            p_low_x, p_high_x, p_low_y, p_high_y, cut_s[p], cut_t[p], cut_d[p],
+            q_low_x, q_high_x, q_low_y, q_high_y, cut_s[q], cut_t[q], cut_d[q], cell_size,
+        )  # fmt: skip
 
     def joinable(p, q, cell):
-        """Whether p and q together fill their bounding box, or their material its cell,
-        or both bound curved pieces."""
+        """Whether p and q together fill their bounding box, cut by one line (the pieces a
+        split cut apart, back together), or their material its cell, or both are
+        approximate (curved) pieces."""
         if not boxes or fraction_flat[material[p], cell] >= PURE:
             return True
         if not holds_box(p) and not holds_box(q):  # both approximate: nothing exact lost
             return True
         low_x, high_x, low_y, high_y = union_box(p, q)
         area = extent_x[p] * extent_y[p] + extent_x[q] * extent_y[q]
-        return (high_x - low_x) * (high_y - low_y) <= (1.0 + BOX_FILL) * area
+        if (high_x - low_x) * (high_y - low_y) > (1.0 + BOX_FILL) * area:
+            return False
+        return one_line(p, q)
+
+    def join_boxes(keep, gone, cell):
+        """``keep`` takes the union of the two pieces (``joinable``): the bounding box of
+        their boxes within the cell, cut by their line (``joined_line``)."""
+        i, j = cell // nj, cell % nj
+        approximate = not holds_box(keep) and not holds_box(gone)
+        pure = fraction_flat[material[keep], cell] >= PURE
+        cut = is_cut(keep) or is_cut(gone)
+        k_low_x, k_high_x, k_low_y, k_high_y = sides(keep)
+        g_low_x, g_high_x, g_low_y, g_high_y = sides(gone)
+        low_x = max(min(k_low_x, g_low_x), x_all[i])
+        high_x = min(max(k_high_x, g_high_x), x_all[i + 1])
+        low_y = max(min(k_low_y, g_low_y), y_all[j])
+        high_y = min(max(k_high_y, g_high_y), y_all[j + 1])
+        a, b, c = 0.0, 0.0, 0.0
+        if cut and not pure:
+            a, b, c = joined_line(
+                k_low_x, k_high_x, k_low_y, k_high_y, cut_s[keep], cut_t[keep], cut_d[keep],
+                volume[keep], g_low_x, g_high_x, g_low_y, g_high_y, cut_s[gone], cut_t[gone],
+                cut_d[gone], volume[gone], low_x, high_x, low_y, high_y, approximate, rz,
+            )  # fmt: skip
+        set_box(keep, low_x, high_x, low_y, high_y)
+        cut_s[keep], cut_t[keep], cut_d[keep] = a, b, c
 
     def merge(keep, gone, at_mother, cell):
         """Combine particle ``gone`` into ``keep`` (eq. 18)."""
@@ -116,14 +303,11 @@ def combine_particles(
                 x[keep] += (x[gone] - x[keep]) * w
                 y[keep] += (y[gone] - y[keep]) * w
         elif joinable(keep, gone, cell):  # the union is their bounding box, in the cell
-            low_x, high_x, low_y, high_y = union_box(keep, gone)
-            i, j = cell // nj, cell % nj
-            low_x, high_x = max(low_x, x_all[i]), min(high_x, x_all[i + 1])
-            low_y, high_y = max(low_y, y_all[j]), min(high_y, y_all[j + 1])
-            set_box(keep, low_x, high_x, low_y, high_y)
+            join_boxes(keep, gone, cell)
         elif volume[gone] > volume[keep]:  # a lossy join: the larger piece's box
             x[keep], y[keep] = x[gone], y[gone]
             extent_x[keep], extent_y[keep] = extent_x[gone], extent_y[gone]
+            cut_s[keep], cut_t[keep], cut_d[keep] = cut_s[gone], cut_t[gone], cut_d[gone]
         u[keep] += (u[gone] - u[keep]) * w
         v[keep] += (v[gone] - v[keep]) * w
         energy[keep] = (energy[keep] * m_keep + energy[gone] * m_gone) / mass if mass > 0.0 else 0.0
@@ -174,6 +358,40 @@ def combine_particles(
         last = np.searchsorted(edges[: count + 1], centre + 0.5 * extent - tolerance)
         return first, last
 
+    def rebuild_on_line(start, stop, cell, k):
+        """Material k's pieces in the cell, some cut, that fill the cell's side of one line
+        (``cell_side_line``: the pieces of one straight interface that the transport cut
+        apart, a staircase no two of which make a box) become one particle, the cell cut
+        by that line, of their combined state (eq. 18).  Returns whether they did."""
+        n = 0
+        cut = False
+        for p in range(start, stop):
+            if cell_i[p] != REMOVED and material[p] == k:
+                if not holds_box(p):
+                    return False
+                cut = cut or is_cut(p)
+                members[n] = p
+                n += 1
+        if n < 2 or not cut:
+            return False
+        i, j = cell // nj, cell % nj
+        fills, a, b, c = cell_side_line(
+            members, n, x, y, extent_x, extent_y, cut_s, cut_t, cut_d, volume, x_all[i],
+            x_all[i + 1], y_all[j], y_all[j + 1], cell_size, rz,
+        )  # fmt: skip
+        if not fills:
+            return False
+        keep = members[0]
+        for c_ in range(n):
+            if density[members[c_]] * volume[members[c_]] > density[keep] * volume[keep]:
+                keep = members[c_]
+        for c_ in range(n):
+            if members[c_] != keep:
+                merge(keep, members[c_], False, cell)
+        set_box(keep, x_all[i], x_all[i + 1], y_all[j], y_all[j + 1])
+        cut_s[keep], cut_t[keep], cut_d[keep] = a, b, c
+        return True
+
     def rebuild(start, stop, cell, k):
         """Material k's pieces in the cell, three or more of which no two make a box (a
         staircase at a re-entrant corner of the material): where they do not overlap
@@ -183,6 +401,8 @@ def combine_particles(
         n = 0
         for p in range(start, stop):
             if cell_i[p] != REMOVED and material[p] == k:
+                if is_cut(p):
+                    return  # a piece of a slanted interface: not a staircase of boxes
                 members[n] = p
                 n += 1
         if n < 3:
@@ -276,7 +496,7 @@ def combine_particles(
                     break
         if boxes:
             for k in range(max_per_cell.size):
-                if fraction_flat[k, cell] < PURE:
+                if fraction_flat[k, cell] < PURE and not rebuild_on_line(start, stop, cell, k):
                     rebuild(start, stop, cell, k)
 
     # While a material has more than its max_per_cell particles in a cell, its
@@ -300,3 +520,4 @@ def combine_particles(
                 # The one particle of a material that fills its cell: the cell's box.
                 i, j = cell // nj, cell % nj
                 set_box(smallest, x_all[i], x_all[i + 1], y_all[j], y_all[j + 1])
+                cut_s[smallest], cut_t[smallest], cut_d[smallest] = 0.0, 0.0, 0.0

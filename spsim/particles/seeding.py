@@ -4,9 +4,12 @@ The lattice splits the material's box in the cell (the whole cell, or where
 the deck's regions cut it, the bounding box of the material there) into k x k
 boxes, one per particle, each centred on its particle; with one particle per
 cell, a material the cut leaves as an L gets one particle for each of its two
-boxes.  Each particle of material m in cell (i, j) takes the material's
+boxes.  Where a slanted or curved interface cuts the material's box, the
+box's line (``spsim.setup.material_cuts``) cuts each of the k x k boxes too.
+Each particle of material m in cell (i, j) takes the material's
 density and specific energy there and an equal share of its box's part of its
-volume, ``fraction * V / k^2`` for one box, so the particles' volumes and
+volume, ``fraction * V / k^2`` for one box (for a cut box, the share of its
+piece's volume), so the particles' volumes and
 masses sum to the material's (paper eq. 16 and eq. 8).  In rz the lattice
 and the equal split are the same as in planar: the shares are then not the
 geometric volumes of the sub-boxes, but eq. 16 holds exactly.  Velocities
@@ -17,9 +20,11 @@ particle velocities are interpolated, not remembered).
 from collections.abc import Mapping
 from math import isqrt
 
+import numba
 import numpy as np
 
 from spsim.mesh import Mesh
+from spsim.particles.pieces import piece_measure, sub_line
 from spsim.particles.store import FIELDS, ParticleStore
 
 
@@ -34,6 +39,21 @@ def bilinear(nodal: np.ndarray, i: np.ndarray, j: np.ndarray, sx: np.ndarray, sy
     )
 
 
+@numba.njit(cache=True)
+def lattice_cuts(k, sx, sy, x_low, x_high, y_low, y_high, radial, cuts, measures):
+    """The lines of the k x k boxes of cut boxes: particle p's box is the one centred on
+    local coordinates (sx[p], sy[p]) of the box [x_low, x_high] x [y_low, y_high] whose
+    line is ``cuts[p]`` (overwritten with the small box's line); ``measures[p]``
+    receives the volume of its piece."""
+    for p in range(sx.size):
+        s0, t0 = sx[p] - 0.5 / k, sy[p] - 0.5 / k
+        a, b, c = sub_line(cuts[p, 0], cuts[p, 1], cuts[p, 2], s0, s0 + 1.0 / k, t0, t0 + 1.0 / k)
+        cuts[p, 0], cuts[p, 1], cuts[p, 2] = a, b, c
+        width, height = (x_high[p] - x_low[p]) / k, (y_high[p] - y_low[p]) / k
+        low_x, low_y = x_low[p] + s0 * k * width, y_low[p] + t0 * k * height
+        measures[p] = piece_measure(low_x, low_x + width, low_y, low_y + height, a, b, c, radial)
+
+
 def seed_particles(
     mesh: Mesh,
     fraction: np.ndarray,
@@ -45,6 +65,7 @@ def seed_particles(
     store: ParticleStore,
     boxes: np.ndarray | None = None,
     shares: np.ndarray | None = None,
+    cuts: np.ndarray | None = None,
 ) -> slice:
     """Append ``per_cell[m]`` particles (a perfect square) of each material m in
     every interior cell where ``fraction[m] > 0``; returns the slice of the new
@@ -54,10 +75,12 @@ def seed_particles(
     node velocities ``xvel``, ``yvel`` mesh.shape; ``boxes`` (nmat, 2, 4, nx, ny) and
     ``shares`` (nmat, 2, nx, ny), the material's boxes in each interior cell (x_low,
     x_high, y_low, y_high) and their parts of its volume
-    (``spsim.setup.material_boxes``), None for whole cells.  With one particle per
-    cell, each box with a part gets one; with more, the lattice fills the bounding box
-    of both.  Particles come material by material and box by box, each in (i, j)
-    order.
+    (``spsim.setup.material_boxes``), None for whole cells, and ``cuts`` (nmat, 2, 3,
+    nx, ny) the lines cutting them.  With one particle per cell, each box with a part
+    gets one; with more, the lattice fills the bounding box of both (cut by the first
+    box's line, which only a single box has).  Particles come material by material and
+    box by box, each in (i, j) order; a small box of a cut box that holds none of its
+    piece gets none.
     """
     interior = mesh.interior
     offset_i, offset_j = interior[0].start, interior[1].start
@@ -74,6 +97,9 @@ def seed_particles(
         "volume",
         "extent_x",
         "extent_y",
+        "cut_s",
+        "cut_t",
+        "cut_d",
     )
     columns = {name: [np.zeros(0, dtype=FIELDS[name])] for name in names}
     for m, count in sorted(per_cell.items()):
@@ -84,24 +110,41 @@ def seed_particles(
         if boxes is None:  # the whole cells
             x_low, x_high = mesh.x_nodes[ci], mesh.x_nodes[ci + 1]
             y_low, y_high = mesh.y_nodes[cj], mesh.y_nodes[cj + 1]
-            pieces = [((x_low, x_high, y_low, y_high), np.ones(ci.size))]
+            whole = np.zeros((3, ci.size))
+            pieces = [((x_low, x_high, y_low, y_high), np.ones(ci.size), whole)]
         elif k == 1:  # a particle for each of the material's boxes (two in an L)
-            pieces = [(boxes[m, b][:, ci, cj], shares[m, b][ci, cj]) for b in range(2)]
+            pieces = [
+                (boxes[m, b][:, ci, cj], shares[m, b][ci, cj], cuts[m, b][:, ci, cj])
+                for b in range(2)
+            ]
         else:  # a lattice in the bounding box of both
             first, second = boxes[m, 0][:, ci, cj], boxes[m, 1][:, ci, cj]
             bounds = (np.minimum(first[0], second[0]), np.maximum(first[1], second[1]),
                       np.minimum(first[2], second[2]), np.maximum(first[3], second[3]))  # fmt: skip
-            pieces = [(bounds, np.ones(ci.size))]
+            pieces = [(bounds, np.ones(ci.size), cuts[m, 0][:, ci, cj])]
         # Local coordinates of the centres of a k x k split of the unit square.
         lattice = (np.arange(k) + 0.5) / k
         lx, ly = np.meshgrid(lattice, lattice, indexing="ij")
-        for (x_low, x_high, y_low, y_high), share in pieces:
+        for (x_low, x_high, y_low, y_high), share, cut in pieces:
             here = share > 0.0
             c_i, c_j = ci[here] + offset_i, cj[here] + offset_j
             i, j = np.repeat(c_i, count), np.repeat(c_j, count)
             sx, sy = np.tile(lx.ravel(), c_i.size), np.tile(ly.ravel(), c_i.size)
             x_low, x_high = np.repeat(x_low[here], count), np.repeat(x_high[here], count)
             y_low, y_high = np.repeat(y_low[here], count), np.repeat(y_high[here], count)
+            lines = np.ascontiguousarray(np.repeat(cut[:, here], count, axis=1).T)
+            part = np.repeat(share[here], count)
+            volume = part * fraction[m, i, j] * mesh.volume[i, j] / count
+            sliced = np.any(lines != 0.0, axis=1)
+            if sliced.any():  # the cut boxes' small boxes: their lines, their pieces' shares
+                measures = np.zeros(i.size)
+                lattice_cuts(k, sx, sy, x_low, x_high, y_low, y_high, mesh.rz, lines, measures)
+                pieces_sum = np.bincount(np.repeat(np.arange(c_i.size), count), measures)
+                by_piece = measures / np.repeat(pieces_sum, count)
+                by_piece = part * by_piece * fraction[m, i, j] * mesh.volume[i, j]
+                volume = np.where(sliced, by_piece, volume)
+            for column, name in enumerate(("cut_s", "cut_t", "cut_d")):
+                columns[name].append(lines[:, column])
             columns["x"].append(x_low + sx * (x_high - x_low))
             columns["y"].append(y_low + sy * (y_high - y_low))
             columns["extent_x"].append((x_high - x_low) / k)
@@ -116,6 +159,7 @@ def seed_particles(
             columns["cell_j"].append(j)
             columns["density"].append(mat_density[m, i, j])
             columns["energy"].append(mat_energy[m, i, j])
-            part = np.repeat(share[here], count)
-            columns["volume"].append(part * fraction[m, i, j] * mesh.volume[i, j] / count)
-    return store.append(**{name: np.concatenate(parts) for name, parts in columns.items()})
+            columns["volume"].append(volume)
+    seeded = {name: np.concatenate(parts) for name, parts in columns.items()}
+    some = seeded["volume"] > 0.0  # a small box of a cut box may hold none of its piece
+    return store.append(**{name: values[some] for name, values in seeded.items()})

@@ -2,7 +2,8 @@
 
 A particle carries what the paper's sections 2, 3, 5.2, 7 and 8 need: position
 and velocity, the box of its cell its material occupies (centred on the
-position, widths ``extent_x`` and ``extent_y``), its material and its
+position, widths ``extent_x`` and ``extent_y``) and the line that cuts it
+(``cut_s``, ``cut_t``, ``cut_d``: ``spsim.particles.pieces``), its material and its
 thermodynamic state (density, specific internal energy, volume; the mass is
 density * volume), the logical cell
 (i, j) in the mesh index space (the split-particle sweeps move a particle to
@@ -30,6 +31,9 @@ FIELDS = {
     "volume": np.float64,
     "extent_x": np.float64,
     "extent_y": np.float64,
+    "cut_s": np.float64,
+    "cut_t": np.float64,
+    "cut_d": np.float64,
     "mother": np.int64,
     "daughter": np.bool_,
     "ident": np.int64,

@@ -48,10 +48,14 @@ Daughters carry the ident of the original mother (section 5.2).
 import numba
 import numpy as np
 
+from spsim.particles.pieces import piece_measure, slab_line, slab_measure
+
 # Parts of the donor cell's volume: a particle holds its box's volume to EXACT; a crossing
 # part or the rest of a particle under SLIVER is none or all of it; a missing volume under
-# ROUND_OFF is round-off, not split off a particle (it would be a fragment of no use).
+# ROUND_OFF is round-off, not split off a particle (it would be a fragment of no use); a
+# piece that fills its box to WHOLE of it is the whole box (its line is dropped).
 EXACT = 1e-9
+WHOLE = 1e-12
 SLIVER = 1e-9
 ROUND_OFF = 1e-13
 CREATED = -2  # ``mother`` of a particle made from a particle-free donor's flux
@@ -109,7 +113,8 @@ def _fill_by_shares(volume, free, share):
 def transport_sweep(
     di, dj, split, rz, g, nx, ny, x_all, y_all, volume_flux, carried, holds, fraction,
     pre_vol, mat_density, mat_energy, offsets, nj,
-    x, y, u, v, extent_x, extent_y, material, cell_i, cell_j, density, energy, volume, mother,
+    x, y, u, v, extent_x, extent_y, cut_s, cut_t, cut_d, material, cell_i, cell_j, density,
+    energy, volume, mother,
     daughter, ident, x0, y0, peak_pressure, moved, n, next_ident,
     mat_volume_flux, particle_mass_flux, particle_energy_flux, particle_face,
 ):  # fmt: skip
@@ -161,6 +166,31 @@ def transport_sweep(
         else:
             y[p], extent_y[p] = 0.5 * (low + high), high - low
 
+    def is_cut(p):
+        return cut_s[p] != 0.0 or cut_t[p] != 0.0 or cut_d[p] != 0.0
+
+    def cut_box(p, low, high):
+        """Particle p's box cut to [low, high] along the sweep, its line with it; a piece
+        that fills its new box (to ``WHOLE``) becomes that box, and one of no width a
+        point."""
+        if is_cut(p):
+            box_low, box_high = box(p)
+            if high > low and box_high > box_low:
+                cut_s[p], cut_t[p], cut_d[p] = slab_line(
+                    box_low, box_high, cut_s[p], cut_t[p], cut_d[p], low, high, di == 1, WHOLE
+                )
+            else:  # a box of no width: a point, which has no line
+                cut_s[p], cut_t[p], cut_d[p] = 0.0, 0.0, 0.0
+        set_box(p, low, high)
+
+    def measure(p, low, high):
+        """The volume of particle p's piece in the range [low, high] of its box along the
+        sweep (``spsim.particles.pieces``)."""
+        return slab_measure(
+            x[p] - 0.5 * extent_x[p], x[p] + 0.5 * extent_x[p], y[p] - 0.5 * extent_y[p],
+            y[p] + 0.5 * extent_y[p], cut_s[p], cut_t[p], cut_d[p], low, high, di == 1, rz,
+        )  # fmt: skip
+
     def crossing_part(p, face, sign):
         """The fraction of particle p's volume beyond the face, on the side ``sign``
         points to: its box's part there (a box of no width: all or nothing), rounded to
@@ -168,14 +198,20 @@ def transport_sweep(
         cell's volume, which the split would leave as a fragment of no use); a particle
         under two slivers crosses whole when half of it is beyond."""
         low, high = box(p)
-        whole = slab_volume(low, high, radial)
+        cut = is_cut(p)
+        whole = measure(p, low, high) if cut else slab_volume(low, high, radial)
         if whole <= 0.0:
             centre = 0.5 * (low + high)
             return 1.0 if sign * (centre - face) > 0.0 else 0.0
-        if sign > 0.0:
-            part = min(slab_volume(max(low, face), high, radial) / whole, 1.0)
+        if cut and sign > 0.0:
+            beyond = measure(p, max(low, face), high)
+        elif cut:
+            beyond = measure(p, low, min(high, face))
+        elif sign > 0.0:
+            beyond = slab_volume(max(low, face), high, radial)
         else:
-            part = min(slab_volume(low, min(high, face), radial) / whole, 1.0)
+            beyond = slab_volume(low, min(high, face), radial)
+        part = min(beyond / whole, 1.0)
         sliver = SLIVER * pre_vol[cell_i[p], cell_j[p]]
         if volume[p] < 2.0 * sliver:  # a particle this small goes whole, or not at all
             return 1.0 if part >= 0.5 else 0.0
@@ -192,10 +228,11 @@ def transport_sweep(
         for p in range(start, stop):
             if moved[p]:
                 continue
-            measure = extent_x[p] * slab_volume(
-                y[p] - 0.5 * extent_y[p], y[p] + 0.5 * extent_y[p], rz
-            )
-            if abs(volume[p] - measure) > EXACT * cell_volume:
+            held = piece_measure(
+                x[p] - 0.5 * extent_x[p], x[p] + 0.5 * extent_x[p], y[p] - 0.5 * extent_y[p],
+                y[p] + 0.5 * extent_y[p], cut_s[p], cut_t[p], cut_d[p], rz,
+            )  # fmt: skip
+            if abs(volume[p] - held) > EXACT * cell_volume:
                 return False
         return True
 
@@ -206,6 +243,7 @@ def transport_sweep(
         volume[p] -= piece
         x[n], y[n], u[n], v[n] = x[p], y[p], u[p], v[p]
         extent_x[n], extent_y[n] = extent_x[p], extent_y[p]
+        cut_s[n], cut_t[n], cut_d[n] = cut_s[p], cut_t[p], cut_d[p]
         material[n] = material[p]
         cell_i[n], cell_j[n] = ci, cj
         density[n], energy[n], volume[n] = density[p], energy[p], piece
@@ -224,6 +262,9 @@ def transport_sweep(
         v[a], v[b] = v[b], v[a]
         extent_x[a], extent_x[b] = extent_x[b], extent_x[a]
         extent_y[a], extent_y[b] = extent_y[b], extent_y[a]
+        cut_s[a], cut_s[b] = cut_s[b], cut_s[a]
+        cut_t[a], cut_t[b] = cut_t[b], cut_t[a]
+        cut_d[a], cut_d[b] = cut_d[b], cut_d[a]
         density[a], density[b] = density[b], density[a]
         energy[a], energy[b] = energy[b], energy[a]
         volume[a], volume[b] = volume[b], volume[a]
@@ -259,6 +300,7 @@ def transport_sweep(
         method's particles are points).  Returns n, next_ident."""
         x[n], y[n] = 0.5 * (x_all[a_i] + x_all[a_i + 1]), 0.5 * (y_all[a_j] + y_all[a_j + 1])
         extent_x[n], extent_y[n] = x_all[a_i + 1] - x_all[a_i], y_all[a_j + 1] - y_all[a_j]
+        cut_s[n], cut_t[n], cut_d[n] = 0.0, 0.0, 0.0
         width = share / pre_vol[a_i, a_j] * (extent_x[n] if di == 1 else extent_y[n])
         if not split:
             width = extent_x[n] = extent_y[n] = 0.0
@@ -295,16 +337,16 @@ def transport_sweep(
             swap(p, mover)
             moved[p] = False  # not beyond the face: free for the other face
             if sign > 0.0:
-                set_box(p, min(low, face), face)
+                cut_box(p, min(low, face), face)
             else:
-                set_box(p, face, max(high, face))
+                cut_box(p, face, max(high, face))
             if not inside:  # her mother is removed: she becomes ordinary
                 daughter[p] = False
                 mother[p] = -1
         if sign > 0.0:
-            set_box(mover, max(low, face), max(high, face))
+            cut_box(mover, max(low, face), max(high, face))
         else:
-            set_box(mover, min(low, face), min(high, face))
+            cut_box(mover, min(low, face), min(high, face))
         move(mover, a_i, a_j, inside)
         return n, next_ident
 
@@ -337,11 +379,14 @@ def transport_sweep(
                 mover = n - 1
                 width = (high - low) * piece / (piece + volume[best])
                 if sign > 0.0:
-                    set_box(best, low, high - width)
+                    cut_box(mover, high - width, high)
+                    cut_box(best, low, high - width)
                 else:
-                    set_box(best, low + width, high)
+                    cut_box(mover, low, low + width)
+                    cut_box(best, low + width, high)
             else:
                 width = high - low
+            # The slab moves onto the face: a translation, its line unchanged in its box.
             if sign > 0.0:
                 set_box(mover, face, face + width)
             else:
