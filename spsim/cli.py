@@ -1,4 +1,4 @@
-"""The `spsim` command line: run, compare, validate, schema.
+"""The `spsim` command line: run, resume, status, compare, validate, schema.
 
 Exit codes: 0 ok, 1 the simulation failed, 2 bad input (deck, options, output folder),
 130 interrupted (Ctrl-C), 143 terminated (SIGTERM, e.g. a batch system's time limit).
@@ -7,7 +7,6 @@ Exit codes: 0 ok, 1 the simulation failed, 2 bad input (deck, options, output fo
 import json
 import os
 import shlex
-import shutil
 import signal
 import time
 import traceback
@@ -18,6 +17,8 @@ import typer
 
 from spsim import __version__, stop
 from spsim.deck import Deck, DeckError, deck_json_schema, load_deck
+from spsim.io.errors import OutputError
+from spsim.io.folder import FolderError, check_folder, claim_folder, live_holder
 
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
@@ -61,6 +62,7 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_show_locals=False,
+    rich_markup_mode=None,  # plain help: flags shown as flags, not "--quiet <bool>"
 )
 
 DeckArgument = Annotated[
@@ -134,6 +136,12 @@ def schema() -> None:
     typer.echo(json.dumps(deck_json_schema(), indent=2))
 
 
+def default_out_dir(deck: Deck, deck_path: Path) -> Path:
+    """``<output.dir, else out/<deck file stem>>/<method>``: each method its own folder,
+    as in ``spsim compare``'s layout."""
+    return Path(deck.output.dir or Path("out") / deck_path.stem) / deck.run.method
+
+
 @app.command()
 def run(
     deck: DeckArgument,
@@ -143,38 +151,138 @@ def run(
         typer.Option(
             "--out",
             metavar="DIR",
-            help="Output folder (default: the deck's output.dir, else out/<deck file stem>).",
+            help="Output folder (default: the deck's output.dir, else out/<deck file stem>, "
+            "then /<method>).",
             show_default=False,
         ),
     ] = None,
     quiet: QuietOption = False,
     overwrite: Annotated[
-        bool, typer.Option("--overwrite", help="Replace a previous spsim output folder.")
+        bool,
+        typer.Option(
+            "--overwrite", help="Replace a previous spsim output folder (not a live one)."
+        ),
     ] = False,
+    restart: Annotated[
+        Path | None,
+        typer.Option(
+            "--restart",
+            metavar="DIR",
+            help="Continue the run whose output folder is DIR from its newest checkpoint, "
+            "appending to its output (only run.t_end, run.max_cycles and output may differ).",
+            show_default=False,
+        ),
+    ] = None,
 ) -> None:
     """Run one simulation."""
     loaded = _load(deck, overrides)
-    out_dir = out or Path(loaded.output.dir or Path("out") / deck.stem)
-    _check_out_dir(out_dir, overwrite)
-    from spsim.run import SimulationError, execute, prepare  # the solver: loaded only to run
+    if restart is not None and (overwrite or (out is not None and out != restart)):
+        _fail([f"--restart {restart}: continues the output in {restart}; give no --overwrite "
+               "or other --out with it"])  # fmt: skip
+    out_dir = restart or out or default_out_dir(loaded, deck)
+    if restart is None:
+        _or_fail(check_folder, out_dir, overwrite)
+    _simulate(loaded, deck, out_dir, quiet, overwrite, restart is not None)
+
+
+@app.command()
+def resume(
+    folder: Annotated[
+        Path,
+        typer.Argument(metavar="DIR", help="The output folder of the run.", show_default=False),
+    ],
+    quiet: QuietOption = False,
+) -> None:
+    """Continue the run in DIR from its newest checkpoint, with the deck it ran."""
+    try:
+        info = json.loads((folder / "run.json").read_text())
+        loaded = Deck.model_validate_json(json.dumps(info["resolved_deck"]), strict=True)
+    except (OSError, ValueError, KeyError) as error:
+        _fail([f"{folder}: not the output folder of an spsim run ({error})"])
+    _simulate(loaded, Path(info["deck"]), folder, quiet, overwrite=False, restart=True)
+
+
+def _or_fail(check, *args):
+    """``check(*args)``, a ``FolderError`` becoming exit 2."""
+    try:
+        return check(*args)
+    except FolderError as error:
+        _fail([str(error)])
+
+
+def _simulate(
+    deck: Deck, deck_path: Path, out_dir: Path, quiet: bool, overwrite: bool, restart: bool
+) -> None:
+    """Prepare, claim the output folder (and restore a checkpoint), execute; every way
+    out an exit code."""
+    from spsim.checkpoint import resume_checkpoint  # the solver: loaded only to run
+    from spsim.run import SimulationError, execute, prepare
 
     _catch_stops()
+    lock = None
     try:
-        simulation = prepare(loaded, deck)
-        _make_out_dir(out_dir)
-        execute(simulation, out_dir, "quiet" if quiet else "auto")
+        simulation = prepare(deck, deck_path)
+        if restart:
+            lock, checkpoint = resume_checkpoint(out_dir, simulation)
+        else:
+            lock, checkpoint = claim_folder(out_dir, overwrite), None
+        execute(simulation, out_dir, "quiet" if quiet else "auto", checkpoint)
     except DeckError as error:
         _fail(error.problems)
+    except FolderError as error:
+        _fail([str(error)])
     except SimulationError as error:
+        _fail([str(error)], EXIT_FAILED)
+    except OutputError as error:
         _fail([str(error)], EXIT_FAILED)
     except KeyboardInterrupt as stopped:
         _stopped(stopped)
+    except typer.Exit:
+        raise
     except Exception as error:  # a bug, not bad input: say so, keep the trace for a report
-        trace = out_dir / "crash.txt" if out_dir.is_dir() else None
+        trace = out_dir / "crash.txt" if lock is not None else None
         if trace is not None:
             trace.write_text(traceback.format_exc())
         where = f"; traceback in {trace}" if trace is not None else ""
         _fail([f"internal error ({type(error).__name__}: {error}){where}"], EXIT_FAILED)
+    finally:
+        if lock is not None:
+            lock.release()
+
+
+@app.command()
+def status(
+    folder: Annotated[
+        Path, typer.Argument(metavar="DIR", help="An output folder.", show_default=False)
+    ],
+) -> None:
+    """Say how the run in DIR stands: alive or dead, time reached, last snapshot and
+    checkpoint."""
+    try:
+        info = json.loads((folder / "run.json").read_text())
+    except (OSError, ValueError) as error:
+        _fail([f"{folder}: no readable run.json ({error})"])
+    holder = live_holder(folder)
+    state = info.get("status", "?")
+    if state == "running":
+        alive = holder is not None
+        who = f"pid {info.get('pid')} on {info.get('host')}"
+        state = f"running ({who}, alive)" if alive else f"killed (was running as {who})"
+    t_end = info.get("resolved_deck", {}).get("run", {}).get("t_end")
+    t = info.get("t_final", info.get("t_reached"))
+    lines = [f"{folder}: {state}"]
+    if info.get("message"):
+        lines.append(f"  message: {info['message']}")
+    lines.append(f"  t = {t} of {t_end}, cycle {info.get('cycles')}")
+    if info.get("last_snapshot") is not None:
+        lines.append(f"  last snapshot: t = {info['last_snapshot']}")
+    checkpoint = info.get("last_checkpoint")
+    if checkpoint:
+        lines.append(
+            f"  last checkpoint: {checkpoint['path']} (t = {checkpoint['time']}, "
+            f"cycle {checkpoint['cycle']})"
+        )
+    typer.echo("\n".join(lines))
 
 
 METHODS = ("egak", "pic", "sp")
@@ -235,8 +343,8 @@ def compare(
     if problems:
         _fail(problems)
     out_dir = out or Path("out") / "compare" / deck.stem
-    _check_out_dir(out_dir, overwrite, marker="compare.csv")
-    _make_out_dir(out_dir)
+    _or_fail(check_folder, out_dir, overwrite, "compare.csv")
+    lock = _or_fail(claim_folder, out_dir, overwrite, "compare.csv")
     from spsim.compare.driver import run_methods
     from spsim.compare.plots import draw_plots
     from spsim.compare.report import method_row, write_csv, write_markdown
@@ -271,6 +379,7 @@ def compare(
             f"{'; failed: ' + ', '.join(failed) if failed else ''}; report in {out_dir}",
             err=True,
         )
+    lock.release()
     if failed:
         raise typer.Exit(EXIT_FAILED)
 
@@ -284,42 +393,3 @@ def _methods(option: str | None, deck: Deck) -> list[str]:
     if unknown or not chosen or len(set(chosen)) != len(chosen):
         _fail([f"--methods {option}: must be distinct methods among {', '.join(METHODS)}"])
     return chosen
-
-
-def _check_out_dir(out_dir: Path, overwrite: bool, marker: str = "run.json") -> None:
-    """Exit 2 unless `out_dir` may be written: absent, empty, or a folder of spsim's (one
-    holding `marker`) to overwrite."""
-    if not out_dir.exists():
-        return
-    if not out_dir.is_dir():
-        _fail([f"output folder {out_dir} exists and is not a folder"])
-    if not any(out_dir.iterdir()):
-        return
-    if not overwrite:
-        _fail(
-            [
-                f"output folder {out_dir} already exists and is not empty: "
-                "choose another with --out DIR, or replace it with --overwrite"
-            ]
-        )
-    if not (out_dir / marker).is_file():
-        _fail(
-            [
-                f"output folder {out_dir} does not look like an spsim output folder "
-                f"(no {marker}): not overwriting it; choose another with --out DIR"
-            ]
-        )
-
-
-def _make_out_dir(out_dir: Path) -> None:
-    """Create `out_dir`, emptying it first (`_check_out_dir` allowed that)."""
-    try:
-        if out_dir.exists():
-            for entry in out_dir.iterdir():
-                if entry.is_dir() and not entry.is_symlink():
-                    shutil.rmtree(entry)
-                else:
-                    entry.unlink()
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        _fail([f"cannot create output folder {out_dir}: {error.strerror}"])

@@ -39,6 +39,11 @@ class StepFailure(RuntimeError):
     """The step cannot be taken (tangled cell, collapsed dt, non-finite state)."""
 
 
+class StateIntact(StepFailure):
+    """A failure raised before the step changed the state (a collapsed dt, the cycle
+    limit): the state is still the last cycle's, good for a checkpoint."""
+
+
 class GridHydro:
     """Multi-material staggered-grid Lagrange + remap hydrodynamics."""
 
@@ -105,16 +110,17 @@ class GridHydro:
         dt = min(dt, self.dt_max)
         # Growth is limited from the last dt the scheme chose, not from one clipped
         # to land on an output time; and no round-off sliver is left before one.
-        self.dt_unclipped = dt
+        unclipped = dt
         if dt_limit <= dt * (1.0 + 1e-6):
             dt = dt_limit
         if not (dt >= self.dt_min or dt == dt_limit):
             i, j = self.limiting_cell
-            raise StepFailure(
+            raise StateIntact(
                 f"time step collapsed to {dt:.3g} (limit {self.dt_min:.3g}), set by the cell at "
                 f"x = {0.5 * (m.x_all[i] + m.x_all[i + 1]):.6g}, "
                 f"y = {0.5 * (m.y_all[j] + m.y_all[j + 1]):.6g}"
             )
+        self.dt_unclipped = unclipped
         return dt
 
     def _pdv(self, dt, xvel_end, yvel_end) -> float:

@@ -6,6 +6,8 @@ writes the output folder.
 """
 
 import math
+import os
+import socket
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -14,15 +16,17 @@ import numpy as np
 
 import spsim
 from spsim import stop as stops
+from spsim.checkpoint import Checkpoint, OutputState, write_checkpoint
 from spsim.deck import Deck, DeckError
 from spsim.eos import eos_from_deck
 from spsim.hydro.boundary import Boundaries
+from spsim.io.errors import OutputError
 from spsim.io.fields import FieldWriter
 from spsim.io.history import HistoryWriter
 from spsim.io.particles import ParticleWriter
 from spsim.io.runinfo import write_run_json
 from spsim.mesh import GHOSTS, Mesh, build_mesh
-from spsim.methods import GridHydro, ParticleHydro, StepFailure
+from spsim.methods import GridHydro, ParticleHydro, StateIntact, StepFailure
 from spsim.progress import RunProgress
 from spsim.setup import UncoveredCells, initial_state, material_boxes
 from spsim.totals import conserved_totals, material_volumes
@@ -132,12 +136,16 @@ def diagnostic_value(kind: str, mass_and_energy, volume: float) -> float:
 
 class Snapshots:
     """The run's snapshot files: fields.xdmf/h5, and particles.xdmf/h5 for pic and sp
-    (unless ``output.particles`` is false)."""
+    (unless ``output.particles`` is false); ``resume`` continues them from a checkpoint."""
 
-    def __init__(self, sim: Simulation, out_dir: Path):
-        self.fields = FieldWriter(out_dir, sim.mesh.x_nodes, sim.mesh.y_nodes)
+    def __init__(self, sim: Simulation, out_dir: Path, resume: OutputState | None = None):
+        self.fields = FieldWriter(
+            out_dir, sim.mesh.x_nodes, sim.mesh.y_nodes, resume=resume and resume.fields
+        )
         wanted = carries_particles(sim.deck) and sim.deck.output.particles
-        self.particles = ParticleWriter(out_dir) if wanted else None
+        self.particles = (
+            ParticleWriter(out_dir, resume=resume and resume.particles) if wanted else None
+        )
 
     def write(self, sim: Simulation) -> None:
         write_fields(sim, self.fields)
@@ -175,38 +183,80 @@ def write_fields(sim: Simulation, writer: FieldWriter) -> None:
 
 
 class OutputSchedule:
-    """Snapshot times (every ``every`` of simulation time) and cycles (every ``every_cycles``)."""
+    """Snapshot times (every ``every`` of simulation time, and the listed ``times``) and
+    cycles (every ``every_cycles``)."""
 
     def __init__(self, output, t_end: float):
         self.every = output.every
         self.every_cycles = output.every_cycles
+        self.times = list(output.times)
         self.t_end = t_end
-        self.next_index = 1
+        self.next_index = 1  # of every
+        self.next_listed = 0  # of times
 
     def next_time(self) -> float:
-        if self.every is None:
-            return self.t_end
-        return min(self.next_index * self.every, self.t_end)
+        upcoming = [self.t_end]
+        if self.every is not None:
+            upcoming.append(self.next_index * self.every)
+        if self.next_listed < len(self.times):
+            upcoming.append(self.times[self.next_listed])
+        return min(upcoming)
 
     def due(self, t: float, cycle: int) -> bool:
         """Whether a snapshot is due now (advances past the time reached)."""
         due_by_cycle = self.every_cycles is not None and cycle % self.every_cycles == 0
-        due_by_time = self.every is not None and t >= self.next_time()
-        while self.every is not None and self.next_time() <= t and self.next_time() < self.t_end:
-            self.next_index += 1
+        due_by_time = t >= self.next_time()
+        self.advance_past(t)
         return due_by_cycle or due_by_time
+
+    def advance_past(self, t: float) -> None:
+        """Skip the snapshot times up to ``t`` (also how a restart finds its place)."""
+        every = self.every
+        while every is not None and t >= self.next_index * every < self.t_end:
+            self.next_index += 1
+        while self.next_listed < len(self.times) and self.times[self.next_listed] <= t:
+            self.next_listed += 1
+
+
+class CheckpointSchedule:
+    """When ``output.checkpoint_every`` asks for a checkpoint: after the cycle that reaches
+    the next multiple of its ``time``, every ``cycles`` cycles, or ``minutes`` of wall
+    time after the last one; never changes the time steps."""
+
+    def __init__(self, every, t: float):
+        self.every = every
+        self.next_index = 1
+        self.last_wall = time.perf_counter()
+        if every is not None and every.time is not None:
+            self.next_index = math.floor(t / every.time) + 1
+
+    def due(self, t: float, cycle: int) -> bool:
+        every = self.every
+        if every is None:
+            return False
+        by_time = every.time is not None and t >= self.next_index * every.time
+        if by_time:
+            self.next_index = math.floor(t / every.time) + 1
+        by_cycles = every.cycles is not None and cycle % every.cycles == 0
+        by_wall = every.minutes is not None and (
+            time.perf_counter() - self.last_wall >= 60.0 * every.minutes
+        )
+        return by_time or by_cycles or by_wall
+
+    def written(self) -> None:
+        self.last_wall = time.perf_counter()
 
 
 class DiagnosticSummary:
     """Maximum, time of the maximum and last value of each [[diagnostic]] over a run."""
 
-    def __init__(self, diagnostics):
+    def __init__(self, diagnostics, resume: dict | None = None):
         self.names = [d.name for d in diagnostics]
-        self.summary: dict[str, dict[str, float]] = {}
+        self.summary: dict[str, dict[str, float]] = resume or {}
 
     def add(self, row: dict[str, float]) -> None:
         for name in self.names:
-            value = row[name]
+            value = float(row[name])
             entry = self.summary.setdefault(name, {"max": value, "time_of_max": row["time"]})
             if value > entry["max"]:
                 entry.update(max=value, time_of_max=row["time"])
@@ -218,17 +268,18 @@ def time_steps(sim: Simulation, schedule: OutputSchedule):
 
     Yields ``(dt, snapshot_due)`` after each cycle; raises ``StepFailure`` if
     a step cannot be taken or ``run.max_cycles`` is reached before t_end, and a
-    recorded stop (``spsim.stop``) after the cycle it came in.
+    recorded stop (``spsim.stop``) before the next cycle, once the caller has
+    recorded the last one.
     """
     state, run = sim.state, sim.deck.run
     while state.time < run.t_end:
+        stops.raise_if_requested()  # a Ctrl-C or SIGTERM the run's handler recorded
         if run.max_cycles is not None and state.cycle >= run.max_cycles:
-            raise StepFailure(f"run.max_cycles = {run.max_cycles} reached before t_end")
+            raise StateIntact(f"run.max_cycles = {run.max_cycles} reached before t_end")
         stop = schedule.next_time()
         remaining = stop - state.time
         dt = sim.solver.step(remaining)
         state.time = stop if dt >= remaining else state.time + dt
-        stops.raise_if_requested()  # a Ctrl-C or SIGTERM the run's handler recorded
         yield dt, state.time >= run.t_end or schedule.due(state.time, state.cycle)
 
 
@@ -242,72 +293,154 @@ def run_in_memory(deck: Deck, deck_path: Path, cycles: int | None = None) -> Sim
     return sim
 
 
-def execute(sim: Simulation, out_dir: Path, progress: str = "auto") -> dict:
-    """Run to t_end writing fields.xdmf/h5 (and particles.xdmf/h5), history.csv and
-    run.json into ``out_dir``.
+class RunOutput:
+    """What a run writes as it goes (snapshots, history.csv, the diagnostics' summary)
+    and where it stands, which a checkpoint keeps; ``resume`` continues from one."""
 
-    A failed run keeps what it wrote, adds a last snapshot of the state it
-    failed in, records the failure in run.json and raises ``SimulationError``.
+    def __init__(self, sim: Simulation, out_dir: Path, resume: OutputState | None):
+        deck = sim.deck
+        self.sim = sim
+        self.snapshots = Snapshots(sim, out_dir, resume)
+        self.history = HistoryWriter(
+            out_dir / "history.csv", history_columns(deck), resume and resume.history_size
+        )
+        self.schedule = OutputSchedule(deck.output, deck.run.t_end)
+        self.schedule.advance_past(sim.state.time)
+        self.diagnostics = DiagnosticSummary(deck.diagnostic, resume and resume.diagnostics)
+        self.last_snapshot = resume.last_snapshot if resume else -math.inf
+        self.wall_before = resume.wall_seconds if resume else 0.0
+
+    def record(self, snapshot_due: bool) -> None:
+        """The history row of the current state, and its snapshot if one is due."""
+        row = history_row(self.sim)
+        if not all(math.isfinite(v) for v in row.values()):
+            raise StepFailure("the state became non-finite (NaN or infinity)")
+        self.history.append(row)
+        self.diagnostics.add(row)
+        if snapshot_due:
+            self.snapshot()
+
+    def snapshot(self) -> None:
+        self.snapshots.write(self.sim)
+        self.last_snapshot = self.sim.state.time
+
+    def state(self, wall_seconds: float) -> OutputState:
+        """Where the output stands, for a checkpoint."""
+        particles = self.snapshots.particles
+        return OutputState(
+            fields=self.snapshots.fields.state(),
+            particles=particles.state() if particles is not None else None,
+            history_size=self.history.size,
+            diagnostics=self.diagnostics.summary,
+            last_snapshot=self.last_snapshot,
+            wall_seconds=wall_seconds,
+        )
+
+    def close(self) -> None:
+        self.snapshots.close()
+        self.history.close()
+
+
+def execute(
+    sim: Simulation, out_dir: Path, progress: str = "auto", resume: Checkpoint | None = None
+) -> dict:
+    """Run to t_end writing fields.xdmf/h5 (and particles.xdmf/h5), history.csv,
+    run.json and the checkpoints ``output.checkpoint_every`` asks for into ``out_dir``;
+    with ``resume`` (its state already restored into ``sim``), continue that output.
+
+    A stop (Ctrl-C, SIGTERM) writes a checkpoint and marks run.json "interrupted". A
+    failed run keeps what it wrote (with a checkpoint if the state is still the last
+    cycle's), adds a last snapshot of the state it failed in, records the failure in
+    run.json and raises ``SimulationError``; an output fault raises ``OutputError``
+    with run.json "failed"; a bug is recorded as "failed" too.
     """
     deck, state = sim.deck, sim.state
-    t_end = deck.run.t_end
-    out_dir.mkdir(parents=True, exist_ok=True)
+    run_json = out_dir / "run.json"
     info = {
         "spsim_version": spsim.__version__,
         "deck": str(sim.deck_path),
         "resolved_deck": deck.model_dump(mode="json"),
         "status": "running",
+        "pid": os.getpid(),
+        "host": socket.gethostname(),
+        "restarted_from": str(resume.path) if resume else None,
     }
-    write_run_json(out_dir / "run.json", info)
-    snapshots = Snapshots(sim, out_dir)
-    history = HistoryWriter(out_dir / "history.csv", history_columns(deck))
-    schedule = OutputSchedule(deck.output, t_end)
-    reporter = RunProgress(progress, t_end, deck.output.progress_every)
-    started = time.perf_counter()
-    status, message = "interrupted", "interrupted"
-    diagnostics = DiagnosticSummary(deck.diagnostic)
+    output = None
+    checkpoints = CheckpointSchedule(deck.output.checkpoint_every, state.time)
+    reporter = RunProgress(progress, deck.run.t_end, deck.output.progress_every)
+    started, first_cycle = time.perf_counter(), state.cycle
+    status, message = "failed", "internal error"
+
+    def reached() -> None:
+        info.update(t_reached=state.time, cycles=state.cycle, last_snapshot=output.last_snapshot)
+        write_run_json(run_json, info)
+
+    def checkpoint() -> None:
+        output.history.sync()
+        wall = output.wall_before + time.perf_counter() - started
+        path = write_checkpoint(out_dir, sim, output.state(wall))
+        checkpoints.written()
+        info["last_checkpoint"] = {"path": str(path), "time": state.time, "cycle": state.cycle}
+        reached()
+
     try:
-        snapshots.write(sim)
-        row = history_row(sim)
-        history.append(row)
-        diagnostics.add(row)
-        last_snapshot = state.time
-        for dt, snapshot_due in time_steps(sim, schedule):
-            row = history_row(sim)
-            if not all(math.isfinite(v) for v in row.values()):
-                raise StepFailure("the state became non-finite (NaN or infinity)")
-            history.append(row)
-            diagnostics.add(row)
-            if snapshot_due:
-                snapshots.write(sim)
-                last_snapshot = state.time
+        write_run_json(run_json, info)
+        output = RunOutput(sim, out_dir, resume and resume.output)
+        if resume is None:
+            output.record(snapshot_due=True)
+        reached()
+        for dt, snapshot_due in time_steps(sim, output.schedule):
+            output.record(snapshot_due)
+            if checkpoints.due(state.time, state.cycle):
+                checkpoint()
+            elif snapshot_due:
+                reached()
             reporter.update(state.time, state.cycle, dt)
         status, message = "ok", ""
+    except KeyboardInterrupt as stopped:
+        terminated = isinstance(stopped, stops.Terminated)
+        status, message = "interrupted", "terminated (SIGTERM)" if terminated else "interrupted"
+        if output is not None:
+            try:
+                checkpoint()
+            except OutputError as error:
+                message += f"; no checkpoint: {error}"
+        raise
     except (StepFailure, ArithmeticError) as failure:
         reason = str(failure) if isinstance(failure, StepFailure) else repr(failure)
         status, message = "failed", f"cycle {state.cycle}, t = {state.time:.6g}: {reason}"
-        if state.time > last_snapshot:
-            snapshots.write(sim)
+        if isinstance(failure, StateIntact):
+            checkpoint()
+        if state.time > output.last_snapshot:
+            output.snapshot()
+    except OutputError as error:
+        message = str(error)
+        raise
+    except Exception as bug:
+        message = f"internal error ({type(bug).__name__}: {bug})"
+        raise
     finally:
         reporter.close()
-        snapshots.close()
-        history.close()
+        if output is not None:
+            output.close()
         wall = time.perf_counter() - started
-        cells = sim.mesh.nx * sim.mesh.ny
+        updates = sim.mesh.nx * sim.mesh.ny * (state.cycle - first_cycle)
         info.update(
             status=status,
             message=message,
             cycles=state.cycle,
             t_final=state.time,
-            wall_seconds=wall,
-            cell_updates_per_second=cells * state.cycle / wall if wall > 0 else None,
-            diagnostics=diagnostics.summary,
+            wall_seconds=wall + (output.wall_before if output is not None else 0.0),
+            cell_updates_per_second=updates / wall if wall > 0 else None,
+            diagnostics=output.diagnostics.summary if output is not None else {},
         )
-        write_run_json(out_dir / "run.json", info)
+        if output is not None:
+            info["last_snapshot"] = output.last_snapshot
+        write_run_json(run_json, info, in_place_if_full=True)
     if status != "ok":
         raise SimulationError(message)
     reporter.finish(
         f"spsim: {deck.run.title or sim.deck_path.name}: t = {state.time:.6g} in "
-        f"{state.cycle} cycles, {wall:.2f} s wall; output in {out_dir}"
+        f"{state.cycle} cycles, {info['wall_seconds']:.2f} s wall; output in {out_dir}"
     )
     return info

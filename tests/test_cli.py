@@ -41,8 +41,8 @@ def fake_run(monkeypatch):
             raise fake.fail_with["prepare"]
         return (deck, deck_path)
 
-    def execute(simulation, out_dir, progress):
-        assert out_dir.is_dir() and not any(out_dir.iterdir())
+    def execute(simulation, out_dir, progress, checkpoint):
+        assert [p.name for p in out_dir.iterdir()] == [".spsim.lock"] and checkpoint is None
         fake.calls.append((simulation, out_dir, progress))
         if "execute" in fake.fail_with:
             raise fake.fail_with["execute"]
@@ -171,8 +171,9 @@ def test_run_writes_into_out(tmp_path, fake_run):
     ("args", "output_dir", "expected"),
     [
         (["--out", "cli"], "from-deck", "cli"),
-        ([], "from-deck", "from-deck"),
-        ([], None, "out/sod"),
+        ([], "from-deck", "from-deck/egak"),
+        ([], None, "out/sod/egak"),
+        (["--set", "run.method=sp", "--set", "material[0].particles={}"], None, "out/sod/sp"),
     ],
 )
 def test_output_folder_precedence(tmp_path, monkeypatch, fake_run, args, output_dir, expected):
@@ -191,7 +192,7 @@ def test_overwrite_replaces_a_previous_run(tmp_path, fake_run):
     (out / "old" / "fields.h5").write_text("")
     result = invoke("run", write_deck(tmp_path), "--out", out, "--overwrite")
     assert result.exit_code == 0, result.output
-    assert sorted(p.name for p in out.iterdir()) == ["run.json"]
+    assert sorted(p.name for p in out.iterdir()) == [".spsim.lock", "run.json"]
 
 
 def test_deck_error_from_prepare_writes_nothing(tmp_path, fake_run):

@@ -32,6 +32,7 @@ def test_run_writes_every_output(sod_run):
     assert result.returncode == 0, result.stderr
     assert result.stdout == "" and result.stderr == ""  # --quiet
     assert {p.name for p in out.iterdir()} == {
+        ".spsim.lock",
         "fields.xdmf",
         "fields.h5",
         "history.csv",

@@ -393,6 +393,20 @@ class Region(_Model):
         return problems
 
 
+class CheckpointEvery(_Model):
+    """How often a checkpoint is written: by simulation time, cycles and/or wall-clock
+    minutes, whichever comes first."""
+
+    time: float | None = Field(None, gt=0, description="Simulation time between checkpoints.")
+    cycles: int | None = Field(None, gt=0, description="Cycles between checkpoints.")
+    minutes: float | None = Field(None, gt=0, description="Wall-clock minutes between checkpoints.")
+
+    def _problems(self) -> list[Problem]:
+        if self.time is None and self.cycles is None and self.minutes is None:
+            return [((), "give at least one of time, cycles, minutes")]
+        return []
+
+
 class Output(_Model):
     """What to write and how often."""
 
@@ -405,10 +419,28 @@ class Output(_Model):
     )
     every: float | None = Field(None, gt=0, description="Simulation time between snapshots (> 0).")
     every_cycles: int | None = Field(None, gt=0, description="Cycles between snapshots (> 0).")
+    times: list[Annotated[float, Field(ge=0)]] = Field(
+        default_factory=list,
+        description="Simulation times of extra snapshots, increasing (beside every).",
+    )
+    checkpoint_every: CheckpointEvery | None = Field(
+        None,
+        description=(
+            "Checkpoints (for --restart) every 'time' of simulation time, 'cycles' cycles "
+            "and/or 'minutes' of wall-clock time; absent = only when stopped or failed."
+        ),
+    )
     particles: bool = Field(True, description="Write particle dumps (pic / sp).")
     progress_every: float = Field(
         5.0, gt=0, description="Wall-clock seconds between log lines when not on a terminal."
     )
+
+    def _problems(self) -> list[Problem]:
+        return [
+            (("times", k), f"must be greater than the time before it ({self.times[k - 1]})")
+            for k in range(1, len(self.times))
+            if not self.times[k] > self.times[k - 1]
+        ]
 
 
 SIDES = ("xmin", "xmax", "ymin", "ymax")

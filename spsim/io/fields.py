@@ -25,7 +25,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from spsim.io.xdmf import TemporalSeries
+from spsim.io.errors import writing
+from spsim.io.xdmf import SeriesState, TemporalSeries
 
 
 def _coordinates(name: str, nodes: np.ndarray) -> np.ndarray:
@@ -64,15 +65,21 @@ class FieldWriter:
         *,
         h5_name: str = "fields.h5",
         xdmf_name: str = "fields.xdmf",
+        resume: SeriesState | None = None,
     ) -> None:
         self._x = _coordinates("x_nodes", x_nodes)
         self._y = _coordinates("y_nodes", y_nodes)
         self._nx, self._ny = self._x.size - 1, self._y.size - 1
-        self._series = TemporalSeries(out_dir, h5_name, xdmf_name, "fields")
+        self._series = TemporalSeries(out_dir, h5_name, xdmf_name, "fields", resume)
         self.h5_path, self.xdmf_path = self._series.h5_path, self._series.xdmf_path
-        with h5py.File(self.h5_path, "a") as h5:
-            h5["x"] = self._x
-            h5["y"] = self._y
+        if resume is None:
+            with writing(self.h5_path), h5py.File(self.h5_path, "a") as h5:
+                h5["x"] = self._x
+                h5["y"] = self._y
+
+    def state(self) -> SeriesState:
+        """The series as a checkpoint keeps it."""
+        return self._series.state()
 
     def write(
         self,

@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 import csv
+import io
+import os
 from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
+
+from spsim.io.errors import writing
 
 
 def _format(value: float) -> str:
@@ -16,19 +20,49 @@ def _format(value: float) -> str:
     return repr(float(value))
 
 
-class HistoryWriter:
-    """CSV with a header line; every row is flushed so `tail -f` shows progress."""
+def _csv_line(values: list[str]) -> bytes:
+    line = io.StringIO()
+    csv.writer(line).writerow(values)
+    return line.getvalue().encode("utf-8")
 
-    def __init__(self, path: Path, columns: list[str]) -> None:
+
+class HistoryWriter:
+    """CSV with a header line; every row goes to the file at once (`tail -f` shows
+    progress), whole or not at all: a write that fails (a full disk) is cut back to the
+    rows before it.  ``size`` is the length of the complete rows, what a checkpoint keeps;
+    ``resume_size`` continues a file cut back to it."""
+
+    def __init__(self, path: Path, columns: list[str], resume_size: int | None = None) -> None:
         if not columns:
             raise ValueError("history needs at least one column")
         if len(set(columns)) != len(columns):
             raise ValueError(f"duplicate history columns in {columns}")
+        self.path = Path(path)
         self.columns = list(columns)
-        self._file = open(path, "w", newline="", encoding="utf-8")  # noqa: SIM115 (closed in close())
-        self._csv = csv.writer(self._file)
-        self._csv.writerow(self.columns)
-        self._file.flush()
+        flags = os.O_WRONLY | os.O_CREAT | (0 if resume_size is not None else os.O_TRUNC)
+        with writing(self.path):
+            self._fd = os.open(self.path, flags, 0o666)
+        self.size = 0
+        if resume_size is None:
+            self._write(_csv_line(self.columns))
+            return
+        if os.fstat(self._fd).st_size < resume_size:
+            os.close(self._fd)
+            raise ValueError(f"{self.path} is shorter than the checkpoint's {resume_size} bytes")
+        with writing(self.path):
+            os.ftruncate(self._fd, resume_size)
+        self.size = resume_size
+
+    def _write(self, data: bytes) -> None:
+        with writing(self.path):
+            try:
+                written = os.pwrite(self._fd, data, self.size)
+                while written < len(data):
+                    written += os.pwrite(self._fd, data[written:], self.size + written)
+            except OSError:
+                os.ftruncate(self._fd, self.size)
+                raise
+        self.size += len(data)
 
     def append(self, row: Mapping[str, float]) -> None:
         """Write one row; it must have exactly the writer's columns."""
@@ -36,9 +70,15 @@ class HistoryWriter:
         extra = [k for k in row if k not in self.columns]
         if missing or extra:
             raise ValueError(f"history row: missing columns {missing}, unknown columns {extra}")
-        self._csv.writerow([_format(row[c]) for c in self.columns])
-        self._file.flush()
+        self._write(_csv_line([_format(row[c]) for c in self.columns]))
+
+    def sync(self) -> None:
+        """Make the rows written so far durable (before a checkpoint counts on them)."""
+        with writing(self.path):
+            os.fsync(self._fd)
 
     def close(self) -> None:
         """Close the file (idempotent)."""
-        self._file.close()
+        if self._fd >= 0:
+            os.close(self._fd)
+            self._fd = -1

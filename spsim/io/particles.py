@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from spsim.io.xdmf import TemporalSeries
+from spsim.io.xdmf import SeriesState, TemporalSeries
 from spsim.particles.store import ParticleStore
 
 # Point array name -> the store's values for it.
@@ -61,9 +61,14 @@ class ParticleWriter:
         *,
         h5_name: str = "particles.h5",
         xdmf_name: str = "particles.xdmf",
+        resume: SeriesState | None = None,
     ) -> None:
-        self._series = TemporalSeries(out_dir, h5_name, xdmf_name, "particles")
+        self._series = TemporalSeries(out_dir, h5_name, xdmf_name, "particles", resume)
         self.h5_path, self.xdmf_path = self._series.h5_path, self._series.xdmf_path
+
+    def state(self) -> SeriesState:
+        """The series as a checkpoint keeps it."""
+        return self._series.state()
 
     def write(self, time: float, cycle: int, store: ParticleStore) -> None:
         """Append the particles of one snapshot and rewrite the .xdmf."""

@@ -10,19 +10,31 @@ from typing import Any
 
 import numpy as np
 
+from spsim.io.errors import OutputError, writing
+
 
 def write_text_atomic(path: Path, text: str) -> None:
     """Replace `path` with `text` so that readers see either the old or the new file."""
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
-    try:
-        with open(tmp, "w", encoding="utf-8") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    with writing(path):
+        try:
+            with open(tmp, "w", encoding="utf-8") as f:
+                f.write(text)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, path)
+        finally:
+            tmp.unlink(missing_ok=True)
+
+
+def write_text_in_place(path: Path, text: str) -> None:
+    """Rewrite `path` in place: not atomic, but on a full disk the old file's blocks,
+    freed by the truncation, hold the new text where a temporary copy finds no room."""
+    with writing(path), open(path, "w", encoding="utf-8") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
 
 
 def _to_json(value: Any) -> Any:
@@ -36,6 +48,13 @@ def _to_json(value: Any) -> Any:
     raise TypeError(f"run info value of type {type(value).__name__} is not JSON serialisable")
 
 
-def write_run_json(path: Path, info: Mapping) -> None:
-    """Write `info` as JSON (indent 2) to `path`, atomically."""
-    write_text_atomic(path, json.dumps(dict(info), indent=2, default=_to_json) + "\n")
+def write_run_json(path: Path, info: Mapping, *, in_place_if_full: bool = False) -> None:
+    """Write `info` as JSON (indent 2) to `path`, atomically; with `in_place_if_full`
+    (the last word of a run that failed on a full disk) in place if that fails."""
+    text = json.dumps(dict(info), indent=2, default=_to_json) + "\n"
+    try:
+        write_text_atomic(path, text)
+    except OutputError:
+        if not in_place_if_full:
+            raise
+        write_text_in_place(path, text)

@@ -1,29 +1,48 @@
 """An XDMF temporal collection over one HDF5 file, the part the field and
 particle writers share: one HDF5 group per snapshot (``/step_00000``, ...,
 with attributes ``time`` and ``cycle``) and an .xdmf rewritten atomically
-after every snapshot, its paths relative to its own folder."""
+after every snapshot, its paths relative to its own folder.  A series resumes from
+the ``SeriesState`` a checkpoint kept: the .xdmf of then, and the HDF5 groups written
+since dropped."""
 
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 
 import h5py
 import numpy as np
 
+from spsim.io.errors import writing
 from spsim.io.runinfo import write_text_atomic
+
+
+@dataclass
+class SeriesState:
+    """What a checkpoint keeps of a series: its .xdmf text and snapshot times."""
+
+    xdmf: str
+    times: list[float]
 
 
 class TemporalSeries:
     """Snapshots at increasing times: HDF5 groups plus the XDMF grids that point into them."""
 
-    def __init__(self, out_dir: Path, h5_name: str, xdmf_name: str, name: str) -> None:
+    def __init__(
+        self, out_dir: Path, h5_name: str, xdmf_name: str, name: str, resume: SeriesState | None
+    ) -> None:
         self.h5_name = h5_name
         self.h5_path = Path(out_dir) / h5_name
         self.xdmf_path = Path(out_dir) / xdmf_name
-        self.h5_path.parent.mkdir(parents=True, exist_ok=True)
-        h5py.File(self.h5_path, "w").close()
+        self.closed = False
+        if resume is not None:
+            self._resume(resume)
+            return
+        with writing(self.h5_path):
+            self.h5_path.parent.mkdir(parents=True, exist_ok=True)
+            h5py.File(self.h5_path, "w").close()
         self._xdmf = ET.Element("Xdmf", Version="3.0")
         self.series = ET.SubElement(
             ET.SubElement(self._xdmf, "Domain"),
@@ -33,7 +52,26 @@ class TemporalSeries:
             CollectionType="Temporal",
         )
         self.times: list[float] = []
-        self.closed = False
+
+    def state(self) -> SeriesState:
+        """The series as a checkpoint keeps it."""
+        return SeriesState(ET.tostring(self._xdmf, encoding="unicode"), list(self.times))
+
+    def _resume(self, resume: SeriesState) -> None:
+        """Continue after the checkpoint's last snapshot: the .xdmf back to what it was
+        then (first, so it never lists a group that is gone), the later groups dropped."""
+        parser = ET.XMLParser(target=ET.TreeBuilder(insert_comments=True))
+        self._xdmf = ET.fromstring(resume.xdmf, parser=parser)
+        self.series = self._xdmf.find("Domain/Grid")
+        self.times = list(resume.times)
+        if self.series.find("Grid") is not None:
+            self.save()
+        else:
+            self.xdmf_path.unlink(missing_ok=True)
+        with writing(self.h5_path), h5py.File(self.h5_path, "a") as h5:
+            for step in [name for name in h5 if name.startswith("step_")]:
+                if int(step.removeprefix("step_")) >= len(self.times):
+                    del h5[step]
 
     def write_group(
         self, time: float, cycle: int, datasets: Mapping[str, np.ndarray], **attrs
@@ -44,7 +82,7 @@ class TemporalSeries:
         if self.times and not time > self.times[-1]:
             raise ValueError(f"snapshot times must increase: {time!r} after {self.times[-1]!r}")
         step = f"step_{len(self.times):05d}"
-        with h5py.File(self.h5_path, "a") as h5:
+        with writing(self.h5_path), h5py.File(self.h5_path, "a") as h5:
             group = h5.create_group(step)
             group.attrs["time"] = time
             group.attrs["cycle"] = int(cycle)

@@ -105,6 +105,24 @@ class ParticleStore:
     def next_ident(self) -> int:
         return self._next_ident
 
+    def fields(self) -> dict[str, np.ndarray]:
+        """Every field's live particles (views), by name: what a checkpoint saves."""
+        return {name: array[: self._n] for name, array in self._data.items()}
+
+    def restore(self, fields: dict[str, np.ndarray], next_ident: int, capacity: int) -> None:
+        """Replace the particles with checkpointed ``fields`` (every field of ``FIELDS``),
+        in backing arrays of ``capacity``, and the next ident."""
+        if set(fields) != set(FIELDS):
+            raise ValueError(f"particle fields {sorted(fields)} are not the store's")
+        (count,) = {len(values) for values in fields.values()}
+        capacity = max(capacity, count)
+        self._data = {name: np.zeros(capacity, dtype=dtype) for name, dtype in FIELDS.items()}
+        for name, values in fields.items():
+            self._data[name][:count] = values
+        self._spare = {}
+        self._n = count
+        self._next_ident = next_ident
+
     def reserve(self, extra: int) -> dict[str, np.ndarray]:
         """Make room for ``extra`` more particles and return the backing arrays
         (full capacity) for a kernel that appends; it reports the new count

@@ -1,0 +1,167 @@
+"""One writer per output folder: an OS lock held for a run's life.
+
+A run holds an exclusive ``flock`` on ``DIR/.spsim.lock`` (with its pid and host written
+in it) from before it looks at the folder until it ends; the kernel releases the lock
+when the process dies, however it dies.  So a second run, or an ``--overwrite``, of a
+folder whose run is alive is refused, and a killed run's folder (status "running",
+lock free) is told from a live one.  The lock file is never removed: removing it would
+let two runs lock two different files.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import os
+import shutil
+import socket
+import time
+from pathlib import Path
+
+LOCK_NAME = ".spsim.lock"
+# A reader (`spsim status`) holds the lock shared for a moment: wait that long.
+LOCK_PATIENCE = 0.5
+
+
+class FolderError(Exception):
+    """The output folder cannot be used (bad input: exit 2)."""
+
+
+class FolderLock:
+    """The exclusive lock of a run on its output folder."""
+
+    def __init__(self, folder: Path):
+        self.folder = Path(folder)
+        self.path = self.folder / LOCK_NAME
+        self._fd = -1
+
+    def acquire(self) -> None:
+        """Create the folder if need be and lock it; ``FolderError`` if it cannot be
+        created or another live run holds it."""
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
+        except OSError as error:
+            reason = f"cannot create output folder {self.folder}: {error.strerror}"
+            raise FolderError(reason) from None
+        deadline = time.monotonic() + LOCK_PATIENCE
+        while True:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                if time.monotonic() > deadline:
+                    os.close(fd)
+                    raise FolderError(
+                        f"output folder {self.folder} is in use by a running spsim"
+                        f"{_holder_text(self.folder)}: wait for it to end, or choose "
+                        "another with --out DIR"
+                    ) from None
+                time.sleep(0.02)
+        self._fd = fd
+        try:
+            os.ftruncate(fd, 0)
+            text = json.dumps({"pid": os.getpid(), "host": socket.gethostname()})
+            os.pwrite(fd, text.encode() + b"\n", 0)
+        except OSError as error:
+            self.release()
+            raise FolderError(
+                f"cannot write in output folder {self.folder}: {error.strerror}"
+            ) from None
+
+    def release(self) -> None:
+        if self._fd >= 0:
+            os.close(self._fd)  # closing the descriptor releases the lock
+            self._fd = -1
+
+
+def live_holder(folder: Path) -> dict | None:
+    """The pid and host of the live run holding ``folder``, or None if none does."""
+    path = Path(folder) / LOCK_NAME
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            try:
+                return json.loads(os.pread(fd, 4096, 0) or b"{}")
+            except ValueError:
+                return {}
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        return None
+    finally:
+        os.close(fd)
+
+
+def _holder_text(folder: Path) -> str:
+    holder = live_holder(folder) or {}
+    if "pid" not in holder:
+        return ""
+    return f" (pid {holder['pid']} on {holder.get('host', '?')})"
+
+
+def check_folder(folder: Path, overwrite: bool, marker: str = "run.json") -> None:
+    """Raise ``FolderError`` unless ``folder`` may be written: absent, empty (but for the
+    lock), or a folder of spsim's (one holding ``marker``) to overwrite whose run is not
+    alive."""
+    folder = Path(folder)
+    if not folder.exists():
+        if any(parent.exists() and not parent.is_dir() for parent in folder.parents):
+            raise FolderError(f"cannot create output folder {folder}: a parent is not a folder")
+        return
+    if not folder.is_dir():
+        raise FolderError(f"output folder {folder} exists and is not a folder")
+    holder = live_holder(folder)
+    if holder is not None:
+        raise FolderError(
+            f"output folder {folder} is in use by a running spsim{_holder_text(folder)}: "
+            "not touching it; wait for it to end, or choose another with --out DIR"
+        )
+    check_contents(folder, overwrite, marker)
+
+
+def check_contents(folder: Path, overwrite: bool, marker: str) -> None:
+    """A folder holding more than the lock may only be overwritten, and only if spsim's."""
+    if not [entry for entry in Path(folder).iterdir() if entry.name != LOCK_NAME]:
+        return
+    if not overwrite:
+        raise FolderError(
+            f"output folder {folder} already exists and is not empty: "
+            "choose another with --out DIR, or replace it with --overwrite"
+        )
+    if not (Path(folder) / marker).is_file():
+        raise FolderError(
+            f"output folder {folder} does not look like an spsim output folder "
+            f"(no {marker}): not overwriting it; choose another with --out DIR"
+        )
+
+
+def empty_folder(folder: Path) -> None:
+    """Remove everything in ``folder`` but its lock (``check_folder`` allowed that)."""
+    try:
+        for entry in Path(folder).iterdir():
+            if entry.name == LOCK_NAME:
+                continue
+            if entry.is_dir() and not entry.is_symlink():
+                shutil.rmtree(entry)
+            else:
+                entry.unlink()
+    except OSError as error:
+        raise FolderError(f"cannot empty output folder {folder}: {error.strerror}") from None
+
+
+def claim_folder(folder: Path, overwrite: bool, marker: str = "run.json") -> FolderLock:
+    """Lock ``folder`` for this process, check it under the lock and empty it; the lock
+    is held until ``release``."""
+    lock = FolderLock(folder)
+    lock.acquire()
+    try:
+        check_contents(folder, overwrite, marker)
+        empty_folder(folder)
+    except FolderError:
+        lock.release()
+        raise
+    return lock
