@@ -312,7 +312,7 @@ def resume_checkpoint(out_dir: Path, sim) -> tuple[FolderLock, Checkpoint | None
                 f"{where}: the deck differs from the checkpoint's at {', '.join(changes)}; "
                 "a restart may change only run.t_end, run.max_cycles and output"
             ])  # fmt: skip
-        if not sim.deck.run.t_end > checkpoint.time:
+        if sim.deck.run.t_end < checkpoint.time:
             raise DeckError([
                 f"{where}: run.t_end = {sim.deck.run.t_end}: the checkpoint is already at "
                 f"t = {checkpoint.time!r}"

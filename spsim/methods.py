@@ -131,17 +131,29 @@ class GridHydro:
             s.mat_pressure, s.mat_density1, s.mat_energy1,
         )  # fmt: skip
 
+    def _viscosity_and_dt(self, dt_limit: float) -> float:
+        """The start of a step: the artificial viscosity and the time step."""
+        m, s = self.mesh, self.state
+        self._fill(("xvel", s.xvel0), ("yvel", s.yvel0))
+        artificial_viscosity(
+            GHOSTS, m.nx, m.ny, m.dx, m.dy, self.c_quadratic, self.c_linear,
+            self.viscosity_limiter, m.xarea, m.yarea, m.volume, s.xvel0, s.yvel0, s.density0,
+            s.soundspeed, s.viscosity,
+        )  # fmt: skip
+        self._fill(("viscosity", s.viscosity))
+        return self._choose_dt(dt_limit)
+
+    def check_first_step(self, dt_limit: float) -> None:
+        """Raise ``StateIntact`` if the first cycle's time step collapses; nothing of the
+        state is advanced (the step recomputes the viscosity it leaves)."""
+        self._viscosity_and_dt(dt_limit)
+        self.dt_unclipped = 0.0
+
     def step(self, dt_limit: float) -> float:
         """Advance one cycle, taking at most ``dt_limit``; returns the dt taken."""
         m, s, w = self.mesh, self.state, self.work
         g, nx, ny = GHOSTS, m.nx, m.ny
-        self._fill(("xvel", s.xvel0), ("yvel", s.yvel0))
-        artificial_viscosity(
-            g, nx, ny, m.dx, m.dy, self.c_quadratic, self.c_linear, self.viscosity_limiter,
-            m.xarea, m.yarea, m.volume, s.xvel0, s.yvel0, s.density0, s.soundspeed, s.viscosity,
-        )  # fmt: skip
-        self._fill(("viscosity", s.viscosity))
-        dt = self._choose_dt(dt_limit)
+        dt = self._viscosity_and_dt(dt_limit)
 
         # Lagrangian predictor: half-step pressure from the old velocities.
         self._pdv(0.5 * dt, s.xvel0, s.yvel0)

@@ -81,6 +81,11 @@ def prepare(deck: Deck, deck_path: Path) -> Simulation:
             split=deck.run.method == "sp",
             pieces=material_boxes(mesh, deck.region, names) if deck.run.method == "sp" else None,
         )  # fmt: skip
+    try:
+        solver.check_first_step(OutputSchedule(deck.output, deck.run.t_end).next_time())
+    except StepFailure as failure:
+        reason = f"the first cycle cannot be taken: {failure}; the limit is 1e-12 run.t_end"
+        raise DeckError([f"{deck_path.name}: run.t_end = {deck.run.t_end}: {reason}"]) from None
     return Simulation(deck=deck, deck_path=deck_path, mesh=mesh, solver=solver)
 
 

@@ -88,6 +88,38 @@ BAD_DECKS = [
         "material[1].name",
         "duplicate",
     ),
+    # Decks whose models are valid but that cannot run:
+    (
+        ("cells = [20, 2]", "cells = [100000, 100000]"),
+        "mesh.cells = [100000, 100000]: the run needs about ",
+        "of memory (estimated from the cells, materials and particles), more than this machine's",
+    ),
+    (("cells = [20, 2]", "cells = [99999999999999999999, 2]"), "mesh.cells = [", "memory"),
+    (('name = "gas"', 'name = "a/b"'), 'material[0].name = "a/b"', "must not contain '/'"),
+    (('name = "gas"', 'name = "gas\\t"'), "material[0].name", "control or unprintable"),
+    (
+        (
+            'shape = { kind = "everywhere" }',
+            'shape = { kind = "polygon", points = [[0, 0], [1, 1], [1, 0], [0, 1], [0, 0.5]] }',
+        ),
+        "region[0].shape.points",
+        "cross or touch: the polygon must be simple",
+    ),  # fmt: skip
+    (
+        (
+            'shape = { kind = "everywhere" }',
+            'shape = { kind = "polygon", points = [[0, 0], [0.5, 0.05], [1, 0.1]] }',
+        ),
+        "region[0].shape.points",
+        "encloses no area",
+    ),  # fmt: skip
+    (
+        ("rho = 1.0\np = 1.0", "rho = 1e-300\np = 1e10"),
+        "region[0].p = 10000000000.0",
+        "its specific internal energy is not finite (inf) (material[0].eos, rho = 1e-300)",
+    ),
+    (("rho = 1.0\np = 1.0", "rho = 1.0\np = 1.0\nu = [1e200, 0]"), "region[0].p", "not finite"),
+    (("x = [0.0, 1.0]", "x = [1.0, 1.0000000000000002]"), "mesh.x", "cannot be told apart"),
 ]
 
 

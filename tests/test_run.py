@@ -165,11 +165,25 @@ def test_vacuum_regions_have_no_mass(tmp_path):
     assert result.returncode == 2 and "region[0].rho = 1.0: must be 0 for a vacuum" in result.stderr
 
 
-def test_collapsed_time_step_names_the_cell(tmp_path):
-    """A run whose dt collapses fails (exit 1) and says where the limiting cell is."""
+def test_a_first_cycle_that_cannot_be_taken_is_bad_input(tmp_path):
     out = tmp_path / "collapse"
-    # dt_max far below 1e-12 t_end forces the collapse on the first step.
+    # dt_max far below 1e-12 t_end: the first step would collapse.
     result = spsim("run", CONFIGS / "sod.toml", *SMALL_SOD, "--set", "run.dt_max=1e-20",
                    "--out", out, "--quiet")  # fmt: skip
-    assert result.returncode == 1
+    assert result.returncode == 2
+    assert result.stderr.startswith("error: sod.toml: run.t_end = 0.2: the first cycle cannot ")
     assert "time step collapsed" in result.stderr and "set by the cell at x = " in result.stderr
+    assert not out.exists()
+
+
+def test_collapsed_time_step_names_the_cell():
+    """A dt that collapses during a run is a failure naming where the limiting cell is
+    (one that would collapse on the first cycle is bad input: tests/test_deck.py)."""
+    from simulate import run
+
+    from spsim.methods import StepFailure
+
+    sim = run(CONFIGS / "sod.toml", ["mesh.cells=[50,2]", "mesh.y=[0.0,0.04]"], cycles=3)
+    sim.solver.dt_min = 1.0  # far above any dt of Sod's tube
+    with pytest.raises(StepFailure, match="time step collapsed to .* set by the cell at x = "):
+        sim.solver.step(0.1)

@@ -16,6 +16,7 @@ from pydantic import BaseModel, ValidationError
 from pydantic_core import ErrorDetails
 
 from spsim.deck.models import Deck, Location
+from spsim.deck.running import running_problems
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -38,15 +39,28 @@ def load_deck(path: Path, overrides: Sequence[str] = ()) -> Deck:
     """Read, override and validate the deck at `path`; raise DeckError on any problem."""
     raw = _read_toml(path)
     _apply_overrides(raw, overrides)
+    return deck_from_document(raw, path)
+
+
+def deck_from_document(raw: dict[str, Any], path: Path) -> Deck:
+    """Validate a deck document (TOML's tables as a dict) named ``path`` in messages:
+    its models, then whether it can run (``spsim.deck.running``)."""
     try:
         # JSON mode with strict=True: TOML values are JSON-like, and strict mode rejects
         # "10" for a number or 1 for a boolean while still taking ints for floats and
         # arrays for tuples. Dates and times become strings, which no field accepts.
-        return Deck.model_validate_json(json.dumps(raw, default=str), strict=True)
+        deck = Deck.model_validate_json(json.dumps(raw, default=str), strict=True)
     except ValidationError as error:
         # In the deck's own order: pydantic's order differs between its versions.
         errors = sorted(error.errors(), key=lambda e: _deck_order(raw, e["loc"]))
         raise DeckError([f"{path}: {_describe(raw, e)}" for e in errors]) from None
+    problems = running_problems(deck)
+    if problems:
+        raise DeckError(
+            [f"{path}: {_format_path(loc)} = {_format_value(value)}: {reason}"
+             for loc, value, reason in problems]
+        )  # fmt: skip
+    return deck
 
 
 def _deck_order(raw: dict[str, Any], loc: Location) -> list[int]:

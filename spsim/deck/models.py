@@ -7,8 +7,10 @@ several fields are each model's `_problems`, reported at the offending key.
 """
 
 import math
+import unicodedata
 from typing import Annotated, Literal
 
+import numpy as np
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, model_validator
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
@@ -26,6 +28,17 @@ def _non_zero(vector: tuple[float, float]) -> tuple[float, float]:
     if vector == (0.0, 0.0):
         raise ValueError("must not be the zero vector")
     return vector
+
+
+def _usable_name(name: str) -> str:
+    """A material name that can name HDF5 datasets and XDMF attributes (density_<name>)."""
+    if "/" in name:
+        raise ValueError("must not contain '/' (it names HDF5 datasets such as density_<name>)")
+    if any(unicodedata.category(char).startswith("C") for char in name):
+        raise ValueError("must not contain control or unprintable characters")
+    if name != name.strip():
+        raise ValueError("must not begin or end with white space")
+    return name
 
 
 def _perfect_square(count: int) -> int:
@@ -289,7 +302,13 @@ class Particles(_Model):
 class Material(_Model):
     """A material: its name, equation of state and optional particles."""
 
-    name: str = Field(min_length=1, description="Unique name that regions and inflows refer to.")
+    name: Annotated[str, AfterValidator(_usable_name)] = Field(
+        min_length=1,
+        description=(
+            "Unique name that regions and inflows refer to (no '/', control characters or "
+            "surrounding white space: it names output datasets)."
+        ),
+    )
     eos: Eos = Field(description="Equation of state, chosen by its 'kind'.")
     particles: Particles | None = Field(
         None,
@@ -339,7 +358,69 @@ class Polygon(_Model):
     """A simple polygon given by its vertices in order."""
 
     kind: Literal["polygon"] = Field("polygon", description="Shape kind.")
-    points: list[Vector] = Field(min_length=3, description="Vertices [[x, y], ...], at least 3.")
+    points: list[Vector] = Field(
+        min_length=3,
+        description="Vertices [[x, y], ...], at least 3, of a simple polygon with an area.",
+    )
+
+    def _problems(self) -> list[Problem]:
+        points = np.array(self.points)
+        start, end = points, np.roll(points, -1, axis=0)
+        edge = end - start
+        n = len(points)
+        for k in range(n):
+            if not edge[k].any():
+                return [(("points", (k + 1) % n), f"repeats the vertex before it {self.points[k]}")]
+        if np.linalg.matrix_rank(points - points[0]) < 2:
+            return [(("points",), "encloses no area (its vertices are on one line)")]
+        for k in range(n):
+            crossed = _crossed_edges(start, end, k)
+            if crossed.size:
+                reason = (
+                    f"edges {k} and {int(crossed[0])} (edge k joins vertices k and k + 1) "
+                    "cross or touch: the polygon must be simple (not self-intersecting)"
+                )
+                return [(("points",), reason)]
+        extent = np.ptp(points, axis=0)
+        twice_area = np.sum(start[:, 0] * end[:, 1] - end[:, 0] * start[:, 1])
+        if not abs(twice_area) > 1e-12 * extent[0] * extent[1] or not np.all(extent > 0):
+            return [(("points",), "encloses no area")]
+        return []
+
+
+def _side(p, q, r):
+    """Sign of the turn p -> q -> r (0: on one line), for arrays of points r or q."""
+    return np.sign(
+        (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1])
+        - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0])
+    )
+
+
+def _on_segment(p, q, r):
+    """Whether r, on the line through p and q, lies on the segment p-q."""
+    return np.all((np.minimum(p, q) <= r) & (r <= np.maximum(p, q)), axis=-1)
+
+
+def _crossed_edges(start: np.ndarray, end: np.ndarray, k: int) -> np.ndarray:
+    """The edges after edge k that it crosses or touches; a neighbour (sharing a vertex)
+    only if it folds back along edge k."""
+    n = len(start)
+    a, b = start[k], end[k]
+    others = np.arange(k + 1, n)
+    c, d = start[others], end[others]
+    o1, o2, o3, o4 = _side(a, b, c), _side(a, b, d), _side(c, d, a), _side(c, d, b)
+    hit = ((o1 * o2 < 0) & (o3 * o4 < 0)) | (
+        ((o1 == 0) & _on_segment(a, b, c)) | ((o2 == 0) & _on_segment(a, b, d))
+        | ((o3 == 0) & _on_segment(c, d, a)) | ((o4 == 0) & _on_segment(c, d, b))
+    )  # fmt: skip
+    neighbours = [(k + 1, b, a, end[(k + 1) % n])]  # edge k + 1 starts where edge k ends
+    if k == 0:
+        neighbours.append((n - 1, a, b, start[n - 1]))  # edge n - 1 ends where edge 0 starts
+    for m, shared, mine, theirs in neighbours:
+        if m in others:
+            u, v = mine - shared, theirs - shared
+            hit[others == m] = u[0] * v[1] == u[1] * v[0] and u @ v > 0
+    return others[hit]
 
 
 class HalfPlane(_Model):

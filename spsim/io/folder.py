@@ -123,7 +123,7 @@ def check_folder(folder: Path, overwrite: bool, marker: str = "run.json") -> Non
     check_contents(folder, overwrite, marker)
 
 
-def check_contents(folder: Path, overwrite: bool, marker: str) -> None:
+def check_contents(folder: Path, overwrite: bool, marker: str = "run.json") -> None:
     """A folder holding more than the lock may only be overwritten, and only if spsim's."""
     if not [entry for entry in Path(folder).iterdir() if entry.name != LOCK_NAME]:
         return

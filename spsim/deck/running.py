@@ -1,0 +1,120 @@
+"""Checks of a valid deck that need more than its models: whether it can run at all.
+
+A deck that passes these builds and takes its first cycle: its arrays fit in the
+machine's memory (estimated from the mesh, the materials and the particles, compared
+with the physical memory or the process's memory limit, whichever is smaller), its
+mesh resolves at float precision, and every region's and inflow's state has a finite
+pressure, sound speed and energy under its material's EOS.
+"""
+
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+from spsim.deck.models import Deck, Inflow, Location
+from spsim.eos import eos_from_deck
+from spsim.mesh import GHOSTS
+
+# Float arrays of the mesh's index space: grid State 11 + 7 per material, RemapWork 15 +
+# 10 per material (and 2 boolean per material), Mesh 3; particle methods add 4 + 5 per
+# material (sums, bands, scale).
+GRID_ARRAYS, MATERIAL_ARRAYS = 29, 17.25
+PARTICLE_GRID_ARRAYS, PARTICLE_MATERIAL_ARRAYS = 1, 3.25
+# A particle: 18 fields (ParticleStore.FIELDS, 133 bytes), the store growing by doubling
+# and its sort's spare arrays: up to 4 copies.
+PARTICLE_BYTES = 4 * 133
+
+
+def memory_needed(deck: Deck) -> int:
+    """An estimate of the bytes a run of ``deck`` holds (the arrays, not Python)."""
+    nx, ny = deck.mesh.cells
+    points = (nx + 2 * GHOSTS + 1) * (ny + 2 * GHOSTS + 1)
+    nmat = len(deck.material)
+    arrays = GRID_ARRAYS + MATERIAL_ARRAYS * nmat
+    particles = 0
+    if deck.run.method != "egak":
+        arrays += PARTICLE_GRID_ARRAYS + PARTICLE_MATERIAL_ARRAYS * nmat
+        per_cell = sum(m.particles.per_cell for m in deck.material if m.particles is not None)
+        particles = nx * ny * per_cell
+    return int(8 * arrays * points) + PARTICLE_BYTES * particles
+
+
+def machine_memory() -> int:
+    """Physical memory, or the process's cgroup memory limit if smaller (bytes)."""
+    total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    for limit_file in ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"):
+        try:
+            text = Path(limit_file).read_text().strip()
+        except OSError:
+            continue
+        if text.isdigit():
+            total = min(total, int(text))
+    return total
+
+
+def _bytes(count: float) -> str:
+    for unit in ("bytes", "KB", "MB", "GB", "TB", "PB"):
+        if count < 1000 or unit == "PB":
+            return f"{count:.3g} {unit}"
+        count /= 1000
+    raise AssertionError  # unreachable: the loop returns at PB
+
+
+def running_problems(deck: Deck) -> list[tuple[Location, object, str]]:
+    """(key, value, reason) of every reason the deck cannot run."""
+    needed, available = memory_needed(deck), machine_memory()
+    if needed > available:
+        reason = (
+            f"the run needs about {_bytes(needed)} of memory (estimated from the cells, "
+            f"materials and particles), more than this machine's {_bytes(available)}"
+        )
+        return [(("mesh", "cells"), list(deck.mesh.cells), reason)]
+    problems = _mesh_problems(deck)
+    eos_of = {m.name: (k, m.eos) for k, m in enumerate(deck.material)}
+    states = [(("region", i), region) for i, region in enumerate(deck.region)]
+    for side in ("xmin", "xmax", "ymin", "ymax"):
+        condition = getattr(deck.boundary, side)
+        if isinstance(condition, Inflow):
+            states.append((("boundary", side), condition))
+    for loc, state in states:
+        k, model = eos_of[state.material]
+        if model.kind == "vacuum":
+            continue
+        reason = _state_problem(eos_from_deck(model), state)
+        if reason is not None:
+            key = "p" if state.e is None else "e"
+            value = state.p if state.e is None else state.e
+            problems.append(
+                ((*loc, key), value, f"{reason} (material[{k}].eos, rho = {state.rho})")
+            )
+    return problems
+
+
+def _mesh_problems(deck: Deck) -> list[tuple[Location, object, str]]:
+    problems = []
+    for axis, (low, high), n in zip("xy", (deck.mesh.x, deck.mesh.y), deck.mesh.cells, strict=True):
+        width = (high - low) / n
+        if not (math.isfinite(high - low) and low + width > low and high - width < high):
+            reason = f"{n} cells of width {width:.3g} cannot be told apart at float precision"
+            problems.append((("mesh", axis), [low, high], reason))
+    return problems
+
+
+def _state_problem(eos, state) -> str | None:
+    """Why a region's or inflow's (rho, e or p, u) state is unusable, or None."""
+    rho = np.array([state.rho])
+    with np.errstate(all="ignore"):
+        e = state.e if state.e is not None else eos.energy_from_pressure(state.rho, state.p)
+        p, c = np.zeros(1), np.zeros(1)
+        eos.update(rho, np.array([e], dtype=float), p, c)
+        velocity = np.array([*state.u, getattr(state, "u_radial", None) or 0.0])
+        energy = float(state.rho * (e + 0.5 * velocity @ velocity))
+    if not math.isfinite(e):
+        return f"its specific internal energy is not finite ({e})"
+    if not (np.isfinite(p[0]) and np.isfinite(c[0])):
+        return f"its pressure ({p[0]}) or sound speed ({c[0]}) is not finite"
+    if not math.isfinite(energy):
+        return f"its energy per volume rho (e + u^2 / 2) is not finite ({energy})"
+    return None
