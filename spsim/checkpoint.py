@@ -5,14 +5,16 @@ solver (for pic and sp its bands, sums and scales) and every field of the partic
 store, the counters (time, cycle, the last dt and the unclipped dt the next step grows
 from) and what the output needs to go on appending: each snapshot series' .xdmf and
 times, the length of history.csv, the diagnostics' running values and the wall time so
-far.  It is written to a temporary file, fsynced and renamed, so a checkpoint that exists
-is complete; ``DIR/checkpoints/`` keeps the last ``KEEP``.  Reading one checks every
-array against the checksum stored with it: a corrupt or truncated file is passed over
-for the one before.
+far.  It is built in memory and written as bytes (a full disk is then an ordinary write
+error, never one inside HDF5) to a temporary file, fsynced and renamed, so a checkpoint
+that exists is complete; ``DIR/checkpoints/`` keeps the last ``KEEP``.  Reading one
+checks every array against the checksum stored with it: a corrupt or truncated file is
+passed over for the one before.
 """
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import sys
@@ -26,7 +28,7 @@ import numpy as np
 from spsim import __version__
 from spsim.deck import DeckError
 from spsim.io.errors import writing
-from spsim.io.folder import FolderError, FolderLock, check_contents, empty_folder
+from spsim.io.folder import FolderError, check_contents, empty_folder
 from spsim.io.xdmf import SeriesState
 from spsim.state import State
 
@@ -116,44 +118,44 @@ def write_checkpoint(out_dir: Path, sim, output: OutputState) -> Path:
     state, solver = sim.state, sim.solver
     path = folder / f"cycle_{state.cycle:09d}.h5"
     tmp = path.with_name(path.name + ".tmp")
+    image = io.BytesIO()
+    with h5py.File(image, "w") as h5:
+        h5.attrs["format"] = FORMAT
+        h5.attrs["spsim_version"] = __version__
+        h5.attrs["deck"] = json.dumps(sim.deck.model_dump(mode="json"))
+        h5.attrs["time"] = state.time
+        h5.attrs["cycle"] = state.cycle
+        h5.attrs["counters"] = json.dumps(
+            {
+                "dt": state.dt,
+                "dt_unclipped": solver.dt_unclipped,
+                "limiting_cell": [int(k) for k in solver.limiting_cell],
+            }
+        )
+        _put(h5.create_group("state"), _state_arrays(state))
+        _put(h5.create_group("solver"), _solver_arrays(solver))
+        store = getattr(solver, "store", None)
+        if store is not None:
+            group = h5.create_group("particles")
+            _put(group, store.fields())
+            group.attrs["next_ident"] = store.next_ident
+            group.attrs["capacity"] = store.capacity
+        out = h5.create_group("output")
+        _series_attrs(out.create_group("fields"), output.fields)
+        if output.particles is not None:
+            _series_attrs(out.create_group("particles"), output.particles)
+        out.attrs["history_size"] = output.history_size
+        out.attrs["diagnostics"] = json.dumps(output.diagnostics)
+        out.attrs["last_snapshot"] = output.last_snapshot
+        out.attrs["wall_seconds"] = output.wall_seconds
+        h5.attrs["complete"] = True
     with writing(path):
         folder.mkdir(exist_ok=True)
         try:
-            with h5py.File(tmp, "w") as h5:
-                h5.attrs["format"] = FORMAT
-                h5.attrs["spsim_version"] = __version__
-                h5.attrs["deck"] = json.dumps(sim.deck.model_dump(mode="json"))
-                h5.attrs["time"] = state.time
-                h5.attrs["cycle"] = state.cycle
-                h5.attrs["counters"] = json.dumps(
-                    {
-                        "dt": state.dt,
-                        "dt_unclipped": solver.dt_unclipped,
-                        "limiting_cell": [int(k) for k in solver.limiting_cell],
-                    }
-                )
-                _put(h5.create_group("state"), _state_arrays(state))
-                _put(h5.create_group("solver"), _solver_arrays(solver))
-                store = getattr(solver, "store", None)
-                if store is not None:
-                    group = h5.create_group("particles")
-                    _put(group, store.fields())
-                    group.attrs["next_ident"] = store.next_ident
-                    group.attrs["capacity"] = store.capacity
-                out = h5.create_group("output")
-                _series_attrs(out.create_group("fields"), output.fields)
-                if output.particles is not None:
-                    _series_attrs(out.create_group("particles"), output.particles)
-                out.attrs["history_size"] = output.history_size
-                out.attrs["diagnostics"] = json.dumps(output.diagnostics)
-                out.attrs["last_snapshot"] = output.last_snapshot
-                out.attrs["wall_seconds"] = output.wall_seconds
-                h5.attrs["complete"] = True
-            fd = os.open(tmp, os.O_RDONLY)
-            try:
-                os.fsync(fd)
-            finally:
-                os.close(fd)
+            with open(tmp, "wb") as file:
+                file.write(image.getbuffer())
+                file.flush()
+                os.fsync(file.fileno())
             os.replace(tmp, path)
         finally:
             tmp.unlink(missing_ok=True)
@@ -288,45 +290,39 @@ def deck_changes(before, after, keys: tuple = ()) -> list[str]:
     return [text.removeprefix(".") or "the deck"]
 
 
-def resume_checkpoint(out_dir: Path, sim) -> tuple[FolderLock, Checkpoint | None]:
-    """Lock ``out_dir`` and restore its newest good checkpoint into ``sim``; with none,
-    empty the folder (an spsim folder, or empty) for a start from t = 0.  Warnings go to
-    stderr.  Raises ``DeckError`` if the deck differs from the checkpoint's in more than
-    ``RESTART_MAY_CHANGE``, ``FolderError`` if the folder cannot be used."""
-    lock = FolderLock(out_dir)
-    lock.acquire()
+def resume_checkpoint(out_dir: Path, sim) -> Checkpoint | None:
+    """Restore the newest good checkpoint of ``out_dir`` (locked by this process) into
+    ``sim``; with none, empty the folder (an spsim folder, or empty) for a start from
+    t = 0.  Warnings go to stderr.  Raises ``DeckError`` if the deck differs from the
+    checkpoint's in more than ``RESTART_MAY_CHANGE``, ``FolderError`` if the folder
+    cannot be used."""
+    checkpoint, warnings = newest_checkpoint(out_dir)
+    for warning in warnings:
+        print(f"warning: {warning}", file=sys.stderr)
+    if checkpoint is None:
+        check_contents(out_dir, overwrite=True)
+        print(f"warning: no checkpoint in {out_dir}: starting from t = 0", file=sys.stderr)
+        empty_folder(out_dir)
+        return None
+    where = f"--restart {out_dir} ({checkpoint.path.name})"
+    changes = deck_changes(checkpoint.deck, sim.deck.model_dump(mode="json"))
+    if changes:
+        raise DeckError([
+            f"{where}: the deck differs from the checkpoint's at {', '.join(changes)}; "
+            "a restart may change only run.t_end, run.max_cycles and output"
+        ])  # fmt: skip
+    if sim.deck.run.t_end < checkpoint.time:
+        raise DeckError([
+            f"{where}: run.t_end = {sim.deck.run.t_end}: the checkpoint is already at "
+            f"t = {checkpoint.time!r}"
+        ])  # fmt: skip
     try:
-        checkpoint, warnings = newest_checkpoint(out_dir)
-        for warning in warnings:
-            print(f"warning: {warning}", file=sys.stderr)
-        if checkpoint is None:
-            check_contents(out_dir, overwrite=True)
-            print(f"warning: no checkpoint in {out_dir}: starting from t = 0", file=sys.stderr)
-            empty_folder(out_dir)
-            return lock, None
-        where = f"--restart {out_dir} ({checkpoint.path.name})"
-        current = sim.deck.model_dump(mode="json")
-        changes = deck_changes(checkpoint.deck, current)
-        if changes:
-            raise DeckError([
-                f"{where}: the deck differs from the checkpoint's at {', '.join(changes)}; "
-                "a restart may change only run.t_end, run.max_cycles and output"
-            ])  # fmt: skip
-        if sim.deck.run.t_end < checkpoint.time:
-            raise DeckError([
-                f"{where}: run.t_end = {sim.deck.run.t_end}: the checkpoint is already at "
-                f"t = {checkpoint.time!r}"
-            ])  # fmt: skip
-        try:
-            restore(sim, checkpoint)
-        except ValueError as error:
-            raise FolderError(f"{where}: does not fit the deck: {error}") from None
-        for newer in checkpoints(out_dir):  # the unreadable ones passed over
-            if newer.name > checkpoint.path.name:
-                newer.unlink()
-        for tmp in Path(out_dir, FOLDER).glob("*.tmp"):
-            tmp.unlink()
-    except BaseException:
-        lock.release()
-        raise
-    return lock, checkpoint
+        restore(sim, checkpoint)
+    except ValueError as error:
+        raise FolderError(f"{where}: does not fit the deck: {error}") from None
+    for newer in checkpoints(out_dir):  # the unreadable ones passed over
+        if newer.name > checkpoint.path.name:
+            newer.unlink()
+    for tmp in Path(out_dir, FOLDER).glob("*.tmp"):
+        tmp.unlink()
+    return checkpoint

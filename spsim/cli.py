@@ -18,7 +18,15 @@ import typer
 from spsim import __version__, stop
 from spsim.deck import Deck, DeckError, deck_json_schema, load_deck
 from spsim.io.errors import OutputError
-from spsim.io.folder import FolderError, check_folder, claim_folder, live_holder
+from spsim.io.folder import (
+    FolderError,
+    FolderLock,
+    check_contents,
+    check_folder,
+    claim_folder,
+    empty_folder,
+    live_holder,
+)
 
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
@@ -213,41 +221,45 @@ def _or_fail(check, *args):
 def _simulate(
     deck: Deck, deck_path: Path, out_dir: Path, quiet: bool, overwrite: bool, restart: bool
 ) -> None:
-    """Prepare, claim the output folder (and restore a checkpoint), execute; every way
-    out an exit code."""
-    from spsim.checkpoint import resume_checkpoint  # the solver: loaded only to run
-    from spsim.run import SimulationError, execute, prepare
-
+    """Lock the output folder, prepare, make the folder ready (empty it, or restore its
+    checkpoint), execute; every way out an exit code.  Bad input found before the run
+    starts leaves the folder as it was."""
     _catch_stops()
-    lock = None
+    lock = _or_fail(FolderLock.acquired, out_dir)  # first: a second run exits 2 at once
+    started = False
     try:
+        from spsim.checkpoint import resume_checkpoint  # the solver: loaded only to run
+        from spsim.run import SimulationError, execute, prepare
+
         simulation = prepare(deck, deck_path)
         if restart:
-            lock, checkpoint = resume_checkpoint(out_dir, simulation)
+            checkpoint = resume_checkpoint(out_dir, simulation)
         else:
-            lock, checkpoint = claim_folder(out_dir, overwrite), None
+            check_contents(out_dir, overwrite)
+            empty_folder(out_dir)
+            checkpoint = None
+        started = True
         execute(simulation, out_dir, "quiet" if quiet else "auto", checkpoint)
-    except DeckError as error:
-        _fail(error.problems)
-    except FolderError as error:
-        _fail([str(error)])
+    except (DeckError, FolderError) as error:
+        if not started:
+            lock.abandon()
+        _fail(error.problems if isinstance(error, DeckError) else [str(error)])
     except SimulationError as error:
         _fail([str(error)], EXIT_FAILED)
     except OutputError as error:
         _fail([str(error)], EXIT_FAILED)
     except KeyboardInterrupt as stopped:
+        if not started:
+            lock.abandon()
         _stopped(stopped)
     except typer.Exit:
         raise
     except Exception as error:  # a bug, not bad input: say so, keep the trace for a report
-        trace = out_dir / "crash.txt" if lock is not None else None
-        if trace is not None:
-            trace.write_text(traceback.format_exc())
-        where = f"; traceback in {trace}" if trace is not None else ""
-        _fail([f"internal error ({type(error).__name__}: {error}){where}"], EXIT_FAILED)
+        trace = out_dir / "crash.txt"
+        trace.write_text(traceback.format_exc())
+        _fail([f"internal error ({type(error).__name__}: {error}); traceback in {trace}"], 1)
     finally:
-        if lock is not None:
-            lock.release()
+        lock.release()
 
 
 @app.command()

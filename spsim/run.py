@@ -22,6 +22,7 @@ from spsim.eos import eos_from_deck
 from spsim.hydro.boundary import Boundaries
 from spsim.io.errors import OutputError
 from spsim.io.fields import FieldWriter
+from spsim.io.folder import free_spare_room
 from spsim.io.history import HistoryWriter
 from spsim.io.particles import ParticleWriter
 from spsim.io.runinfo import write_run_json
@@ -374,7 +375,7 @@ def execute(
     checkpoints = CheckpointSchedule(deck.output.checkpoint_every, state.time)
     reporter = RunProgress(progress, deck.run.t_end, deck.output.progress_every)
     started, first_cycle = time.perf_counter(), state.cycle
-    status, message = "failed", "internal error"
+    status, message, output_fault = "failed", "internal error", False
 
     def reached() -> None:
         info.update(t_reached=state.time, cycles=state.cycle, last_snapshot=output.last_snapshot)
@@ -419,7 +420,7 @@ def execute(
         if state.time > output.last_snapshot:
             output.snapshot()
     except OutputError as error:
-        message = str(error)
+        message, output_fault = str(error), True
         raise
     except Exception as bug:
         message = f"internal error ({type(bug).__name__}: {bug})"
@@ -441,7 +442,9 @@ def execute(
         )
         if output is not None:
             info["last_snapshot"] = output.last_snapshot
-        write_run_json(run_json, info, in_place_if_full=True)
+        if output_fault:
+            free_spare_room(out_dir)  # room for the last words of a run on a full disk
+        write_run_json(run_json, info)
     if status != "ok":
         raise SimulationError(message)
     reporter.finish(

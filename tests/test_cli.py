@@ -232,3 +232,21 @@ def test_interrupted_run_exits_130(tmp_path, fake_run):
     fake_run.fail_with["execute"] = KeyboardInterrupt()
     result = invoke("run", write_deck(tmp_path), "--out", tmp_path / "o")
     assert result.exit_code == 130
+
+
+@pytest.mark.parametrize(("signum", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_stop_while_spsim_loads_is_quiet(tmp_path, signum, code):
+    """Ctrl-C or SIGTERM before the run's own handlers: the exit code and one word."""
+    command = [sys.executable, "-m", "spsim", "validate", str(CONFIGS / "sod.toml")]
+    with subprocess.Popen(command, stderr=subprocess.PIPE, text=True) as proc:
+        time.sleep(0.4)  # past the interpreter's own start, importing spsim.cli
+        proc.send_signal(signum)
+        stderr = proc.communicate(timeout=60)[1]
+    assert proc.returncode == code, stderr
+    assert stderr in ("interrupted\n", "terminated\n")
+
+
+def test_help_shows_flags_as_flags():
+    text = invoke("run", "--help").output
+    assert "--quiet " in text and "--overwrite " in text and "<bool>" not in text
+    assert "--restart DIR" in text

@@ -5,11 +5,14 @@ in it) from before it looks at the folder until it ends; the kernel releases the
 when the process dies, however it dies.  So a second run, or an ``--overwrite``, of a
 folder whose run is alive is refused, and a killed run's folder (status "running",
 lock free) is told from a live one.  The lock file is never removed: removing it would
-let two runs lock two different files.
+let two runs lock two different files.  While the run goes the lock file also keeps
+``SPARE_ROOM`` bytes of the disk allocated, freed (``free_spare_room``) when the disk is
+full so that run.json can still say why the run failed.
 """
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import json
 import os
@@ -19,6 +22,8 @@ import time
 from pathlib import Path
 
 LOCK_NAME = ".spsim.lock"
+# Room the lock file keeps allocated for a run's last words (run.json) on a full disk.
+SPARE_ROOM = 64 * 1024
 # A reader (`spsim status`) holds the lock shared for a moment: wait that long.
 LOCK_PATIENCE = 0.5
 
@@ -34,12 +39,27 @@ class FolderLock:
         self.folder = Path(folder)
         self.path = self.folder / LOCK_NAME
         self._fd = -1
+        self._created: list[Path] = []  # what acquire made: the folder, or the lock file
+
+    @classmethod
+    def acquired(cls, folder: Path) -> FolderLock:
+        """A lock on ``folder``, acquired."""
+        lock = cls(folder)
+        lock.acquire()
+        return lock
 
     def acquire(self) -> None:
         """Create the folder if need be and lock it; ``FolderError`` if it cannot be
         created or another live run holds it."""
         try:
-            self.folder.mkdir(parents=True, exist_ok=True)
+            if not self.folder.exists():
+                top = self.folder
+                while not top.parent.exists():
+                    top = top.parent
+                self.folder.mkdir(parents=True)
+                self._created.append(top)
+            elif not self.path.exists():
+                self._created.append(self.path)
             fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
         except OSError as error:
             reason = f"cannot create output folder {self.folder}: {error.strerror}"
@@ -61,18 +81,36 @@ class FolderLock:
         self._fd = fd
         try:
             os.ftruncate(fd, 0)
-            text = json.dumps({"pid": os.getpid(), "host": socket.gethostname()})
-            os.pwrite(fd, text.encode() + b"\n", 0)
+            text = json.dumps({"pid": os.getpid(), "host": socket.gethostname()}) + "\n"
+            os.pwrite(fd, text.encode(), 0)
+            os.posix_fallocate(fd, 0, SPARE_ROOM)
         except OSError as error:
             self.release()
             raise FolderError(
                 f"cannot write in output folder {self.folder}: {error.strerror}"
             ) from None
 
+    def abandon(self) -> None:
+        """Release the lock and remove what ``acquire`` made: the folder is as before."""
+        self.release()
+        for made in self._created:
+            if made.is_dir():
+                shutil.rmtree(made)
+            else:
+                made.unlink(missing_ok=True)
+
     def release(self) -> None:
         if self._fd >= 0:
+            free_spare_room(self.folder)
             os.close(self._fd)  # closing the descriptor releases the lock
             self._fd = -1
+
+
+def free_spare_room(folder: Path) -> None:
+    """Give the spare room of the lock file of ``folder``, which this process holds, back
+    to the disk (the file keeps its pid line)."""
+    with contextlib.suppress(FileNotFoundError), open(Path(folder) / LOCK_NAME, "r+b") as lock:
+        lock.truncate(len(lock.readline()))
 
 
 def live_holder(folder: Path) -> dict | None:
@@ -87,7 +125,7 @@ def live_holder(folder: Path) -> dict | None:
             fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
         except BlockingIOError:
             try:
-                return json.loads(os.pread(fd, 4096, 0) or b"{}")
+                return json.loads(os.pread(fd, 4096, 0).split(b"\n", 1)[0] or b"{}")
             except ValueError:
                 return {}
         fcntl.flock(fd, fcntl.LOCK_UN)

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from spsim.io.errors import OutputError, writing
+from spsim.io.errors import writing
 
 
 def write_text_atomic(path: Path, text: str) -> None:
@@ -28,15 +28,6 @@ def write_text_atomic(path: Path, text: str) -> None:
             tmp.unlink(missing_ok=True)
 
 
-def write_text_in_place(path: Path, text: str) -> None:
-    """Rewrite `path` in place: not atomic, but on a full disk the old file's blocks,
-    freed by the truncation, hold the new text where a temporary copy finds no room."""
-    with writing(path), open(path, "w", encoding="utf-8") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-
-
 def _to_json(value: Any) -> Any:
     """Convert numpy scalars/arrays, mappings and paths, which `json` cannot encode itself."""
     if isinstance(value, np.ndarray | np.generic):
@@ -48,13 +39,6 @@ def _to_json(value: Any) -> Any:
     raise TypeError(f"run info value of type {type(value).__name__} is not JSON serialisable")
 
 
-def write_run_json(path: Path, info: Mapping, *, in_place_if_full: bool = False) -> None:
-    """Write `info` as JSON (indent 2) to `path`, atomically; with `in_place_if_full`
-    (the last word of a run that failed on a full disk) in place if that fails."""
-    text = json.dumps(dict(info), indent=2, default=_to_json) + "\n"
-    try:
-        write_text_atomic(path, text)
-    except OutputError:
-        if not in_place_if_full:
-            raise
-        write_text_in_place(path, text)
+def write_run_json(path: Path, info: Mapping) -> None:
+    """Write `info` as JSON (indent 2) to `path`, atomically."""
+    write_text_atomic(path, json.dumps(dict(info), indent=2, default=_to_json) + "\n")

@@ -7,6 +7,7 @@ since dropped."""
 
 from __future__ import annotations
 
+import os
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -15,7 +16,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from spsim.io.errors import writing
+from spsim.io.errors import reserve_space, writing
 from spsim.io.runinfo import write_text_atomic
 
 
@@ -68,10 +69,35 @@ class TemporalSeries:
             self.save()
         else:
             self.xdmf_path.unlink(missing_ok=True)
-        with writing(self.h5_path), h5py.File(self.h5_path, "a") as h5:
-            for step in [name for name in h5 if name.startswith("step_")]:
-                if int(step.removeprefix("step_")) >= len(self.times):
-                    del h5[step]
+        with writing(self.h5_path):
+            try:
+                self._drop_later_groups()
+            except (KeyError, RuntimeError, ValueError, OSError):
+                self._copy_kept_groups()  # a write cut short left the file damaged
+
+    def _later(self, name: str) -> bool:
+        """Whether HDF5 object ``name`` is a snapshot group after the resumed ones."""
+        return name.startswith("step_") and int(name.removeprefix("step_")) >= len(self.times)
+
+    def _drop_later_groups(self) -> None:
+        reserve_space(self.h5_path, 0)
+        with h5py.File(self.h5_path, "a") as h5:
+            for name in [name for name in h5 if self._later(name)]:
+                del h5[name]
+
+    def _copy_kept_groups(self) -> None:
+        """Rewrite the HDF5 file with only the objects before the resumed snapshot: a
+        process killed inside HDF5 can leave the records of a new group half written."""
+        tmp = self.h5_path.with_name(self.h5_path.name + ".tmp")
+        try:
+            with h5py.File(self.h5_path, "r") as old, h5py.File(tmp, "w") as new:
+                for name in old:
+                    if not self._later(name):
+                        old.copy(old[name], new, name=name)
+        except (KeyError, RuntimeError, ValueError) as error:
+            tmp.unlink(missing_ok=True)
+            raise OSError(f"damaged before the checkpoint's last snapshot ({error})") from None
+        os.replace(tmp, self.h5_path)
 
     def write_group(
         self, time: float, cycle: int, datasets: Mapping[str, np.ndarray], **attrs
@@ -82,6 +108,7 @@ class TemporalSeries:
         if self.times and not time > self.times[-1]:
             raise ValueError(f"snapshot times must increase: {time!r} after {self.times[-1]!r}")
         step = f"step_{len(self.times):05d}"
+        reserve_space(self.h5_path, sum(np.asarray(data).nbytes for data in datasets.values()))
         with writing(self.h5_path), h5py.File(self.h5_path, "a") as h5:
             group = h5.create_group(step)
             group.attrs["time"] = time

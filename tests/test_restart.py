@@ -1,0 +1,264 @@
+"""Checkpoints and --restart: runs killed (SIGKILL) or stopped (SIGTERM) at random points
+and restarted end bit for bit as one uninterrupted run; one writer per output folder."""
+
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+from simulate import CONFIGS
+from typer.testing import CliRunner
+
+from spsim.cli import app
+
+TINY_SOD = ["--set", "mesh.cells=[50,2]", "--set", "mesh.y=[0.0,0.04]"]
+TINY_BLAST = [  # paper test 3 (rz) on 8 x 8 cells
+    "--set", "mesh.cells=[8,8]", "--set", "mesh.x=[0,2]", "--set", "mesh.y=[0,2]",
+    "--set", "run.t_end=2",
+]  # fmt: skip
+EVERY_CYCLE = ["--set", "output.every_cycles=1", "--set", "output.checkpoint_every={cycles=2}"]
+# (name, deck, overrides, SIGKILLs): planar and rz for each method, 21 kills in all.
+CASES = [
+    ("egak-planar", "sod.toml", TINY_SOD, 5),
+    ("egak-rz", "paper/test3_point_explosion.toml", TINY_BLAST, 4),
+    ("sp-planar", "sod.toml", [*TINY_SOD, "--set", "run.method=sp"], 3),
+    ("sp-rz", "paper/test3_point_explosion.toml", [*TINY_BLAST, "--set", "run.method=sp"], 3),
+    ("pic-planar", "sod.toml", [*TINY_SOD, "--set", "run.method=pic"], 3),
+    ("pic-rz", "paper/test3_point_explosion.toml", [*TINY_BLAST, "--set", "run.method=pic"], 3),
+]
+
+
+def spsim_command(*args) -> list[str]:
+    return [sys.executable, "-m", "spsim", *map(str, args)]
+
+
+def spsim(*args):
+    return subprocess.run(spsim_command(*args), capture_output=True, text=True, check=False)
+
+
+def run_here(*args) -> None:
+    """An uninterrupted run in this process (no start-up cost): the reference."""
+    result = CliRunner().invoke(app, [str(arg) for arg in ("run", *args)])
+    assert result.exit_code == 0, result.output
+
+
+def datasets(path: Path) -> dict:
+    """Every dataset of an HDF5 file, and every group's attributes."""
+    found = {}
+    with h5py.File(path) as h5:
+
+        def visit(name, item):
+            if isinstance(item, h5py.Dataset):
+                found[name] = item[()]
+            else:
+                found[name + "@"] = dict(item.attrs)
+
+        h5.visititems(visit)
+    return found
+
+
+def assert_same_output(reference: Path, restarted: Path) -> None:
+    """Bit for bit: every HDF5 dataset and group attribute, history.csv, the .xdmf files."""
+    for name in ("fields.h5", "particles.h5"):
+        assert (reference / name).exists() == (restarted / name).exists(), name
+        if (reference / name).exists():
+            a, b = datasets(reference / name), datasets(restarted / name)
+            assert sorted(a) == sorted(b), f"{name}: {sorted(set(a) ^ set(b))}"
+            for key in a:
+                if key.endswith("@"):
+                    assert a[key] == b[key], f"{name}: {key}"
+                else:
+                    assert a[key].dtype == b[key].dtype, f"{name}: {key}"
+                    np.testing.assert_array_equal(a[key], b[key], err_msg=f"{name}: {key}")
+    for name in ("history.csv", "fields.xdmf", "particles.xdmf"):
+        assert (reference / name).exists() == (restarted / name).exists(), name
+        if (reference / name).exists():
+            assert (reference / name).read_bytes() == (restarted / name).read_bytes(), name
+
+
+def status(out: Path) -> str | None:
+    try:
+        return json.loads((out / "run.json").read_text())["status"]
+    except (OSError, ValueError, KeyError):
+        return None
+
+
+def wait_for_loop(out: Path, proc: subprocess.Popen, timeout: float = 120.0) -> bool:
+    """Wait until ``proc`` has written run.json (its time loop starts); False if it ended."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and proc.poll() is None:
+        try:
+            if json.loads((out / "run.json").read_text()).get("pid") == proc.pid:
+                return True
+        except (OSError, ValueError):
+            pass
+        time.sleep(0.01)
+    return False
+
+
+def wait_for_cycle(out: Path, proc: subprocess.Popen, cycle: int) -> bool:
+    """Wait until ``proc``'s history.csv holds the row of ``cycle``; False if it ended."""
+    while proc.poll() is None:
+        try:
+            if (out / "history.csv").read_bytes().count(b"\n") - 2 >= cycle:
+                return True
+        except OSError:
+            pass
+        time.sleep(0.001)
+    return False
+
+
+@pytest.mark.parametrize(("name", "deck", "overrides", "kills"), CASES, ids=[c[0] for c in CASES])
+def test_killed_runs_restart_bit_identically(tmp_path, name, deck, overrides, kills):
+    """SIGKILL at random cycles (and random moments within them: in the step, the
+    snapshot or the checkpoint), --restart after each, the output compared with an
+    uninterrupted run's."""
+    reference = tmp_path / "reference"
+    args = [CONFIGS / deck, *overrides, "--quiet", *EVERY_CYCLE]
+    run_here(*args, "--out", reference)
+    cycles = json.loads((reference / "run.json").read_text())["cycles"]
+    rng = random.Random(name)
+    targets = sorted(rng.sample(range(1, cycles), kills))
+    out = tmp_path / "killed"
+    command, landed = ["run", *args, "--out", out], []
+    while True:
+        with subprocess.Popen(spsim_command(*command), stderr=subprocess.PIPE) as proc:
+            target = targets[len(landed)] if len(landed) < kills else None
+            if (
+                target is not None
+                and wait_for_loop(out, proc)
+                and wait_for_cycle(out, proc, target)
+            ):
+                time.sleep(rng.uniform(0.0, 0.02))
+                proc.send_signal(signal.SIGKILL)
+            stderr = proc.communicate()[1].decode()
+        if proc.returncode == 0:
+            break
+        assert proc.returncode == -signal.SIGKILL, stderr
+        landed.append(target)
+        if status(out) == "running":  # what a killed run leaves (unless killed as it ended)
+            assert "killed" in spsim("status", out).stdout
+        command = ["run", *args, "--restart", out]
+    assert landed == targets
+    assert status(out) == "ok"
+    assert_same_output(reference, out)
+
+
+def test_sigterm_then_restart(tmp_path):
+    """SIGTERM writes a checkpoint and marks the run interrupted; --restart goes on
+    (run.json: interrupted -> running -> ok) to the uninterrupted run's output."""
+    args = [CONFIGS / "sod.toml", *TINY_SOD, "--quiet", "--set", "output.every_cycles=1"]
+    reference = tmp_path / "reference"
+    run_here(*args, "--out", reference)
+    out = tmp_path / "o"
+    command = spsim_command("run", *args, "--out", out)
+    with subprocess.Popen(command, stderr=subprocess.PIPE) as proc:
+        assert wait_for_loop(out, proc)
+        time.sleep(0.2)
+        proc.send_signal(signal.SIGTERM)
+        stderr = proc.communicate()[1].decode()
+    assert proc.returncode == 143, stderr
+    info = json.loads((out / "run.json").read_text())
+    assert info["status"] == "interrupted" and info["last_checkpoint"]["cycle"] > 0
+    seen = ["interrupted"]
+    with subprocess.Popen(spsim_command("run", *args, "--restart", out)) as proc:
+        while proc.poll() is None:
+            if status(out) != seen[-1]:
+                seen.append(status(out))
+            time.sleep(0.002)
+    assert proc.returncode == 0
+    seen += [status(out)] if status(out) != seen[-1] else []
+    assert seen == ["interrupted", "running", "ok"]
+    assert_same_output(reference, out)
+
+
+def test_restart_refuses_a_changed_deck(tmp_path):
+    out = tmp_path / "o"
+    args = [CONFIGS / "sod.toml", *TINY_SOD, "--quiet"]
+    assert spsim("run", *args, "--set", "run.max_cycles=5", "--out", out).returncode == 1
+    changed = spsim("run", *args, "--set", "run.cfl=0.4", "--restart", out)
+    assert changed.returncode == 2
+    assert "differs from the checkpoint's at run.cfl" in changed.stderr
+    longer = spsim("run", *args, "--set", "run.max_cycles=8", "--restart", out)
+    assert longer.returncode == 1 and "max_cycles = 8" in longer.stderr
+
+
+def test_a_corrupt_checkpoint_falls_back_to_the_one_before(tmp_path):
+    args = [CONFIGS / "sod.toml", *TINY_SOD, "--quiet", "--set", "output.every_cycles=1"]
+    reference = tmp_path / "reference"
+    run_here(*args, "--out", reference)
+    out = tmp_path / "o"
+    every = ["--set", "output.checkpoint_every={cycles=4}"]
+    assert spsim("run", *args, *every, "--set", "run.max_cycles=10", "--out", out).returncode == 1
+    newest, older = sorted((out / "checkpoints").iterdir(), reverse=True)
+    data = bytearray(newest.read_bytes())
+    data[len(data) // 2 : len(data) // 2 + 64] = bytes(64)  # zero a block inside an array
+    newest.write_bytes(bytes(data))
+    restarted = spsim("run", *args, *every, "--restart", out)
+    assert restarted.returncode == 0, restarted.stderr
+    assert f"checkpoint {newest} is unreadable" in restarted.stderr
+    assert_same_output(reference, out)
+
+
+def test_resume_reruns_the_checkpoints_deck(tmp_path):
+    """``spsim resume DIR`` continues with the deck of run.json (here its cycle limit
+    again); ``run --restart`` with a larger limit finishes the run."""
+    args = [CONFIGS / "sod.toml", *TINY_SOD, "--quiet", "--set", "output.every_cycles=1"]
+    reference = tmp_path / "reference"
+    run_here(*args, "--out", reference)
+    out = tmp_path / "o"
+    assert spsim("run", *args, "--set", "run.max_cycles=9", "--out", out).returncode == 1
+    resumed = spsim("resume", out)
+    assert resumed.returncode == 1 and "cycle 9, t = " in resumed.stderr, resumed.stderr
+    again = spsim("run", *args, "--set", "run.max_cycles=1000", "--restart", out)
+    assert again.returncode == 0, again.stderr
+    assert_same_output(reference, out)
+
+
+def test_two_runs_into_one_folder(tmp_path):
+    """Started together, 20 times: one exits 2 saying the folder is taken, the other
+    finishes with its complete output."""
+    args = [CONFIGS / "sod.toml", *TINY_SOD, "--quiet"]
+    for trial in range(20):
+        out = tmp_path / f"o{trial}"
+        procs = [
+            subprocess.Popen(spsim_command("run", *args, "--out", out), stderr=subprocess.PIPE)
+            for _ in range(2)
+        ]
+        results = sorted((proc.wait(), proc.stderr.read().decode()) for proc in procs)
+        for proc in procs:
+            proc.stderr.close()
+        (ok, _), (refused, message) = results
+        assert (ok, refused) == (0, 2), results
+        assert message.startswith("error: output folder") and (
+            "in use by a running spsim" in message or "already exists" in message
+        ), message
+        info = json.loads((out / "run.json").read_text())
+        assert info["status"] == "ok"
+        rows = (out / "history.csv").read_text().splitlines()
+        assert len(rows) == info["cycles"] + 2  # the header and one row per cycle from 0
+        with h5py.File(out / "fields.h5") as h5:
+            steps = sorted(name for name in h5 if name.startswith("step_"))
+        assert (out / "fields.xdmf").read_text().count("<Time ") == len(steps) == 11
+
+
+def test_overwrite_of_a_live_run_is_refused(tmp_path):
+    args = [CONFIGS / "sod.toml", *TINY_SOD, "--quiet", "--set", "run.t_end=50"]
+    out = tmp_path / "o"
+    with subprocess.Popen(spsim_command("run", *args, "--out", out)) as proc:
+        assert wait_for_loop(out, proc)
+        refused = spsim("run", *args, "--out", out, "--overwrite")
+        alive = spsim("status", out)
+        proc.send_signal(signal.SIGTERM)
+    assert refused.returncode == 2
+    assert f"output folder {out} is in use by a running spsim (pid {proc.pid}" in refused.stderr
+    assert "alive" in alive.stdout and alive.returncode == 0
+    assert (out / "fields.h5").exists() and status(out) == "interrupted"
+    assert os.path.exists(out / ".spsim.lock")
