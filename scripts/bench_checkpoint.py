@@ -1,9 +1,10 @@
 #!/usr/bin/env python
 """Benchmark: the cost of one checkpoint against one cycle, on CloverLeaf's problem.
 
-Times the cycles of ``scripts/bench.py``'s problem and the writing of a checkpoint of
-the state they reach (built in memory, written, fsynced and renamed, as a run writes it)
-into a scratch folder, and reports both and their ratio.
+Times the cycles of ``scripts/bench.py``'s problem and the checkpoints of the state
+they reach, written as a run writes them into a scratch folder: the part the run waits
+for (the arrays written to the file) and the part a thread finishes while the run goes
+on (fsync, rename); reports both against one cycle.
 
     python scripts/bench_checkpoint.py                      # 512^2, one material, egak
     python scripts/bench_checkpoint.py --cells 256 --method sp --materials 2
@@ -22,7 +23,7 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 from bench import clover_deck  # noqa: E402
 
-from spsim.checkpoint import OutputState, write_checkpoint  # noqa: E402
+from spsim.checkpoint import CheckpointWriter, OutputState, checkpoints  # noqa: E402
 from spsim.io.xdmf import SeriesState  # noqa: E402
 from spsim.run import prepare  # noqa: E402
 
@@ -46,20 +47,24 @@ def main() -> None:
         sim.state.time += sim.state.dt
         cycle_times.append(time.perf_counter() - started)
     output = OutputState(SeriesState("<Xdmf/>", [0.0]), None, 0, {}, 0.0, 0.0)
-    write_times = []
+    waits, finishes = [], []
     with tempfile.TemporaryDirectory(dir=args.folder) as folder:
+        writer = CheckpointWriter(Path(folder), [])
         for _ in range(args.checkpoints):
             started = time.perf_counter()
-            path = write_checkpoint(Path(folder), sim, output)
-            write_times.append(time.perf_counter() - started)
-        size = path.stat().st_size
-    cycle, write = statistics.median(cycle_times), statistics.median(write_times)
+            writer.write(sim, output)
+            waited = time.perf_counter()
+            writer.wait()
+            waits.append(waited - started)
+            finishes.append(time.perf_counter() - waited)
+        size = checkpoints(Path(folder))[0].stat().st_size
+    cycle, wait, finish = (statistics.median(t) for t in (cycle_times, waits, finishes))
     print(
-        f"{args.method}, {args.materials} material(s), {args.cells}^2: one cycle "
-        f"{1e3 * cycle:.1f} ms (median of {args.cycles}), one checkpoint "
-        f"{1e3 * write:.1f} ms (median of {args.checkpoints}; {size / 1e6:.1f} MB, "
-        f"{1e3 * min(write_times):.1f}-{1e3 * max(write_times):.1f} ms): "
-        f"{write / cycle:.2f} cycles"
+        f"{args.method}, {args.materials} material(s), {args.cells}^2, medians: one cycle "
+        f"{1e3 * cycle:.1f} ms; one checkpoint ({size / 1e6:.1f} MB): the run waits "
+        f"{1e3 * wait:.1f} ms ({wait / cycle:.2f} cycles; {1e3 * min(waits):.1f}-"
+        f"{1e3 * max(waits):.1f} ms), fsync and rename finish in the background in "
+        f"{1e3 * finish:.1f} ms ({finish / cycle:.2f} cycles)"
     )
 
 

@@ -1,40 +1,43 @@
-"""Checkpoints: the complete state of a run in one HDF5 file, to continue it bit for bit.
+"""Checkpoints: the complete state of a run in one file, to continue it bit for bit.
 
 A checkpoint holds every array of the grid ``State``, every array attribute of the
 solver (for pic and sp its bands, sums and scales) and every field of the particle
 store, the counters (time, cycle, the last dt and the unclipped dt the next step grows
 from) and what the output needs to go on appending: each snapshot series' .xdmf and
 times, the length of history.csv, the diagnostics' running values and the wall time so
-far.  It is built in memory and written as bytes (a full disk is then an ordinary write
-error, never one inside HDF5) to a temporary file, fsynced and renamed, so a checkpoint
-that exists is complete; ``DIR/checkpoints/`` keeps the last ``KEEP``.  Reading one
-checks every array against the checksum stored with it: a corrupt or truncated file is
-passed over for the one before.
+far.
+
+The file is a JSON header (``MAGIC``, its length, the metadata and each array's name,
+dtype, shape, offset and checksum) followed by the arrays' bytes, written straight from
+the arrays: a full disk is an ordinary write error, and writing one costs little more
+than the copy into the page cache.  It goes to a temporary file; a thread then fsyncs
+it (and history.csv and the .h5 files it counts on) and renames it, while the run goes
+on, so a checkpoint that exists is complete.  ``DIR/checkpoints/`` keeps the last
+``KEEP``.  Reading one checks every array against its checksum: a corrupt or truncated
+file is passed over for the one before.
 """
 
 from __future__ import annotations
 
-import io
 import json
 import os
 import sys
-import zlib
-from dataclasses import dataclass, fields
+import threading
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
-import h5py
 import numpy as np
 
-from spsim import __version__
 from spsim.deck import DeckError
-from spsim.io.errors import writing
+from spsim.io.errors import OutputError, writing
 from spsim.io.folder import FolderError, check_contents, empty_folder
 from spsim.io.xdmf import SeriesState
 from spsim.state import State
 
 FOLDER = "checkpoints"
 KEEP = 2
-FORMAT = 1
+MAGIC = b"spsim-checkpoint-1\n"
+ALIGN = 64  # each array's bytes start at a multiple of this
 
 
 @dataclass
@@ -81,93 +84,121 @@ def _solver_arrays(solver) -> dict[str, np.ndarray]:
 
 
 def _checksum(array: np.ndarray) -> int:
-    return zlib.adler32(np.ascontiguousarray(array).view(np.uint8))
+    """The sum of the array's bytes as 64-bit words (wrapping), and of its tail bytes:
+    catches zeroed or truncated blocks at the speed of memory."""
+    raw = np.ascontiguousarray(array).reshape(-1).view(np.uint8)
+    whole = raw.size // 8 * 8
+    return int(raw[:whole].view(np.uint64).sum(dtype=np.uint64)) + int(raw[whole:].sum())
 
 
-def _put(group: h5py.Group, arrays: dict[str, np.ndarray]) -> None:
-    for name, array in arrays.items():
-        group[name] = array
-        group[name].attrs["adler32"] = _checksum(array)
+def _aligned(size: int) -> int:
+    return -(-size // ALIGN) * ALIGN
 
 
-def _get(group: h5py.Group) -> dict[str, np.ndarray]:
-    """The arrays of a group (nested one level for lists), each checked."""
-    arrays = {}
-    for name, item in group.items():
-        items = item.items() if isinstance(item, h5py.Group) else [("", item)]
-        for sub, dataset in items:
-            array = dataset[()]
-            if _checksum(array) != dataset.attrs["adler32"]:
-                raise ValueError(f"array {dataset.name} does not match its checksum")
-            arrays[f"{name}/{sub}" if sub else name] = array
-    return arrays
+def _layout(groups: dict[str, dict[str, np.ndarray]]) -> tuple[list[dict], list[np.ndarray]]:
+    """Each array's entry of the header (offset from the start of the data) and the
+    arrays in that order."""
+    entries, arrays, offset = [], [], 0
+    for group, members in groups.items():
+        for name, array in members.items():
+            array = np.ascontiguousarray(array)
+            entries.append({
+                "group": group, "name": name, "dtype": array.dtype.str,
+                "shape": list(array.shape), "offset": offset, "checksum": _checksum(array),
+            })  # fmt: skip
+            arrays.append(array)
+            offset += _aligned(array.nbytes)
+    return entries, arrays
 
 
-def _series_attrs(group: h5py.Group, series: SeriesState) -> None:
-    group.attrs["xdmf"] = series.xdmf
-    group["times"] = np.array(series.times, dtype=np.float64)
+class CheckpointWriter:
+    """Writes a run's checkpoints; the fsync and rename of each finish in a thread while
+    the run goes on (``wait`` for it: the next checkpoint and the end of the run do)."""
 
+    def __init__(self, out_dir: Path, durable: list[Path]):
+        self.folder = Path(out_dir) / FOLDER
+        self.durable = durable  # files a checkpoint counts on: fsynced before its rename
+        self.completed: dict | None = None  # path, time and cycle of the newest written
+        self._thread: threading.Thread | None = None
+        self._error: OutputError | None = None
 
-def _series_state(group: h5py.Group) -> SeriesState:
-    return SeriesState(str(group.attrs["xdmf"]), [float(t) for t in group["times"][()]])
-
-
-def write_checkpoint(out_dir: Path, sim, output: OutputState) -> Path:
-    """Write the state of ``sim`` and ``output`` as the newest checkpoint; returns its path."""
-    folder = Path(out_dir) / FOLDER
-    state, solver = sim.state, sim.solver
-    path = folder / f"cycle_{state.cycle:09d}.h5"
-    tmp = path.with_name(path.name + ".tmp")
-    image = io.BytesIO()
-    with h5py.File(image, "w") as h5:
-        h5.attrs["format"] = FORMAT
-        h5.attrs["spsim_version"] = __version__
-        h5.attrs["deck"] = json.dumps(sim.deck.model_dump(mode="json"))
-        h5.attrs["time"] = state.time
-        h5.attrs["cycle"] = state.cycle
-        h5.attrs["counters"] = json.dumps(
-            {
+    def write(self, sim, output: OutputState) -> None:
+        """Write the state of ``sim`` and ``output`` as the newest checkpoint (finished
+        in the background)."""
+        self.wait()
+        state, solver = sim.state, sim.solver
+        store = getattr(solver, "store", None)
+        groups = {"state": _state_arrays(state), "solver": _solver_arrays(solver)}
+        meta = {
+            "deck": sim.deck.model_dump(mode="json"),
+            "time": state.time,
+            "cycle": state.cycle,
+            "counters": {
                 "dt": state.dt,
                 "dt_unclipped": solver.dt_unclipped,
                 "limiting_cell": [int(k) for k in solver.limiting_cell],
-            }
-        )
-        _put(h5.create_group("state"), _state_arrays(state))
-        _put(h5.create_group("solver"), _solver_arrays(solver))
-        store = getattr(solver, "store", None)
+            },
+            "output": asdict(output),
+        }
         if store is not None:
-            group = h5.create_group("particles")
-            _put(group, store.fields())
-            group.attrs["next_ident"] = store.next_ident
-            group.attrs["capacity"] = store.capacity
-        out = h5.create_group("output")
-        _series_attrs(out.create_group("fields"), output.fields)
-        if output.particles is not None:
-            _series_attrs(out.create_group("particles"), output.particles)
-        out.attrs["history_size"] = output.history_size
-        out.attrs["diagnostics"] = json.dumps(output.diagnostics)
-        out.attrs["last_snapshot"] = output.last_snapshot
-        out.attrs["wall_seconds"] = output.wall_seconds
-        h5.attrs["complete"] = True
-    with writing(path):
-        folder.mkdir(exist_ok=True)
-        try:
-            with open(tmp, "wb") as file:
-                file.write(image.getbuffer())
+            groups["particles"] = store.fields()
+            meta["particles"] = {"next_ident": store.next_ident, "capacity": store.capacity}
+        entries, arrays = _layout(groups)
+        header = json.dumps({"meta": meta, "arrays": entries}).encode()
+        start = len(MAGIC) + 8 + len(header)
+        path = self.folder / f"cycle_{state.cycle:09d}.ckpt"
+        tmp = path.with_name(path.name + ".tmp")
+        with writing(path):
+            self.folder.mkdir(exist_ok=True)
+            file = open(tmp, "wb")  # noqa: SIM115 (closed by _finish)
+            try:
+                file.write(MAGIC + len(header).to_bytes(8, "little") + header)
+                file.write(bytes(_aligned(start) - start))
+                for array in arrays:
+                    file.write(array.data)
+                    file.write(bytes(_aligned(array.nbytes) - array.nbytes))
                 file.flush()
-                os.fsync(file.fileno())
-            os.replace(tmp, path)
-        finally:
-            tmp.unlink(missing_ok=True)
-        _sync_folder(folder)
-    for old in checkpoints(out_dir)[KEEP:]:
-        old.unlink(missing_ok=True)
-    return path
+            except OSError:
+                file.close()
+                tmp.unlink(missing_ok=True)
+                raise
+        done = {"path": str(path), "time": state.time, "cycle": state.cycle}
+        self._thread = threading.Thread(target=self._finish, args=(file, tmp, path, done))
+        self._thread.start()
+
+    def _finish(self, file, tmp: Path, path: Path, done: dict) -> None:
+        """fsync the checkpoint and the files it counts on, rename it, drop old ones."""
+        try:
+            with writing(path):
+                try:
+                    os.fsync(file.fileno())
+                    for other in self.durable:
+                        if other.exists():
+                            _sync(other)
+                    os.replace(tmp, path)
+                finally:
+                    file.close()
+                    tmp.unlink(missing_ok=True)
+                _sync(self.folder)
+            for old in checkpoints(self.folder.parent)[KEEP:]:
+                old.unlink(missing_ok=True)
+            self.completed = done
+        except OutputError as error:
+            self._error = error
+
+    def wait(self) -> None:
+        """Let the checkpoint being finished finish; raise its ``OutputError``, if any."""
+        if self._thread is not None:
+            self._thread.join()
+            self._thread = None
+        error, self._error = self._error, None
+        if error is not None:
+            raise error
 
 
-def _sync_folder(folder: Path) -> None:
-    """fsync a folder, so a rename in it survives a crash of the machine."""
-    fd = os.open(folder, os.O_RDONLY)
+def _sync(path: Path) -> None:
+    """fsync a file or folder (a folder: so a rename in it survives a crash)."""
+    fd = os.open(path, os.O_RDONLY)
     try:
         os.fsync(fd)
     finally:
@@ -179,36 +210,51 @@ def checkpoints(out_dir: Path) -> list[Path]:
     folder = Path(out_dir) / FOLDER
     if not folder.is_dir():
         return []
-    return sorted(folder.glob("cycle_*.h5"), reverse=True)
+    return sorted(folder.glob("cycle_*.ckpt"), reverse=True)
 
 
 def read_checkpoint(path: Path) -> Checkpoint:
     """Read and check one checkpoint; raises ``ValueError`` or ``OSError`` if it is bad."""
-    with h5py.File(path, "r") as h5:
-        if not h5.attrs.get("complete", False) or h5.attrs["format"] != FORMAT:
-            raise ValueError("incomplete, or written by another version of spsim")
-        out = h5["output"]
-        output = OutputState(
-            fields=_series_state(out["fields"]),
-            particles=_series_state(out["particles"]) if "particles" in out else None,
-            history_size=int(out.attrs["history_size"]),
-            diagnostics=json.loads(out.attrs["diagnostics"]),
-            last_snapshot=float(out.attrs["last_snapshot"]),
-            wall_seconds=float(out.attrs["wall_seconds"]),
-        )
-        particles = h5.get("particles")
-        return Checkpoint(
-            path=Path(path),
-            deck=json.loads(h5.attrs["deck"]),
-            time=float(h5.attrs["time"]),
-            cycle=int(h5.attrs["cycle"]),
-            state=_get(h5["state"]),
-            counters=json.loads(h5.attrs["counters"]),
-            solver=_get(h5["solver"]),
-            particles=_get(particles) if particles is not None else None,
-            particle_counters=dict(particles.attrs) if particles is not None else {},
-            output=output,
-        )
+    data = Path(path).read_bytes()
+    if not data.startswith(MAGIC):
+        raise ValueError("not a checkpoint of this version of spsim")
+    size = int.from_bytes(data[len(MAGIC) : len(MAGIC) + 8], "little")
+    start = len(MAGIC) + 8 + size
+    header = json.loads(data[len(MAGIC) + 8 : start])
+    base = _aligned(start)
+    groups: dict[str, dict[str, np.ndarray]] = {"state": {}, "solver": {}}
+    for entry in header["arrays"]:
+        dtype, shape = np.dtype(entry["dtype"]), tuple(entry["shape"])
+        count = int(np.prod(shape))
+        offset = base + entry["offset"]
+        if offset + count * dtype.itemsize > len(data):
+            raise ValueError(f"truncated: array {entry['group']}/{entry['name']} is cut short")
+        array = np.frombuffer(data, dtype, count, offset).reshape(shape).copy()
+        if _checksum(array) != entry["checksum"]:
+            raise ValueError(f"array {entry['group']}/{entry['name']} does not match its checksum")
+        groups.setdefault(entry["group"], {})[entry["name"]] = array
+    meta = header["meta"]
+    output = meta["output"]
+    particles = output["particles"]
+    return Checkpoint(
+        path=Path(path),
+        deck=meta["deck"],
+        time=meta["time"],
+        cycle=meta["cycle"],
+        state=groups["state"],
+        counters=meta["counters"],
+        solver=groups["solver"],
+        particles=groups.get("particles"),
+        particle_counters=meta.get("particles", {}),
+        output=OutputState(
+            fields=SeriesState(**output["fields"]),
+            particles=SeriesState(**particles) if particles is not None else None,
+            history_size=output["history_size"],
+            diagnostics=output["diagnostics"],
+            last_snapshot=output["last_snapshot"],
+            wall_seconds=output["wall_seconds"],
+        ),
+    )
 
 
 def newest_checkpoint(out_dir: Path) -> tuple[Checkpoint | None, list[str]]:

@@ -5,6 +5,7 @@ the file system (bad input raises ``DeckError``); ``execute`` runs it and
 writes the output folder.
 """
 
+import contextlib
 import math
 import os
 import socket
@@ -16,7 +17,7 @@ import numpy as np
 
 import spsim
 from spsim import stop as stops
-from spsim.checkpoint import Checkpoint, OutputState, write_checkpoint
+from spsim.checkpoint import Checkpoint, CheckpointWriter, OutputState
 from spsim.deck import Deck, DeckError
 from spsim.eos import eos_from_deck
 from spsim.hydro.boundary import Boundaries
@@ -377,16 +378,21 @@ def execute(
     started, first_cycle = time.perf_counter(), state.cycle
     status, message, output_fault = "failed", "internal error", False
 
+    durable = [out_dir / name for name in ("history.csv", "fields.h5", "particles.h5")]
+    writer = CheckpointWriter(out_dir, durable)
+
     def reached() -> None:
         info.update(t_reached=state.time, cycles=state.cycle, last_snapshot=output.last_snapshot)
+        info["last_checkpoint"] = writer.completed
         write_run_json(run_json, info)
 
-    def checkpoint() -> None:
-        output.history.sync()
+    def checkpoint(last: bool = False) -> None:
+        """A checkpoint of now; the ``last`` of the run is waited for."""
         wall = output.wall_before + time.perf_counter() - started
-        path = write_checkpoint(out_dir, sim, output.state(wall))
+        writer.write(sim, output.state(wall))
         checkpoints.written()
-        info["last_checkpoint"] = {"path": str(path), "time": state.time, "cycle": state.cycle}
+        if last:
+            writer.wait()
         reached()
 
     try:
@@ -402,13 +408,14 @@ def execute(
             elif snapshot_due:
                 reached()
             reporter.update(state.time, state.cycle, dt)
+        writer.wait()
         status, message = "ok", ""
     except KeyboardInterrupt as stopped:
         terminated = isinstance(stopped, stops.Terminated)
         status, message = "interrupted", "terminated (SIGTERM)" if terminated else "interrupted"
         if output is not None:
             try:
-                checkpoint()
+                checkpoint(last=True)
             except OutputError as error:
                 message += f"; no checkpoint: {error}"
         raise
@@ -416,7 +423,7 @@ def execute(
         reason = str(failure) if isinstance(failure, StepFailure) else repr(failure)
         status, message = "failed", f"cycle {state.cycle}, t = {state.time:.6g}: {reason}"
         if isinstance(failure, StateIntact):
-            checkpoint()
+            checkpoint(last=True)
         if state.time > output.last_snapshot:
             output.snapshot()
     except OutputError as error:
@@ -426,6 +433,8 @@ def execute(
         message = f"internal error ({type(bug).__name__}: {bug})"
         raise
     finally:
+        with contextlib.suppress(OutputError):  # one failure told is enough
+            writer.wait()
         reporter.close()
         if output is not None:
             output.close()
@@ -442,9 +451,13 @@ def execute(
         )
         if output is not None:
             info["last_snapshot"] = output.last_snapshot
+        info["last_checkpoint"] = writer.completed
         if output_fault:
             free_spare_room(out_dir)  # room for the last words of a run on a full disk
-        write_run_json(run_json, info)
+        # After an output fault run.json may be as unwritable as the rest: that fault is
+        # the one to report.
+        with contextlib.suppress(OutputError) if output_fault else contextlib.nullcontext():
+            write_run_json(run_json, info)
     if status != "ok":
         raise SimulationError(message)
     reporter.finish(

@@ -4,6 +4,7 @@ regular file; bugs recorded as "failed"."""
 import contextlib
 import json
 import re
+import shutil
 import subprocess
 from pathlib import Path
 
@@ -13,6 +14,7 @@ from simulate import CONFIGS
 from test_restart import TINY_SOD, assert_same_output
 from typer.testing import CliRunner
 
+import spsim.checkpoint
 import spsim.io.history
 import spsim.io.xdmf
 import spsim.run
@@ -72,7 +74,7 @@ WRITES = {
     "history.csv": (spsim.io.history.HistoryWriter, "append", 8, history_needs_a_page),
     "fields.xdmf": (spsim.io.xdmf.TemporalSeries, "save", 3, None),
     "run.json": (spsim.run, "write_run_json", 4, None),
-    "checkpoints": (spsim.run, "write_checkpoint", 2, None),
+    "checkpoints": (spsim.checkpoint.CheckpointWriter, "write", 2, None),
 }
 
 
@@ -115,6 +117,24 @@ def test_a_full_disk_fails_cleanly_and_restarts(tmp_path, small_disk, monkeypatc
     restarted = invoke("run", *ARGS, "--restart", out)
     assert restarted.exit_code == 0, restarted.output
     assert_same_output(reference, out)
+
+
+def test_a_vanished_folder_fails_cleanly(tmp_path, monkeypatch):
+    out = tmp_path / "o"
+    original = spsim.io.xdmf.TemporalSeries.write_group
+    calls = []
+
+    def vanish(*args, **kwargs):  # the folder is removed before the second snapshot
+        calls.append(args)
+        if len(calls) == 2:
+            shutil.rmtree(out)
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(spsim.io.xdmf.TemporalSeries, "write_group", vanish)
+    result = invoke("run", *ARGS, "--out", out)
+    assert result.exit_code == 1
+    (line,) = result.stderr.splitlines()
+    assert line == f"error: cannot write {out}/fields.h5: No such file or directory"
 
 
 def test_a_read_only_folder_is_bad_input(tmp_path):

@@ -16,6 +16,7 @@ import pytest
 from simulate import CONFIGS
 from typer.testing import CliRunner
 
+from spsim.checkpoint import ALIGN, MAGIC, read_checkpoint
 from spsim.cli import app
 
 TINY_SOD = ["--set", "mesh.cells=[50,2]", "--set", "mesh.y=[0.0,0.04]"]
@@ -198,13 +199,29 @@ def test_a_corrupt_checkpoint_falls_back_to_the_one_before(tmp_path):
     every = ["--set", "output.checkpoint_every={cycles=4}"]
     assert spsim("run", *args, *every, "--set", "run.max_cycles=10", "--out", out).returncode == 1
     newest, older = sorted((out / "checkpoints").iterdir(), reverse=True)
-    data = bytearray(newest.read_bytes())
-    data[len(data) // 2 : len(data) // 2 + 64] = bytes(64)  # zero a block inside an array
-    newest.write_bytes(bytes(data))
+    data = newest.read_bytes()
+    newest.write_bytes(data[: len(data) // 2])  # as a disk that lost its tail would
     restarted = spsim("run", *args, *every, "--restart", out)
     assert restarted.returncode == 0, restarted.stderr
     assert f"checkpoint {newest} is unreadable" in restarted.stderr
     assert_same_output(reference, out)
+
+
+def test_a_changed_byte_fails_the_checksum(tmp_path):
+    out = tmp_path / "o"
+    args = [CONFIGS / "sod.toml", *TINY_SOD, "--quiet", "--set", "run.max_cycles=5"]
+    assert spsim("run", *args, "--out", out).returncode == 1
+    (path,) = (out / "checkpoints").iterdir()
+    assert read_checkpoint(path).cycle == 5
+    data = bytearray(path.read_bytes())
+    size = int.from_bytes(data[len(MAGIC) : len(MAGIC) + 8], "little")
+    header = json.loads(data[len(MAGIC) + 8 : len(MAGIC) + 8 + size])
+    base = -(-(len(MAGIC) + 8 + size) // ALIGN) * ALIGN
+    (entry,) = [a for a in header["arrays"] if a["name"] == "density0"]
+    data[base + entry["offset"] + 100] ^= 0x10  # one bit of one density
+    path.write_bytes(bytes(data))
+    with pytest.raises(ValueError, match="array state/density0 does not match its checksum"):
+        read_checkpoint(path)
 
 
 def test_resume_reruns_the_checkpoints_deck(tmp_path):

@@ -187,3 +187,42 @@ def test_collapsed_time_step_names_the_cell():
     sim.solver.dt_min = 1.0  # far above any dt of Sod's tube
     with pytest.raises(StepFailure, match="time step collapsed to .* set by the cell at x = "):
         sim.solver.step(0.1)
+
+
+def test_snapshots_at_listed_times(tmp_path):
+    out = tmp_path / "times"
+    result = spsim(
+        "run", CONFIGS / "sod.toml", *SMALL_SOD, "--set", "output.every=0.1",
+        "--set", "output.times=[0.05, 0.123, 0.2]", "--out", out, "--quiet",
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    with h5py.File(out / "fields.h5") as h5:
+        times = [h5[name].attrs["time"] for name in sorted(h5) if name.startswith("step_")]
+    assert times == [0.0, 0.05, 0.1, 0.123, 0.2]
+
+
+def test_output_times_must_increase(tmp_path):
+    result = spsim("validate", CONFIGS / "sod.toml", "--set", "output.times=[0.1, 0.1]")
+    assert result.returncode == 2
+    assert "output.times[1] = 0.1: must be greater than the time before it (0.1)" in result.stderr
+
+
+def test_checkpoints_by_simulation_time_and_wall_clock(tmp_path):
+    """checkpoint_every.time: after the first cycle past each multiple; .minutes: by the
+    wall clock (here at every cycle); the last two kept."""
+    from spsim.checkpoint import checkpoints, read_checkpoint
+
+    out = tmp_path / "by-time"
+    every = "output.checkpoint_every={time=0.05}"
+    assert spsim("run", CONFIGS / "sod.toml", *SMALL_SOD, "--set", every, "--out", out,
+                 "--quiet").returncode == 0  # fmt: skip
+    with open(out / "history.csv") as f:
+        times = [float(row["time"]) for row in csv.DictReader(f)]
+    kept = [read_checkpoint(path) for path in checkpoints(out)]
+    assert [c.time for c in kept] == [0.2, min(t for t in times if t >= 0.15)]
+    out = tmp_path / "by-wall"
+    every = "output.checkpoint_every={minutes=1e-9}"
+    assert spsim("run", CONFIGS / "sod.toml", *SMALL_SOD, "--set", every, "--out", out,
+                 "--quiet").returncode == 0  # fmt: skip
+    cycles = json.loads((out / "run.json").read_text())["cycles"]
+    assert [read_checkpoint(path).cycle for path in checkpoints(out)] == [cycles, cycles - 1]

@@ -72,11 +72,6 @@ class HistoryWriter:
             raise ValueError(f"history row: missing columns {missing}, unknown columns {extra}")
         self._write(_csv_line([_format(row[c]) for c in self.columns]))
 
-    def sync(self) -> None:
-        """Make the rows written so far durable (before a checkpoint counts on them)."""
-        with writing(self.path):
-            os.fsync(self._fd)
-
     def close(self) -> None:
         """Close the file (idempotent)."""
         if self._fd >= 0:
