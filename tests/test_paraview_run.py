@@ -104,6 +104,7 @@ def test_run_exits_ok(run: tuple[subprocess.CompletedProcess, Path]) -> None:
     proc, out = run
     assert proc.returncode == 0, f"stdout:\n{proc.stdout}\nstderr:\n{proc.stderr}"
     assert sorted(p.name for p in out.iterdir()) == [
+        ".spsim.lock",
         "fields.h5",
         "fields.xdmf",
         "history.csv",

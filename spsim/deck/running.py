@@ -18,13 +18,14 @@ from spsim.eos import eos_from_deck
 from spsim.mesh import GHOSTS
 
 # Float arrays of the mesh's index space: grid State 11 + 7 per material, RemapWork 15 +
-# 10 per material (and 2 boolean per material), Mesh 3; particle methods add 4 + 5 per
-# material (sums, bands, scale).
-GRID_ARRAYS, MATERIAL_ARRAYS = 29, 17.25
+# 10 per material, Mesh 3, and the set-up's and the first cycles' temporaries: 36 + 22
+# per material in all (the peak memory of 600^2 egak runs with one and two materials:
+# 172 and 234 MB); particle methods add 1 + 3.25 per material (sums, bands, scale).
+GRID_ARRAYS, MATERIAL_ARRAYS = 36, 22
 PARTICLE_GRID_ARRAYS, PARTICLE_MATERIAL_ARRAYS = 1, 3.25
-# A particle: 18 fields (ParticleStore.FIELDS, 133 bytes), the store growing by doubling
-# and its sort's spare arrays: up to 4 copies.
-PARTICLE_BYTES = 4 * 133
+# A particle: 18 fields (ParticleStore.FIELDS, 133 bytes), the store's growth by
+# doubling and its sort's spare arrays (the 600^2 sp run: 193 bytes a particle).
+PARTICLE_BYTES = 2 * 133
 
 
 def memory_needed(deck: Deck) -> int:
