@@ -380,6 +380,8 @@ def execute(
 
     durable = [out_dir / name for name in ("history.csv", "fields.h5", "particles.h5")]
     writer = CheckpointWriter(out_dir, durable)
+    if resume is not None:
+        writer.completed = {"path": str(resume.path), "time": resume.time, "cycle": resume.cycle}
 
     def reached() -> None:
         info.update(t_reached=state.time, cycles=state.cycle, last_snapshot=output.last_snapshot)

@@ -52,13 +52,15 @@ class FolderLock:
         """Create the folder if need be and lock it; ``FolderError`` if it cannot be
         created or another live run holds it."""
         try:
-            if not self.folder.exists():
-                top = self.folder
-                while not top.parent.exists():
-                    top = top.parent
+            top = self.folder
+            while not top.parent.exists():
+                top = top.parent
+            try:
                 self.folder.mkdir(parents=True)
                 self._created.append(top)
-            elif not self.path.exists():
+            except FileExistsError:  # there already, or made by a run started with this one
+                pass
+            if not self._created and not self.path.exists():
                 self._created.append(self.path)
             fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
         except OSError as error:
