@@ -336,12 +336,29 @@ def deck_changes(before, after, keys: tuple = ()) -> list[str]:
     return [text.removeprefix(".") or "the deck"]
 
 
+class AlreadyFinished(Exception):
+    """The run to continue has already reached its t_end: nothing to do."""
+
+
+def _finished(out_dir: Path, deck: dict) -> bool:
+    """Whether run.json of ``out_dir`` records this deck's run as finished."""
+    try:
+        info = json.loads((Path(out_dir) / "run.json").read_text())
+        done = info["status"] == "ok" and info["t_final"] >= deck["run"]["t_end"]
+        return done and not deck_changes(info["resolved_deck"], deck)
+    except (OSError, ValueError, KeyError, TypeError):
+        return False
+
+
 def resume_checkpoint(out_dir: Path, sim) -> Checkpoint | None:
     """Restore the newest good checkpoint of ``out_dir`` (locked by this process) into
     ``sim``; with none, empty the folder (an spsim folder, or empty) for a start from
     t = 0.  Warnings go to stderr.  Raises ``DeckError`` if the deck differs from the
     checkpoint's in more than ``RESTART_MAY_CHANGE``, ``FolderError`` if the folder
-    cannot be used."""
+    cannot be used, ``AlreadyFinished`` if the run reached its t_end (a requeued batch
+    job: nothing is touched)."""
+    if _finished(out_dir, sim.deck.model_dump(mode="json")):
+        raise AlreadyFinished(f"{out_dir}: the run already reached t_end; nothing to do")
     checkpoint, warnings = newest_checkpoint(out_dir)
     for warning in warnings:
         print(f"warning: {warning}", file=sys.stderr)

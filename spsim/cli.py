@@ -228,12 +228,17 @@ def _simulate(
     lock = _or_fail(FolderLock.acquired, out_dir)  # first: a second run exits 2 at once
     started = False
     try:
-        from spsim.checkpoint import resume_checkpoint  # the solver: loaded only to run
+        from spsim.checkpoint import AlreadyFinished, resume_checkpoint  # loaded to run
         from spsim.run import SimulationError, execute, prepare
 
         simulation = prepare(deck, deck_path)
         if restart:
-            checkpoint = resume_checkpoint(out_dir, simulation)
+            try:
+                checkpoint = resume_checkpoint(out_dir, simulation)
+            except AlreadyFinished as finished:
+                if not quiet:
+                    typer.echo(f"spsim: {finished}", err=True)
+                return
         else:
             check_contents(out_dir, overwrite)
             empty_folder(out_dir)

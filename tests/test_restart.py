@@ -237,6 +237,10 @@ def test_resume_reruns_the_checkpoints_deck(tmp_path):
     again = spsim("run", *args, "--set", "run.max_cycles=1000", "--restart", out)
     assert again.returncode == 0, again.stderr
     assert_same_output(reference, out)
+    before = (out / "run.json").read_bytes()
+    requeued = spsim("run", *args, "--set", "run.max_cycles=1000", "--restart", out)
+    assert requeued.returncode == 0 and requeued.stderr == ""  # --quiet: nothing to do
+    assert (out / "run.json").read_bytes() == before
 
 
 def test_two_runs_into_one_folder(tmp_path):
