@@ -4,6 +4,7 @@ and restarted end bit for bit as one uninterrupted run; one writer per output fo
 import json
 import os
 import random
+import re
 import signal
 import subprocess
 import sys
@@ -84,6 +85,16 @@ def assert_same_output(reference: Path, restarted: Path) -> None:
             assert (reference / name).read_bytes() == (restarted / name).read_bytes(), name
 
 
+def assert_xdmf_names_only_h5_datasets(out: Path) -> None:
+    """What a killed run leaves: every dataset its .xdmf files name is in the .h5."""
+    for series in ("fields", "particles"):
+        if (out / f"{series}.xdmf").exists():
+            named = re.findall(rf"{series}\.h5:(/\S+?)<", (out / f"{series}.xdmf").read_text())
+            with h5py.File(out / f"{series}.h5") as h5:
+                missing = [path for path in named if path not in h5]
+            assert not missing, f"{series}.xdmf names {missing[:3]}, not in {series}.h5"
+
+
 def status(out: Path) -> str | None:
     try:
         return json.loads((out / "run.json").read_text())["status"]
@@ -143,6 +154,7 @@ def test_killed_runs_restart_bit_identically(tmp_path, name, deck, overrides, ki
         if proc.returncode == 0:
             break
         assert proc.returncode == -signal.SIGKILL, stderr
+        assert_xdmf_names_only_h5_datasets(out)
         landed.append(target)
         if status(out) == "running":  # what a killed run leaves (unless killed as it ended)
             assert "killed" in spsim("status", out).stdout

@@ -4,6 +4,7 @@ message naming the file and the OS's reason."""
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import re
 from collections.abc import Iterator
@@ -24,21 +25,20 @@ class OutputError(OSError):
         super().__init__(f"cannot write {self.path}: {self.reason}")
 
 
-# Room reserved for HDF5's own records beside the data of one write.
+# Room asked for HDF5's own records beside the data of one write.
 HDF5_OVERHEAD = 256 * 1024
 
 
-def reserve_space(path: Path, data_bytes: int) -> None:
-    """Allocate room for an HDF5 write of ``data_bytes`` past the end of ``path``, so a
-    full disk is met here, as an ``OutputError``, and not inside HDF5 (which, out of space,
-    corrupts its file and may crash the process).  HDF5 truncates the file to its data
-    when it closes it."""
+def check_room(path: Path, data_bytes: int) -> None:
+    """Raise an ``OutputError`` (no space left) unless the disk of ``path`` has room for an
+    HDF5 write of ``data_bytes``: a full disk is met here, and not inside HDF5, which out
+    of space corrupts its file and may crash the process.  (Allocating the room in the
+    file beforehand would be exact, but a file longer than HDF5's own end of data makes
+    a process killed in an HDF5 write more likely to leave it unreadable.)"""
     with writing(path):
-        fd = os.open(path, os.O_WRONLY)
-        try:
-            os.posix_fallocate(fd, os.fstat(fd).st_size, 2 * data_bytes + HDF5_OVERHEAD)
-        finally:
-            os.close(fd)
+        disk = os.statvfs(Path(path).parent)
+    if disk.f_bavail * disk.f_frsize < 2 * data_bytes + HDF5_OVERHEAD:
+        raise OutputError(path, OSError(errno.ENOSPC, os.strerror(errno.ENOSPC)))
 
 
 @contextlib.contextmanager

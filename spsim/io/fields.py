@@ -25,7 +25,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from spsim.io.errors import reserve_space, writing
+from spsim.io.errors import check_room, writing
 from spsim.io.xdmf import SeriesState, TemporalSeries
 
 
@@ -73,7 +73,7 @@ class FieldWriter:
         self._series = TemporalSeries(out_dir, h5_name, xdmf_name, "fields", resume)
         self.h5_path, self.xdmf_path = self._series.h5_path, self._series.xdmf_path
         if resume is None:
-            reserve_space(self.h5_path, self._x.nbytes + self._y.nbytes)
+            check_room(self.h5_path, self._x.nbytes + self._y.nbytes)
             with writing(self.h5_path), h5py.File(self.h5_path, "a") as h5:
                 h5["x"] = self._x
                 h5["y"] = self._y

@@ -52,6 +52,7 @@ class FolderLock:
         """Create the folder if need be and lock it; ``FolderError`` if it cannot be
         created or another live run holds it."""
         try:
+            before = _contents(self.folder) if self.folder.is_dir() else set()
             top = self.folder
             while not top.parent.exists():
                 top = top.parent
@@ -81,6 +82,10 @@ class FolderLock:
                     ) from None
                 time.sleep(0.02)
         self._fd = fd
+        if _contents(self.folder) != before:
+            # Another run held the lock between our first look and now and wrote here:
+            # what we made is no longer only ours to remove.
+            self._created = []
         try:
             os.ftruncate(fd, 0)
             text = json.dumps({"pid": os.getpid(), "host": socket.gethostname()}) + "\n"
@@ -106,6 +111,11 @@ class FolderLock:
             free_spare_room(self.folder)
             os.close(self._fd)  # closing the descriptor releases the lock
             self._fd = -1
+
+
+def _contents(folder: Path) -> set[str]:
+    """The names in ``folder`` but its lock file."""
+    return {entry.name for entry in folder.iterdir()} - {LOCK_NAME}
 
 
 def free_spare_room(folder: Path) -> None:
@@ -165,7 +175,7 @@ def check_folder(folder: Path, overwrite: bool, marker: str = "run.json") -> Non
 
 def check_contents(folder: Path, overwrite: bool, marker: str = "run.json") -> None:
     """A folder holding more than the lock may only be overwritten, and only if spsim's."""
-    if not [entry for entry in Path(folder).iterdir() if entry.name != LOCK_NAME]:
+    if not _contents(Path(folder)):
         return
     if not overwrite:
         raise FolderError(

@@ -16,7 +16,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from spsim.io.errors import reserve_space, writing
+from spsim.io.errors import check_room, writing
 from spsim.io.runinfo import write_text_atomic
 
 
@@ -80,7 +80,7 @@ class TemporalSeries:
         return name.startswith("step_") and int(name.removeprefix("step_")) >= len(self.times)
 
     def _drop_later_groups(self) -> None:
-        reserve_space(self.h5_path, 0)
+        check_room(self.h5_path, 0)
         with h5py.File(self.h5_path, "a") as h5:
             for name in [name for name in h5 if self._later(name)]:
                 del h5[name]
@@ -108,7 +108,7 @@ class TemporalSeries:
         if self.times and not time > self.times[-1]:
             raise ValueError(f"snapshot times must increase: {time!r} after {self.times[-1]!r}")
         step = f"step_{len(self.times):05d}"
-        reserve_space(self.h5_path, sum(np.asarray(data).nbytes for data in datasets.values()))
+        check_room(self.h5_path, sum(np.asarray(data).nbytes for data in datasets.values()))
         with writing(self.h5_path), h5py.File(self.h5_path, "a") as h5:
             group = h5.create_group(step)
             group.attrs["time"] = time
