@@ -35,3 +35,14 @@ def test_abandon_keeps_the_output_of_a_run_that_came_between(tmp_path, monkeypat
     monkeypatch.undo()
     lock.abandon()
     assert sorted(p.name for p in out.iterdir()) == [LOCK_NAME, "run.json"]
+
+
+def test_status_of_a_folder_without_a_run(tmp_path):
+    from typer.testing import CliRunner
+
+    from spsim.cli import app
+
+    result = CliRunner().invoke(app, ["status", str(tmp_path)])
+    assert result.exit_code == 2 and result.stderr.startswith(f"error: {tmp_path}: no readable")
+    result = CliRunner().invoke(app, ["resume", str(tmp_path)])
+    assert result.exit_code == 2 and "not the output folder of an spsim run" in result.stderr
