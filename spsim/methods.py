@@ -39,6 +39,11 @@ class StepFailure(RuntimeError):
     """The step cannot be taken (tangled cell, collapsed dt, non-finite state)."""
 
 
+class StateIntact(StepFailure):
+    """A failure raised before the step changed the state (a collapsed dt, the cycle
+    limit): the state is still the last cycle's, good for a checkpoint."""
+
+
 class GridHydro:
     """Multi-material staggered-grid Lagrange + remap hydrodynamics."""
 
@@ -105,16 +110,17 @@ class GridHydro:
         dt = min(dt, self.dt_max)
         # Growth is limited from the last dt the scheme chose, not from one clipped
         # to land on an output time; and no round-off sliver is left before one.
-        self.dt_unclipped = dt
+        unclipped = dt
         if dt_limit <= dt * (1.0 + 1e-6):
             dt = dt_limit
         if not (dt >= self.dt_min or dt == dt_limit):
             i, j = self.limiting_cell
-            raise StepFailure(
+            raise StateIntact(
                 f"time step collapsed to {dt:.3g} (limit {self.dt_min:.3g}), set by the cell at "
                 f"x = {0.5 * (m.x_all[i] + m.x_all[i + 1]):.6g}, "
                 f"y = {0.5 * (m.y_all[j] + m.y_all[j + 1]):.6g}"
             )
+        self.dt_unclipped = unclipped
         return dt
 
     def _pdv(self, dt, xvel_end, yvel_end) -> float:
@@ -125,17 +131,29 @@ class GridHydro:
             s.mat_pressure, s.mat_density1, s.mat_energy1,
         )  # fmt: skip
 
+    def _viscosity_and_dt(self, dt_limit: float) -> float:
+        """The start of a step: the artificial viscosity and the time step."""
+        m, s = self.mesh, self.state
+        self._fill(("xvel", s.xvel0), ("yvel", s.yvel0))
+        artificial_viscosity(
+            GHOSTS, m.nx, m.ny, m.dx, m.dy, self.c_quadratic, self.c_linear,
+            self.viscosity_limiter, m.xarea, m.yarea, m.volume, s.xvel0, s.yvel0, s.density0,
+            s.soundspeed, s.viscosity,
+        )  # fmt: skip
+        self._fill(("viscosity", s.viscosity))
+        return self._choose_dt(dt_limit)
+
+    def check_first_step(self, dt_limit: float) -> None:
+        """Raise ``StateIntact`` if the first cycle's time step collapses; nothing of the
+        state is advanced (the step recomputes the viscosity it leaves)."""
+        self._viscosity_and_dt(dt_limit)
+        self.dt_unclipped = 0.0
+
     def step(self, dt_limit: float) -> float:
         """Advance one cycle, taking at most ``dt_limit``; returns the dt taken."""
         m, s, w = self.mesh, self.state, self.work
         g, nx, ny = GHOSTS, m.nx, m.ny
-        self._fill(("xvel", s.xvel0), ("yvel", s.yvel0))
-        artificial_viscosity(
-            g, nx, ny, m.dx, m.dy, self.c_quadratic, self.c_linear, self.viscosity_limiter,
-            m.xarea, m.yarea, m.volume, s.xvel0, s.yvel0, s.density0, s.soundspeed, s.viscosity,
-        )  # fmt: skip
-        self._fill(("viscosity", s.viscosity))
-        dt = self._choose_dt(dt_limit)
+        dt = self._viscosity_and_dt(dt_limit)
 
         # Lagrangian predictor: half-step pressure from the old velocities.
         self._pdv(0.5 * dt, s.xvel0, s.yvel0)

@@ -10,19 +10,22 @@ from typing import Any
 
 import numpy as np
 
+from spsim.io.errors import writing
+
 
 def write_text_atomic(path: Path, text: str) -> None:
     """Replace `path` with `text` so that readers see either the old or the new file."""
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
-    try:
-        with open(tmp, "w", encoding="utf-8") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    with writing(path):
+        try:
+            with open(tmp, "w", encoding="utf-8") as f:
+                f.write(text)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, path)
+        finally:
+            tmp.unlink(missing_ok=True)
 
 
 def _to_json(value: Any) -> Any:

@@ -1,29 +1,49 @@
 """An XDMF temporal collection over one HDF5 file, the part the field and
 particle writers share: one HDF5 group per snapshot (``/step_00000``, ...,
 with attributes ``time`` and ``cycle``) and an .xdmf rewritten atomically
-after every snapshot, its paths relative to its own folder."""
+after every snapshot, its paths relative to its own folder.  A series resumes from
+the ``SeriesState`` a checkpoint kept: the .xdmf of then, and the HDF5 groups written
+since dropped."""
 
 from __future__ import annotations
 
+import os
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 
 import h5py
 import numpy as np
 
+from spsim.io.errors import check_room, writing
 from spsim.io.runinfo import write_text_atomic
+
+
+@dataclass
+class SeriesState:
+    """What a checkpoint keeps of a series: its .xdmf text and snapshot times."""
+
+    xdmf: str
+    times: list[float]
 
 
 class TemporalSeries:
     """Snapshots at increasing times: HDF5 groups plus the XDMF grids that point into them."""
 
-    def __init__(self, out_dir: Path, h5_name: str, xdmf_name: str, name: str) -> None:
+    def __init__(
+        self, out_dir: Path, h5_name: str, xdmf_name: str, name: str, resume: SeriesState | None
+    ) -> None:
         self.h5_name = h5_name
         self.h5_path = Path(out_dir) / h5_name
         self.xdmf_path = Path(out_dir) / xdmf_name
-        self.h5_path.parent.mkdir(parents=True, exist_ok=True)
-        h5py.File(self.h5_path, "w").close()
+        self.closed = False
+        if resume is not None:
+            self._resume(resume)
+            return
+        with writing(self.h5_path):
+            self.h5_path.parent.mkdir(parents=True, exist_ok=True)
+            h5py.File(self.h5_path, "w").close()
         self._xdmf = ET.Element("Xdmf", Version="3.0")
         self.series = ET.SubElement(
             ET.SubElement(self._xdmf, "Domain"),
@@ -33,7 +53,51 @@ class TemporalSeries:
             CollectionType="Temporal",
         )
         self.times: list[float] = []
-        self.closed = False
+
+    def state(self) -> SeriesState:
+        """The series as a checkpoint keeps it."""
+        return SeriesState(ET.tostring(self._xdmf, encoding="unicode"), list(self.times))
+
+    def _resume(self, resume: SeriesState) -> None:
+        """Continue after the checkpoint's last snapshot: the .xdmf back to what it was
+        then (first, so it never lists a group that is gone), the later groups dropped."""
+        parser = ET.XMLParser(target=ET.TreeBuilder(insert_comments=True))
+        self._xdmf = ET.fromstring(resume.xdmf, parser=parser)
+        self.series = self._xdmf.find("Domain/Grid")
+        self.times = list(resume.times)
+        if self.series.find("Grid") is not None:
+            self.save()
+        else:
+            self.xdmf_path.unlink(missing_ok=True)
+        with writing(self.h5_path):
+            try:
+                self._drop_later_groups()
+            except (KeyError, RuntimeError, ValueError, OSError):
+                self._copy_kept_groups()  # a write cut short left the file damaged
+
+    def _later(self, name: str) -> bool:
+        """Whether HDF5 object ``name`` is a snapshot group after the resumed ones."""
+        return name.startswith("step_") and int(name.removeprefix("step_")) >= len(self.times)
+
+    def _drop_later_groups(self) -> None:
+        check_room(self.h5_path, 0)
+        with h5py.File(self.h5_path, "a") as h5:
+            for name in [name for name in h5 if self._later(name)]:
+                del h5[name]
+
+    def _copy_kept_groups(self) -> None:
+        """Rewrite the HDF5 file with only the objects before the resumed snapshot: a
+        process killed inside HDF5 can leave the records of a new group half written."""
+        tmp = self.h5_path.with_name(self.h5_path.name + ".tmp")
+        try:
+            with h5py.File(self.h5_path, "r") as old, h5py.File(tmp, "w") as new:
+                for name in old:
+                    if not self._later(name):
+                        old.copy(old[name], new, name=name)
+        except (KeyError, RuntimeError, ValueError) as error:
+            tmp.unlink(missing_ok=True)
+            raise OSError(f"damaged before the checkpoint's last snapshot ({error})") from None
+        os.replace(tmp, self.h5_path)
 
     def write_group(
         self, time: float, cycle: int, datasets: Mapping[str, np.ndarray], **attrs
@@ -44,7 +108,8 @@ class TemporalSeries:
         if self.times and not time > self.times[-1]:
             raise ValueError(f"snapshot times must increase: {time!r} after {self.times[-1]!r}")
         step = f"step_{len(self.times):05d}"
-        with h5py.File(self.h5_path, "a") as h5:
+        check_room(self.h5_path, sum(np.asarray(data).nbytes for data in datasets.values()))
+        with writing(self.h5_path), h5py.File(self.h5_path, "a") as h5:
             group = h5.create_group(step)
             group.attrs["time"] = time
             group.attrs["cycle"] = int(cycle)
