@@ -121,3 +121,19 @@ def test_moment_of_fluid_recovers_a_line(degrees):
     assert fitted[0] == pytest.approx(a, abs=1e-6)
     assert fitted[1] == pytest.approx(b, abs=1e-6)
     assert fitted[2] == pytest.approx(level, abs=1e-6)
+
+
+@pytest.mark.parametrize("along_x", [True, False])
+@pytest.mark.parametrize("at_high", [True, False])
+def test_slab_width_holds_its_share(along_x, at_high):
+    """The slab at either end of a cut box, along either axis, that holds 30 % of the
+    piece: its measure is 30 % of the piece's."""
+    from spsim.particles.pieces import slab_measure, slab_width
+
+    box = (1.0, 1.5, 0.2, 0.45)
+    line = (np.cos(0.7), np.sin(0.7), 0.9)
+    width = slab_width(*box, *line, 0.3, along_x, at_high, False)
+    low, high = (box[0], box[1]) if along_x else (box[2], box[3])
+    slab = (high - width, high) if at_high else (low, low + width)
+    whole = piece_measure(*box, *line, False)
+    assert slab_measure(*box, *line, *slab, along_x, False) == pytest.approx(0.3 * whole, rel=1e-12)

@@ -126,6 +126,30 @@ def slab_measure(low_x, high_x, low_y, high_y, cut_s, cut_t, cut_d, low, high, a
 
 
 @numba.njit(cache=True)
+def slab_width(low_x, high_x, low_y, high_y, cut_s, cut_t, cut_d, share, along_x, at_high, radial):
+    """The width of the slab at the high (``at_high``) or low end of the box along x
+    (``along_x``) or y that holds ``share`` (in [0, 1]) of its piece's volume:
+    bisection on the monotone slab measure."""
+    low, high = (low_x, high_x) if along_x else (low_y, high_y)
+    whole = piece_measure(low_x, high_x, low_y, high_y, cut_s, cut_t, cut_d, radial)
+    target = share * whole
+    narrow, wide = 0.0, high - low
+    for _ in range(64):
+        width = 0.5 * (narrow + wide)
+        if at_high:
+            held = slab_measure(low_x, high_x, low_y, high_y, cut_s, cut_t, cut_d, high - width,
+                                high, along_x, radial)  # fmt: skip
+        else:
+            held = slab_measure(low_x, high_x, low_y, high_y, cut_s, cut_t, cut_d, low,
+                                low + width, along_x, radial)  # fmt: skip
+        if held < target:
+            narrow = width
+        else:
+            wide = width
+    return 0.5 * (narrow + wide)
+
+
+@numba.njit(cache=True)
 def slab_line(box_low, box_high, cut_s, cut_t, cut_d, low, high, along_x, whole):
     """The line of a box cut to [low, high] along x (``along_x``) or y, in the new box's
     unit coordinates, (box_low, box_high) its sides along the cut; (0, 0, 0) where the

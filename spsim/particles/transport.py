@@ -48,7 +48,7 @@ Daughters carry the ident of the original mother (section 5.2).
 import numba
 import numpy as np
 
-from spsim.particles.pieces import piece_measure, slab_line, slab_measure
+from spsim.particles.pieces import piece_measure, slab_line, slab_measure, slab_width
 
 # Parts of the donor cell's volume: a particle holds its box's volume to EXACT; a crossing
 # part or the rest of a particle under SLIVER is none or all of it; a missing volume under
@@ -378,6 +378,13 @@ def transport_sweep(
                 n, next_ident = split_off(best, n, next_ident, missing, a_i, a_j)
                 mover = n - 1
                 width = (high - low) * piece / (piece + volume[best])
+                if is_cut(best):  # the slab that holds the piece's share of the piece
+                    width = slab_width(
+                        x[best] - 0.5 * extent_x[best], x[best] + 0.5 * extent_x[best],
+                        y[best] - 0.5 * extent_y[best], y[best] + 0.5 * extent_y[best],
+                        cut_s[best], cut_t[best], cut_d[best], piece / (piece + volume[best]),
+                        di == 1, sign > 0.0, rz,
+                    )  # fmt: skip
                 if sign > 0.0:
                     cut_box(mover, high - width, high)
                     cut_box(best, low, high - width)
