@@ -68,6 +68,8 @@ class GridHydro:
         self.carried = np.zeros(len(eos_list), dtype=np.bool_)  # materials particles carry
         self.limiting_cell = (0, 0)
         self.dt_unclipped = 0.0
+        # The largest |sum(beta) - 1| the fragment cleanups renormalised away this cycle.
+        self.fraction_sum_error = 0.0
         self.update_thermodynamics()
 
     def _fill(self, *pairs) -> None:
@@ -154,6 +156,7 @@ class GridHydro:
         m, s, w = self.mesh, self.state, self.work
         g, nx, ny = GHOSTS, m.nx, m.ny
         dt = self._viscosity_and_dt(dt_limit)
+        self.fraction_sum_error = 0.0
 
         # Lagrangian predictor: half-step pressure from the old velocities.
         self._pdv(0.5 * dt, s.xvel0, s.yvel0)
@@ -236,12 +239,13 @@ class GridHydro:
             )  # fmt: skip
             self.particles_gain_energy()
         if multi_material:
-            clean_fragments(  # cells hold post_vol, not V, after the first sweep; the
-                # carried materials' fragments are cleaned once a cycle, with their particles
+            sum_error = clean_fragments(  # cells hold post_vol, not V, after the first sweep;
+                # the carried materials' fragments are cleaned once a cycle, with their particles
                 g, nx, ny, self.fraction_cutoff, w.post_vol, s.fraction, s.mat_density1,
                 s.mat_energy1, ~self.carried, w.received_mass, w.received_energy, w.gone,
                 w.fragment_scale,
             )  # fmt: skip
+            self.fraction_sum_error = max(self.fraction_sum_error, sum_error)
             self.fragments_cleaned()
         self._fill(("fraction", s.fraction), ("mat_density", s.mat_density1))
         self._fill(("mat_energy", s.mat_energy1))
@@ -405,11 +409,12 @@ class ParticleHydro(GridHydro):
         the round-off slivers a split leaves) join the neighbour holding most of their
         material, as the grid materials' do every sweep; their particles follow."""
         m, s, w, p = self.mesh, self.state, self.work, self.store
-        clean_fragments(
+        sum_error = clean_fragments(
             GHOSTS, m.nx, m.ny, self.fraction_cutoff, m.volume, s.fraction, s.mat_density1,
             s.mat_energy1, self.carried, w.received_mass, w.received_energy, w.gone,
             w.fragment_scale,
         )  # fmt: skip
+        self.fraction_sum_error = max(self.fraction_sum_error, sum_error)
         absorb_fragments(
             p.material, p.cell_i, p.cell_j, p.density, p.energy, p.volume, w.received_mass,
             w.received_energy, w.gone, REMOVED,

@@ -20,19 +20,22 @@ def clean_fragments(
     per (material, cell) taken in, ``gone`` per (material, cell) emptied, and
     ``volume_scale`` per cell, the factor the other materials' volumes were
     divided by (``absorb_fragments``).  Fractions are also renormalised to sum to
-    one (round-off of the sweep), masses kept.
+    one (round-off of the sweep), masses kept; returns the largest |sum(beta) - 1|
+    so absorbed, the sweep's departure from the materials filling the cell.
     """
     nmat = fraction.shape[0]
     received_mass[...] = 0.0
     received_energy[...] = 0.0
     gone[...] = False
     volume_scale[...] = 1.0
+    sum_error = 0.0
     for i in range(g, g + nx):
         for j in range(g, g + ny):
             total = 0.0
             for m in range(nmat):
                 total += fraction[m, i, j]
             if total > 0.0 and total != 1.0:
+                sum_error = max(sum_error, abs(total - 1.0))
                 for m in range(nmat):
                     fraction[m, i, j] /= total
                     mat_density[m, i, j] *= total
@@ -68,3 +71,4 @@ def clean_fragments(
                     if fraction[k, i, j] > 0.0:
                         fraction[k, i, j] /= rest
                         mat_density[k, i, j] *= rest
+    return sum_error
