@@ -407,8 +407,13 @@ class ParticleHydro(GridHydro):
     def _clean_fragments(self) -> None:
         """The carried materials' fragments (beta below ``hydro.fraction_cutoff``, such as
         the round-off slivers a split leaves) join the neighbour holding most of their
-        material, as the grid materials' do every sweep; their particles follow."""
+        material, as the grid materials' do every sweep; their particles follow, and
+        follow the renormalisation of the cells' fractions."""
         m, s, w, p = self.mesh, self.state, self.work, self.store
+        # The cleanup renormalises the fractions to sum to one; split particles follow, or
+        # their round-off would build up in the cells' volumes (eq. 16) cycle after cycle
+        # (pic's particles were just rescaled to fill their cells, particles_to_cells).
+        fill = s.fraction.sum(axis=0)
         sum_error = clean_fragments(
             GHOSTS, m.nx, m.ny, self.fraction_cutoff, m.volume, s.fraction, s.mat_density1,
             s.mat_energy1, self.carried, w.received_mass, w.received_energy, w.gone,
@@ -420,6 +425,8 @@ class ParticleHydro(GridHydro):
             w.received_energy, w.gone, REMOVED,
         )  # fmt: skip
         p.remove(p.cell_i == REMOVED)
+        if self.split:
+            w.fragment_scale *= np.where(fill > 0.0, fill, 1.0)
         scale_particle_volumes(p.cell_i, p.cell_j, w.fragment_scale, p.density, p.volume)
 
     def _follow_interface(self) -> None:
