@@ -21,6 +21,7 @@ from spsim.checkpoint import Checkpoint, CheckpointWriter, OutputState
 from spsim.deck import Deck, DeckError
 from spsim.eos import eos_from_deck
 from spsim.hydro.boundary import Boundaries
+from spsim.invariants import RunChecks
 from spsim.io.errors import OutputError
 from spsim.io.fields import FieldWriter
 from spsim.io.folder import free_spare_room
@@ -35,7 +36,7 @@ from spsim.totals import conserved_totals, material_volumes
 
 HISTORY_COLUMNS = [
     "time", "dt", "cycle", "mass", "momentum_x", "momentum_y",
-    "internal_energy", "kinetic_energy", "total_energy",
+    "internal_energy", "kinetic_energy", "total_energy", "fraction_sum_error",
 ]  # fmt: skip
 
 
@@ -49,6 +50,7 @@ class Simulation:
     deck_path: Path
     mesh: Mesh
     solver: GridHydro
+    checks: RunChecks | None = None  # run.check
 
     @property
     def state(self):
@@ -88,7 +90,8 @@ def prepare(deck: Deck, deck_path: Path) -> Simulation:
     except StepFailure as failure:
         reason = f"the first cycle cannot be taken: {failure}; the limit is 1e-12 run.t_end"
         raise DeckError([f"{deck_path.name}: run.t_end = {deck.run.t_end}: {reason}"]) from None
-    return Simulation(deck=deck, deck_path=deck_path, mesh=mesh, solver=solver)
+    checks = RunChecks(deck, solver) if deck.run.check else None
+    return Simulation(deck=deck, deck_path=deck_path, mesh=mesh, solver=solver, checks=checks)
 
 
 def carries_particles(deck: Deck) -> bool:
@@ -116,6 +119,7 @@ def history_row(sim: Simulation) -> dict[str, float]:
         "time": s.time, "dt": s.dt, "cycle": s.cycle, "mass": mass,
         "momentum_x": px, "momentum_y": py, "internal_energy": internal,
         "kinetic_energy": kinetic, "total_energy": internal + kinetic,
+        "fraction_sum_error": sim.solver.fraction_sum_error,
     }  # fmt: skip
     if carries_particles(deck):
         row["particles"] = len(sim.solver.store)
@@ -274,7 +278,8 @@ def time_steps(sim: Simulation, schedule: OutputSchedule):
     """Advance to t_end one cycle at a time, landing exactly on every snapshot time.
 
     Yields ``(dt, snapshot_due)`` after each cycle; raises ``StepFailure`` if
-    a step cannot be taken or ``run.max_cycles`` is reached before t_end, and a
+    a step cannot be taken, ``run.max_cycles`` is reached before t_end or a
+    ``run.check`` invariant fails, and a
     recorded stop (``spsim.stop``) before the next cycle, once the caller has
     recorded the last one.
     """
@@ -287,6 +292,8 @@ def time_steps(sim: Simulation, schedule: OutputSchedule):
         remaining = stop - state.time
         dt = sim.solver.step(remaining)
         state.time = stop if dt >= remaining else state.time + dt
+        if sim.checks is not None:
+            sim.checks.verify()
         yield dt, state.time >= run.t_end or schedule.due(state.time, state.cycle)
 
 

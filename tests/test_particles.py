@@ -20,32 +20,9 @@ from typer.testing import CliRunner
 
 from spsim.cli import app
 from spsim.compare.exact.translation import translated_fractions
-from spsim.particles.store import cell_sums
+from spsim.invariants import particle_invariants
 from spsim.run import OutputSchedule, history_row, prepare, time_steps
 from spsim.setup import material_boxes
-
-
-def particle_invariants(sim):
-    """Largest relative mismatch of volume, mass and energy between particles and cells."""
-    s, m, store = sim.state, sim.mesh, sim.solver.store
-    nmat = s.fraction.shape[0]
-    sums = [np.zeros((nmat, *m.shape)) for _ in range(3)]
-    cell_sums(store.cell_i, store.cell_j, store.material, store.density, store.volume,
-              store.energy, nmat, *m.shape, *sums)  # fmt: skip
-    cells = (slice(None), *m.interior)
-    grid_volume = (s.fraction * m.volume)[cells]
-    grid_mass = grid_volume * s.mat_density0[cells]
-    grid_energy = grid_mass * s.mat_energy0[cells]
-    worst = []
-    for k in np.flatnonzero(sim.solver.carried):
-        # Eq. 16: the particles carry all of the material in a cell, or there are none
-        # (near-interface materials, section 7, outside their band).
-        held = sums[0][cells][k] > 0.0 if sim.solver.near_interface[k] else True
-        for particle, grid in zip(sums, (grid_volume, grid_mass, grid_energy), strict=True):
-            mismatch = np.abs(np.where(held, particle[cells][k] - grid[k], 0.0)).max()
-            scale = np.abs(grid[k]).max()
-            worst.append(mismatch / scale if scale > 0 else mismatch)
-    return max(worst)
 
 
 def stray_fragments(sim):
@@ -79,10 +56,10 @@ def test_particles_match_their_cells_every_cycle(method, deck, overrides):
         overrides = [*overrides, "run.t_end=0.1"]
     deck = load(CONFIGS / deck, [*overrides, f"run.method={method}"])
     sim = prepare(deck, CONFIGS / "deck.toml")
-    assert particle_invariants(sim) < 1e-14
+    assert particle_invariants(sim.solver)[0] < 1e-14
     start = history_row(sim)
     for _ in time_steps(sim, OutputSchedule(deck.output, deck.run.t_end)):
-        assert particle_invariants(sim) < 1e-12
+        assert particle_invariants(sim.solver)[0] < 1e-12
         # Split pieces carry exactly the flux, so the materials fill every cell; whole
         # particles (pic) can leave a cell empty, the classical method's defect.
         if method == "sp":
@@ -269,7 +246,7 @@ def test_near_interface_particles_follow_the_band(deck, overrides, materials):
     start = history_row(sim)
     m = sim.mesh
     for _ in time_steps(sim, OutputSchedule(deck.output, deck.run.t_end)):
-        assert particle_invariants(sim) < 1e-12
+        assert particle_invariants(sim.solver)[0] < 1e-12
         store, fraction = sim.solver.store, sim.state.fraction[(slice(None), *m.interior)]
         assert np.abs(fraction.sum(axis=0) - 1.0).max() < 1e-9
         for k in materials:

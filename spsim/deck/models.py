@@ -111,6 +111,15 @@ class Run(_Model):
             "Absent = no limit."
         ),
     )
+    check: bool = Field(
+        False,
+        description=(
+            "Verify the paper's invariants after every cycle (eqs. 8, 16 per cell and "
+            "carried material; volume fractions summing to one before the cleanup; on a "
+            "pure translation each material's density within its initial bounds; in a "
+            "closed box each material's mass); a violation fails the run (exit 1)."
+        ),
+    )
 
 
 class Mesh(_Model):
@@ -763,7 +772,7 @@ class Deck(_Model):
                     reason = "give e (specific internal energy) or p (pressure)"
                     problems.append((("region", i), reason))
         taken = {"time", "dt", "cycle", "mass", "momentum_x", "momentum_y", "internal_energy",
-                 "kinetic_energy", "total_energy"}  # fmt: skip
+                 "kinetic_energy", "total_energy", "fraction_sum_error"}  # fmt: skip
         taken |= {f"{q}_{name}" for name in eos_of for q in ("mass", "internal_energy")}
         for i, diagnostic in enumerate(self.diagnostic):
             if diagnostic.material not in eos_of:

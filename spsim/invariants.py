@@ -1,0 +1,195 @@
+"""The paper's invariants, verified every cycle when ``run.check`` is on.
+
+Per cell and carried material the particles hold the material's volume, mass and
+internal energy (eqs. 8, 16); the fractions the remap leaves sum to one before the
+cleanup renormalises them (egak, sp); on a pure translation every material's density stays
+within its initial bounds; in a closed box every material's mass is kept.
+"""
+
+import numba
+import numpy as np
+
+from spsim.mesh import GHOSTS
+from spsim.methods import StepFailure
+from spsim.particles.store import cell_sums
+from spsim.totals import conserved_totals
+
+ROUND_OFF = 1e-12
+QUANTITIES = ("volume", "mass", "internal energy")
+
+
+class InvariantViolation(StepFailure):
+    """A ``run.check`` invariant failed: the run stops as failed."""
+
+
+@numba.njit(cache=True)
+def particle_mismatch(
+    g, nx, ny, carried, near_interface, volume, fraction, mat_density, mat_energy,
+    sum_volume, sum_mass, sum_energy,
+):  # fmt: skip
+    """Largest mismatch between a carried material's particles and its grid state in a
+    cell: volume beta V, mass beta V rho and internal energy beta V rho e (eqs. 8, 16),
+    relative to the cell's total of that quantity (a near-interface material, section 7,
+    only where it has particles).  Returns (mismatch, quantity 0-2, material, i, j)."""
+    nmat = fraction.shape[0]
+    grid = np.empty((3, nmat))
+    particles = np.empty((3, nmat))
+    worst, where = 0.0, (-1, -1, -1, -1)
+    for i in range(g, g + nx):
+        for j in range(g, g + ny):
+            for m in range(nmat):
+                grid[0, m] = fraction[m, i, j] * volume[i, j]
+                grid[1, m] = grid[0, m] * mat_density[m, i, j]
+                grid[2, m] = grid[1, m] * mat_energy[m, i, j]
+                particles[0, m] = sum_volume[m, i, j]
+                particles[1, m] = sum_mass[m, i, j]
+                particles[2, m] = sum_energy[m, i, j]
+            for q in range(3):
+                scale = np.abs(grid[q]).sum() + np.abs(particles[q]).sum()
+                for m in range(nmat):
+                    if not carried[m] or (near_interface[m] and particles[0, m] == 0.0):
+                        continue
+                    mismatch = abs(particles[q, m] - grid[q, m])
+                    relative = mismatch / scale if scale > 0.0 else mismatch
+                    if relative > worst:
+                        worst, where = relative, (q, m, i, j)
+    return worst, where[0], where[1], where[2], where[3]
+
+
+def particle_invariants(solver):
+    """``particle_mismatch`` of a particle pipeline's current state."""
+    m, s, p = solver.mesh, solver.state, solver.store
+    nmat = s.fraction.shape[0]
+    sums = [np.zeros((nmat, *m.shape)) for _ in range(3)]
+    cell_sums(p.cell_i, p.cell_j, p.material, p.density, p.volume, p.energy, nmat, *m.shape, *sums)
+    return particle_mismatch(
+        GHOSTS, m.nx, m.ny, solver.carried, solver.near_interface, m.volume, s.fraction,
+        s.mat_density0, s.mat_energy0, *sums,
+    )  # fmt: skip
+
+
+@numba.njit(cache=True)
+def density_excursion(g, nx, ny, fraction, mat_density, low, high):
+    """Largest departure of a material's density from its bounds [low[m], high[m]] in
+    the cells holding it, weighted by its fraction beta: the mass the departure puts in
+    the cell relative to the cell's volume at density high[m] (a tiny fraction's density
+    carries the round-off of its cell's mass over beta).  Returns (excursion, m, i, j)."""
+    worst, where = 0.0, (-1, -1, -1)
+    for i in range(g, g + nx):
+        for j in range(g, g + ny):
+            for m in range(fraction.shape[0]):
+                if high[m] <= 0.0:  # vacuum, or a material absent at t = 0
+                    continue
+                rho = mat_density[m, i, j]
+                beta = fraction[m, i, j]
+                excursion = beta * max(low[m] - rho, rho - high[m], 0.0) / high[m]
+                if excursion > worst:
+                    worst, where = excursion, (m, i, j)
+    return worst, where[0], where[1], where[2]
+
+
+def pure_translation(deck) -> bool:
+    """Whether the deck is a pure translation: every region and inflow at one velocity
+    and zero pressure, no boundary but inflow, outflow or a wall along the flow, and
+    in rz no radial motion."""
+    velocities = {tuple(r.u) for r in deck.region}
+    if len(velocities) != 1 or any(r.u_radial is not None for r in deck.region):
+        return False
+    (u,) = velocities
+    if deck.mesh.geometry == "rz" and u[1] != 0.0:
+        return False
+    states = [*deck.region]
+    for side, normal in (("xmin", 0), ("xmax", 0), ("ymin", 1), ("ymax", 1)):
+        boundary = getattr(deck.boundary, side)
+        if boundary.kind == "inflow":
+            states.append(boundary)
+            if tuple(boundary.u) != u:
+                return False
+        elif boundary.kind == "pressure" or (boundary.kind == "wall" and u[normal] != 0.0):
+            return False
+    return all(state.e in (None, 0.0) and state.p in (None, 0.0) for state in states)
+
+
+def closed_box(deck) -> bool:
+    """Whether every side is a wall: no matter enters or leaves."""
+    sides = (deck.boundary.xmin, deck.boundary.xmax, deck.boundary.ymin, deck.boundary.ymax)
+    return all(side.kind == "wall" for side in sides)
+
+
+class RunChecks:
+    """The invariants ``run.check`` verifies after every cycle; ``verify`` raises
+    ``InvariantViolation`` naming the check, the cell, the material and the figure."""
+
+    def __init__(self, deck, solver):
+        self.names = [material.name for material in deck.material]
+        self.solver = solver
+        # Whole particles (pic) leave cells under- or overfull, closed by rescaling.
+        self.fills_cells = deck.run.method != "pic"
+        m, s = solver.mesh, solver.state
+        cells = (slice(None), *m.interior)
+        self.density_bounds = None
+        if pure_translation(deck):
+            held = s.fraction[cells] > 0.0
+            rho = s.mat_density0[cells]
+            low = np.where(held, rho, np.inf).min(axis=(1, 2))
+            high = np.where(held, rho, -np.inf).max(axis=(1, 2))
+            for side in (deck.boundary.xmin, deck.boundary.xmax, deck.boundary.ymin,
+                         deck.boundary.ymax):  # fmt: skip
+                if side.kind == "inflow":
+                    k = self.names.index(side.material)
+                    low[k], high[k] = min(low[k], side.rho), max(high[k], side.rho)
+            self.density_bounds = (low, high)
+        self.initial_mass = self._masses() if closed_box(deck) else None
+
+    def _masses(self):
+        m, s = self.solver.mesh, self.solver.state
+        per_material = conserved_totals(
+            GHOSTS, m.nx, m.ny, m.volume, s.fraction, s.mat_density0, s.mat_energy0,
+            s.xvel0, s.yvel0,
+        )[3]  # fmt: skip
+        return per_material[:, 0]
+
+    def _fail(self, check: str, material: int, figure: str, i: int = -1, j: int = -1):
+        place = ""
+        if i >= 0:
+            mesh = self.solver.mesh
+            x = 0.5 * (mesh.x_all[i] + mesh.x_all[i + 1])
+            y = 0.5 * (mesh.y_all[j] + mesh.y_all[j + 1])
+            place = f" in cell i = {i - GHOSTS}, j = {j - GHOSTS} (x = {x:.6g}, y = {y:.6g})"
+        raise InvariantViolation(
+            f"run.check: {check} violated{place}, material {self.names[material]}: {figure}"
+        )
+
+    def verify(self) -> None:
+        solver = self.solver
+        m, s = solver.mesh, solver.state
+        if self.fills_cells and solver.fraction_sum_error > ROUND_OFF:
+            raise InvariantViolation(
+                f"run.check: fractions sum to one violated: the cleanup renormalised "
+                f"|sum(beta) - 1| = {solver.fraction_sum_error:.3g} > {ROUND_OFF:g}"
+            )
+        if solver.carried.any():
+            worst, q, k, i, j = particle_invariants(solver)
+            if worst > ROUND_OFF:
+                figure = f"particles' {QUANTITIES[q]} differs from the cell's by {worst:.3g}"
+                self._fail("eqs. 8, 16 (particles hold their cell's material)", k, figure, i, j)
+        if self.density_bounds is not None:
+            low, high = self.density_bounds
+            worst, k, i, j = density_excursion(
+                GHOSTS, m.nx, m.ny, s.fraction, s.mat_density0, low, high
+            )
+            if worst > ROUND_OFF:
+                rho = s.mat_density0[k, i, j]
+                figure = (
+                    f"density {rho:.17g} outside [{low[k]:.17g}, {high[k]:.17g}] "
+                    f"at fraction {s.fraction[k, i, j]:.3g} ({worst:.3g} of the cell)"
+                )
+                self._fail("density bounds of a pure translation", k, figure, i, j)
+        if self.initial_mass is not None:
+            change = np.abs(self._masses() - self.initial_mass)
+            scale = np.where(self.initial_mass > 0.0, self.initial_mass, self.initial_mass.sum())
+            relative = change / scale
+            k = int(np.argmax(relative))
+            if relative[k] > ROUND_OFF:
+                figure = f"mass changed by {relative[k]:.3g} of {self.initial_mass[k]:.17g}"
+                self._fail("mass conservation in a closed box", k, figure)

@@ -1,0 +1,91 @@
+"""`run.check`: the paper's invariants verified every cycle, on every shipped deck under
+every method, and a corrupted particle stopping the run; history.csv's
+fraction_sum_error."""
+
+import csv
+import json
+
+import pytest
+from simulate import CONFIGS, load, run
+from typer.testing import CliRunner
+
+from spsim.cli import app
+from spsim.deck import DeckError
+from spsim.invariants import InvariantViolation, closed_box, pure_translation
+from spsim.methods import ParticleHydro
+
+DECKS = sorted(
+    str(path.relative_to(CONFIGS))
+    for pattern in ("*.toml", "paper/*.toml", "verification/*.toml")
+    for path in CONFIGS.glob(pattern)
+)
+
+
+# Classical PIC's cell density is its particles' mass over the cell's volume: on test 1
+# whole particles crossing faces leave the ambient gas's density 6% off at once, the
+# method's known defect (the paper's fig. 7), which the check reports.
+KNOWN_VIOLATIONS = {("paper/test1_cruciform.toml", "pic"): "density bounds"}
+
+
+@pytest.mark.parametrize("method", ["egak", "sp", "pic"])
+@pytest.mark.parametrize("deck", DECKS)
+def test_invariants_hold_on_shipped_decks(deck, method):
+    overrides = [f"run.method={method}", "run.check=true"]
+    try:
+        load(CONFIGS / deck, overrides)
+    except DeckError as error:  # particle methods need a material with particles
+        assert method != "egak" and "particles" in str(error)
+        return
+    if (deck, method) in KNOWN_VIOLATIONS:
+        with pytest.raises(InvariantViolation, match=KNOWN_VIOLATIONS[deck, method]):
+            run(CONFIGS / deck, overrides, cycles=3)
+        return
+    sim = run(CONFIGS / deck, overrides, cycles=3)
+    assert sim.checks is not None and sim.state.cycle == 3
+
+
+def test_pure_translation_and_closed_box_are_read_from_the_deck():
+    assert pure_translation(load(CONFIGS / "paper/test1_cruciform.toml"))
+    assert not pure_translation(load(CONFIGS / "paper/test2_steady_shock.toml"))
+    assert not pure_translation(load(CONFIGS / "sod.toml"))
+    assert closed_box(load(CONFIGS / "sod.toml"))
+    assert not closed_box(load(CONFIGS / "paper/test1_cruciform.toml"))
+
+
+def test_a_corrupted_particle_stops_the_run(tmp_path, monkeypatch):
+    """A particle's volume scaled after a cycle's remap breaks eq. 16 in its cell: the
+    run fails (exit 1, run.json "failed") naming the check and the cell."""
+    after_remap = ParticleHydro.after_remap
+
+    def corrupt(solver):
+        after_remap(solver)
+        if solver.state.cycle == 1:  # the cycle being completed is the second
+            solver.store.volume[0] *= 1.0 + 1e-6
+
+    monkeypatch.setattr(ParticleHydro, "after_remap", corrupt)
+    out = tmp_path / "out"
+    args = ["run", str(CONFIGS / "paper/test1_cruciform.toml"), "--out", str(out), "--quiet"]
+    for setting in ("mesh.cells=[20,20]", "run.t_end=1.0", "run.method=sp", "run.check=true"):
+        args += ["--set", setting]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 1, result.output
+    info = json.loads((out / "run.json").read_text())
+    assert info["status"] == "failed"
+    assert "eqs. 8, 16" in info["message"] and "material cross" in info["message"]
+    assert "cell i = " in info["message"] and "(x = " in info["message"]
+    assert "cell i = " in result.output
+
+
+def test_history_records_the_fraction_sum_error(tmp_path):
+    """Every row has the cycle's largest |sum(beta) - 1| the cleanup renormalised: 0 at
+    the start, round-off after (two materials), 0 with one material."""
+    out = tmp_path / "out"
+    args = ["run", str(CONFIGS / "paper/test1_cruciform.toml"), "--out", str(out), "--quiet"]
+    for setting in ("mesh.cells=[20,20]", "run.t_end=1.0"):
+        args += ["--set", setting]
+    assert CliRunner().invoke(app, args).exit_code == 0
+    with open(out / "history.csv") as f:
+        errors = [float(row["fraction_sum_error"]) for row in csv.DictReader(f)]
+    assert errors[0] == 0.0 and 0.0 < max(errors) < 1e-12
+    single = run(CONFIGS / "sod.toml", [], cycles=3)
+    assert single.solver.fraction_sum_error == 0.0
