@@ -45,7 +45,9 @@ def particle_mismatch(
                 particles[1, m] = sum_mass[m, i, j]
                 particles[2, m] = sum_energy[m, i, j]
             for q in range(3):
-                scale = np.abs(grid[q]).sum() + np.abs(particles[q]).sum()
+                scale = 0.0
+                for m in range(nmat):
+                    scale += abs(grid[q, m]) + abs(particles[q, m])
                 for m in range(nmat):
                     if not carried[m] or (near_interface[m] and particles[0, m] == 0.0):
                         continue
