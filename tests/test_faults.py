@@ -64,7 +64,8 @@ def fill(disk: Path) -> Path:
 def history_needs_a_page(writer, row) -> bool:
     """Whether this row starts a new page of history.csv (else it fits in the last one,
     whose bytes a full disk still has)."""
-    return writer.size % 4096 > 4096 - 150  # a row is about 190 bytes
+    line = spsim.io.history._csv_line([spsim.io.history._format(row[c]) for c in writer.columns])
+    return writer.size % 4096 + len(line) > 4096
 
 
 # Where the disk fills: the class and method (or module function) whose n-th call (and
