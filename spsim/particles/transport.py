@@ -4,11 +4,13 @@ off, the classical PIC transport it is compared with.
 
 A particle is a box: its position (x, y) is the box's centre and
 (``extent_x``, ``extent_y``) its widths, the part of its cell its material
-occupies.  The part of a particle's box beyond a face of its logical cell, on
-the side the face's flux leaves through, is its *crossing* part (along the
-radius of rz, by volume); a box of no width is the paper's point particle,
-all or nothing crosses.  A particle that crosses changes logical cell, its
-true position stays (section 5.2).
+occupies, cut where its material's interface crosses it by one straight line
+(``cut_s``, ``cut_t``, ``cut_d``: ``spsim.particles.pieces``).  The part of a
+particle's piece beyond a face of its logical cell, on the side the face's
+flux leaves through, is its *crossing* part (by volume: along the radius of
+rz); a box of no width is the paper's point particle, all or nothing
+crosses.  Cutting a piece at a face gives both parts its line.  A particle
+that crosses changes logical cell, its true position stays (section 5.2).
 
 Per face, in a donor whose particles are of one material (with any
 particle-free ones beside them, section 6), with the grid's volume flux dV and
