@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from spsim.particles.pieces import (
@@ -55,6 +55,7 @@ def _sampled(line, n=400):
     st.floats(0.0, 2.0 * np.pi),
     st.floats(-1.5, 1.5),
 )
+@example(5e-324, 1.0)
 def test_unit_piece_against_samples(angle, level):
     """Any line: the exact area and moment within the midpoint rule's error."""
     line = (np.cos(angle), np.sin(angle), level)
@@ -72,6 +73,8 @@ def test_unit_piece_against_samples(angle, level):
     st.booleans(),
     st.booleans(),
 )
+@example(1e-13, 1.0, 0.5, False, False)  # nearly vertical: not rounded to vertical
+@example(5e-324, 1.0, 0.5, False, False)  # t-intercepts that overflow
 def test_a_cut_box_is_the_sum_of_its_parts(angle, level, where, along_x, radial):
     """Cutting a box in two at any place, each part's line from ``sub_line``: the two
     pieces' volumes sum to the whole piece's (planar and rz)."""

@@ -67,6 +67,16 @@ def box_line(n_x, n_y, level, low_x, high_x, low_y, high_y):
 
 
 @numba.njit(cache=True)
+def lines_agree(n_x, n_y, level, m_x, m_y, other, cell_size):
+    """Whether two lines of the plane (unit normals, levels) are one, to ``SAME_LINE`` in
+    normal and ``SAME_LINE`` cell sizes in level."""
+    return (
+        abs(m_x - n_x) <= SAME_LINE and abs(m_y - n_y) <= SAME_LINE
+        and abs(other - level) <= SAME_LINE * cell_size
+    )  # fmt: skip
+
+
+@numba.njit(cache=True)
 def same_line(
     p_low_x, p_high_x, p_low_y, p_high_y, p_s, p_t, p_d,
     q_low_x, q_high_x, q_low_y, q_high_y, q_s, q_t, q_d, cell_size,
@@ -76,10 +86,7 @@ def same_line(
     n_x, n_y, level = plane_line(p_low_x, p_high_x, p_low_y, p_high_y, p_s, p_t, p_d)
     if is_cut_piece(q_low_x, q_high_x, q_low_y, q_high_y, q_s, q_t):
         m_x, m_y, other = plane_line(q_low_x, q_high_x, q_low_y, q_high_y, q_s, q_t, q_d)
-        return (
-            abs(m_x - n_x) <= SAME_LINE and abs(m_y - n_y) <= SAME_LINE
-            and abs(other - level) <= SAME_LINE * cell_size
-        )  # fmt: skip
+        return lines_agree(n_x, n_y, level, m_x, m_y, other, cell_size)
     a, b, c = box_line(n_x, n_y, level, q_low_x, q_high_x, q_low_y, q_high_y)
     return unit_piece(a, b, c)[0] >= 1.0 - WHOLE
 
@@ -160,9 +167,7 @@ def cell_side_line(members, n, x, y, extent_x, extent_y, cut_s, cut_t, cut_d, vo
         if is_cut_piece(p_low_x, p_high_x, p_low_y, p_high_y, cut_s[p], cut_t[p]):
             m_x, m_y, other = plane_line(p_low_x, p_high_x, p_low_y, p_high_y, cut_s[p],
                                          cut_t[p], cut_d[p])  # fmt: skip
-            if abs(m_x - n_x) > SAME_LINE or abs(m_y - n_y) > SAME_LINE:
-                return False, 0.0, 0.0, 0.0
-            if abs(other - level) > SAME_LINE * cell_size:
+            if not lines_agree(n_x, n_y, level, m_x, m_y, other, cell_size):
                 return False, 0.0, 0.0, 0.0
         else:
             a, b, c = box_line(n_x, n_y, level, p_low_x, p_high_x, p_low_y, p_high_y)

@@ -58,9 +58,10 @@ def clamped_integrals(g0, g1):
 @numba.njit(cache=True)
 def unit_piece(cut_s, cut_t, cut_d):
     """Area and t-moment (integral of t dA) of the unit square's part where
-    cut_s * s + cut_t * t <= cut_d.  A line within 1e-12 of vertical is vertical (its
-    t-intercepts would overflow)."""
-    if abs(cut_t) <= 1e-12 * abs(cut_s):
+    cut_s * s + cut_t * t <= cut_d.  A line within 1e-100 of vertical is vertical (its
+    t-intercepts would overflow; within 1e-12, the rounding showed as 3e-15 of a cut
+    box's parts)."""
+    if abs(cut_t) <= 1e-100 * abs(cut_s):
         cut_t = 0.0
     if cut_t > 0.0:  # t <= (cut_d - cut_s s) / cut_t
         return clamped_integrals(cut_d / cut_t, (cut_d - cut_s) / cut_t)
