@@ -46,19 +46,32 @@ def test1() -> None:
               f"[{rho.min():.6g}, {rho.max():.6g}], particles {count(sim)}")  # fmt: skip
 
 
+def test2_figures(label: str, overrides) -> None:
+    sim, _ = simulate("test2_steady_shock.toml", overrides)
+    rho = sim.state.density0[sim.mesh.interior]
+    x = 0.5 * (sim.mesh.x_nodes[1:] + sim.mesh.x_nodes[:-1])
+    plateau = rho[(x >= 24.0) & (x <= 38.0)]
+    try:
+        shock = f"{crossing_position(x, rho.mean(axis=1), 1.5):.3f}"
+    except ValueError:
+        shock = "none"
+    print(f"test 2 {label}: shock at x = {shock} (exact 40), plateau std "
+          f"{plateau.std():.2e}, overshoot {100 * (rho.max() / 2 - 1):.2f} %, "
+          f"density in [{rho.min():.5g}, {rho.max():.5g}], particles {count(sim)}")  # fmt: skip
+
+
 def test2() -> None:
     for method in METHODS:
-        sim, _ = simulate("test2_steady_shock.toml", [f"run.method={method}"])
-        rho = sim.state.density0[sim.mesh.interior]
-        x = 0.5 * (sim.mesh.x_nodes[1:] + sim.mesh.x_nodes[:-1])
-        plateau = rho[(x >= 24.0) & (x <= 38.0)]
-        try:
-            shock = f"{crossing_position(x, rho.mean(axis=1), 1.5):.3f}"
-        except ValueError:
-            shock = "none"
-        print(f"test 2 {method:4s}: shock at x = {shock} (exact 40), plateau std "
-              f"{plateau.std():.2e}, overshoot {100 * (rho.max() / 2 - 1):.1f} %, "
-              f"density in [{rho.min():.4g}, {rho.max():.4g}], particles {count(sim)}")  # fmt: skip
+        test2_figures(f"{method:4s}", [f"run.method={method}"])
+
+
+def test2_options() -> None:
+    """sp at particle options across their ranges (section 9's one state per cell)."""
+    for options in ("merge_distance=0.5", "merge_distance=0.05", "merge_distance=0",
+                    "merge_distance=0;small_volume=0", "merge_distance=0;per_cell=1",
+                    "merge_distance=0;per_cell=9;max_per_cell=64"):  # fmt: skip
+        settings = [f"material[0].particles.{o}" for o in options.split(";")]
+        test2_figures(f"sp {options}", ["run.method=sp", *settings])
 
 
 def test3() -> None:
@@ -114,8 +127,9 @@ def count(sim) -> int:
 
 
 METHODS = ("egak", "sp", "pic")
-SECTIONS = {"test1": test1, "test2": test2, "test3": test3, "test4": test4,
-            "test4_convergence": test4_convergence, "test4_variants": test4_variants}  # fmt: skip
+SECTIONS = {"test1": test1, "test2": test2, "test2_options": test2_options, "test3": test3,
+            "test4": test4, "test4_convergence": test4_convergence,
+            "test4_variants": test4_variants}  # fmt: skip
 DEFAULT = ("test1", "test2", "test3", "test4")
 
 if __name__ == "__main__":

@@ -19,7 +19,12 @@ from spsim.particles.band import interface_band, leave_band, mark_holding
 from spsim.particles.combine import combine_particles
 from spsim.particles.fragments import absorb_fragments
 from spsim.particles.lagrange import move_particles
-from spsim.particles.remap import gain_energy, particles_to_cells, scale_particle_volumes
+from spsim.particles.remap import (
+    gain_energy,
+    particles_to_cells,
+    scale_particle_volumes,
+    share_material_state,
+)
 from spsim.particles.seeding import seed_particles
 from spsim.particles.store import ParticleStore, cell_sums
 from spsim.particles.transport import REMOVED, transport_sweep
@@ -402,6 +407,11 @@ class ParticleHydro(GridHydro):
             self._clean_fragments()
         if self.near_interface.any():
             self._follow_interface()
+        if self.split:
+            share_material_state(
+                p.cell_i, p.cell_j, p.material, s.mat_density1, s.mat_energy1, p.density,
+                p.energy,
+            )  # fmt: skip
         # The ghosts are filled by update_thermodynamics at the end of the step.
 
     def _clean_fragments(self) -> None:

@@ -21,6 +21,7 @@ from typer.testing import CliRunner
 from spsim.cli import app
 from spsim.compare.exact.translation import translated_fractions
 from spsim.invariants import particle_invariants
+from spsim.particles.remap import share_material_state
 from spsim.run import OutputSchedule, history_row, prepare, time_steps
 from spsim.setup import material_boxes
 
@@ -122,6 +123,43 @@ def test_steady_shock_plateau_as_flat_as_egak():
     (egak_std, egak_over), (sp_std, sp_over), (pic_std, _) = plateau.values()
     assert sp_std < 2.0 * egak_std and sp_over < egak_over + 0.005
     assert pic_std > 10.0 * sp_std
+
+
+def steady_shock_plateau(overrides):
+    """Test 2 on 100 x 2 (the paper's cells, two rows): the plateau's std behind the
+    shock and the overshoot of the post-shock density 2, as a part of it."""
+    sim = run(CONFIGS / "paper/test2_steady_shock.toml", ["mesh.cells=[100,2]",
+              "mesh.y=[0.0,2.0]", *overrides])  # fmt: skip
+    rho = sim.state.density0[sim.mesh.interior]
+    x = 0.5 * (sim.mesh.x_nodes[1:] + sim.mesh.x_nodes[:-1])
+    return rho[(x >= 24.0) & (x <= 38.0)].std(), rho.max() / 2.0 - 1.0
+
+
+@pytest.mark.parametrize(
+    "options",
+    [
+        {"merge_distance": 0.0},
+        {"merge_distance": 0.05},
+        {"merge_distance": 0.5},
+        {"merge_distance": 4.0},
+        {"merge_distance": 0.0, "small_volume": 0.0},
+        {"merge_distance": 0.0, "small_volume": 0.5},
+        {"merge_distance": 0.0, "per_cell": 1, "max_per_cell": 1},
+        {"merge_distance": 0.0, "per_cell": 9, "max_per_cell": 64},
+        {"merge_distance": 0.0, "max_per_cell": 4},
+    ],
+)
+def test_steady_shock_is_monotone_whatever_the_particle_options(options):
+    """Test 2 under sp: no overshoot beyond 0.5 % and a plateau as flat as egak's at any
+    combination setting.  Each particle takes its material's cell state after the remap
+    (``share_material_state``); without that, particles of a shock cell compressed alike
+    (eqs. 5-7) overshot by 5 % (std 7e-3, egak's 1e-3) unless merge_distance >= 0.71
+    merged every pure cell's particles."""
+    settings = [f"material[0].particles.{key}={json.dumps(value)}" for key, value in
+                options.items()]  # fmt: skip
+    egak_std, _ = steady_shock_plateau(["run.method=egak"])
+    sp_std, sp_over = steady_shock_plateau(["run.method=sp", *settings])
+    assert sp_over <= 0.005 and sp_std <= egak_std
 
 
 def test_split_particles_move_the_cross_exactly():
@@ -289,3 +327,18 @@ def test_split_particles_move_a_slanted_cross_better_than_the_grid(degrees):
         exact = polygon_fractions(polygon + sim.state.time, m.x_nodes, m.y_nodes)
         errors[method] = np.abs(sim.state.fraction[1][m.interior] - exact).sum() * m.dx * m.dy
     assert errors["sp"] < errors["egak"]
+
+
+def test_each_particle_takes_its_materials_cell_state():
+    """``share_material_state``: two particles of one material in a cell, of densities 1
+    and 3 and energies 2 and 1 (volumes 1 and 1), take the cell's state of eq. 19,
+    density 2 and energy (2 * 1 + 1 * 3) / 4 = 1.25; mass and energy are kept."""
+    cell_i, cell_j, material = np.array([1, 1, 0]), np.array([0, 0, 0]), np.array([0, 0, 1])
+    density, energy, volume = np.array([1.0, 3.0, 5.0]), np.array([2.0, 1.0, 7.0]), np.ones(3)
+    mat_density, mat_energy = np.zeros((2, 2, 1)), np.zeros((2, 2, 1))
+    mat_density[0, 1, 0], mat_energy[0, 1, 0] = 2.0, 1.25
+    mat_density[1, 0, 0], mat_energy[1, 0, 0] = 5.0, 7.0
+    mass, internal = density @ volume, (density * energy) @ volume
+    share_material_state(cell_i, cell_j, material, mat_density, mat_energy, density, energy)
+    assert density.tolist() == [2.0, 2.0, 5.0] and energy.tolist() == [1.25, 1.25, 7.0]
+    assert density @ volume == mass and (density * energy) @ volume == internal

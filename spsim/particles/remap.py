@@ -61,3 +61,21 @@ def gain_energy(cell_i, cell_j, gain, energy):
     (``deposit_kinetic_loss``), is its particles' too."""
     for p in range(cell_i.size):
         energy[p] += gain[cell_i[p], cell_j[p]]
+
+
+@numba.njit(cache=True)
+def share_material_state(cell_i, cell_j, material, mat_density, mat_energy, density, energy):
+    """Each particle takes its material's state in its cell: eq. 18's density and
+    energy for all the material's particles of the cell together, their pieces kept.
+
+    The cell's state is its particles' (eq. 19), so this conserves mass and energy and
+    keeps eq. 8.  It is what makes the split transport monotone: a face carries the
+    donor's state and an acceptor's new state is the volume (mass) weighted mean of
+    what it held and received, within their bounds, while eqs. 5-7, exact for one
+    state, never compress particles of unequal states alike (a shock cell's already
+    shocked particles past the post-shock density).
+    """
+    for p in range(cell_i.size):
+        m, i, j = material[p], cell_i[p], cell_j[p]
+        density[p] = mat_density[m, i, j]
+        energy[p] = mat_energy[m, i, j]
