@@ -8,8 +8,9 @@ Each shape (density 10 in an ambient of 1, P = 0) moves at u = (1, 1) for
 t = 7.08 on test 1's 12 x 12 box.  Printed per method: the L1 of the shape's
 fraction against its exact translation (sum |beta - exact| dx dy, exact by
 Green's theorem on the polygon; the disc as a 4096-gon), the mixed cells
-(fraction in (1e-9, 1 - 1e-9)) against the exact solution's, the density's
-range over the whole run, and the particles at the end.
+(fraction in (1e-9, 1 - 1e-9)) against the exact solution's, the cells mixed
+where the exact solution is pure (smearing) and pure where it is mixed (lost
+features), the density's range over the whole run, and the particles at the end.
 """
 
 import argparse
@@ -77,11 +78,13 @@ def measure(name, method, cells):
     exact = polygon_fractions(exact_polygon + shift, m.x_nodes, m.y_nodes)
     beta = sim.state.fraction[1][m.interior]
     error = np.abs(beta - exact).sum() * m.dx * m.dy
-    mixed = np.count_nonzero((beta > MIXED) & (beta < 1 - MIXED))
-    exact_mixed = np.count_nonzero((exact > MIXED) & (exact < 1 - MIXED))
+    mixed = (beta > MIXED) & (beta < 1 - MIXED)
+    exact_mixed = (exact > MIXED) & (exact < 1 - MIXED)
     store = getattr(sim.solver, "store", None)
     particles = len(store) if store is not None else 0
-    return error, mixed, exact_mixed, low, high, particles
+    counts = [np.count_nonzero(c) for c in (mixed, exact_mixed, mixed & ~exact_mixed,
+                                            exact_mixed & ~mixed)]  # fmt: skip
+    return error, *counts, low, high, particles
 
 
 def main(argv=None) -> None:
@@ -92,15 +95,18 @@ def main(argv=None) -> None:
         "--shapes", default="cross0,cross5,cross17,cross30,cross45,cross60,cross78,disc,ell"
     )
     args = parser.parse_args(argv)
-    print("| shape | cells | method | L1 | mixed (exact) | density range | particles |")
-    print("|---|---|---|---|---|---|---|")
+    print("| shape | cells | method | L1 | mixed (exact) | mixed, exact pure | pure, exact mixed "
+          "| density range | particles |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|---|")
     for name in args.shapes.split(","):
         for cells in (int(c) for c in args.cells.split(",")):
             for method in args.methods.split(","):
-                error, mixed, exact_mixed, low, high, particles = measure(name, method, cells)
+                error, mixed, exact_mixed, extra, missed, low, high, particles = measure(
+                    name, method, cells
+                )
                 print(
                     f"| {name} | {cells}² | {method} | {error:.3g} | {mixed} ({exact_mixed}) | "
-                    f"[{low:.6g}, {high:.6g}] | {particles} |",
+                    f"{extra} | {missed} | [{low:.6g}, {high:.6g}] | {particles} |",
                     flush=True,
                 )
 

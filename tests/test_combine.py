@@ -10,6 +10,7 @@ import pytest
 
 from spsim.particles import ParticleStore
 from spsim.particles.combine import combine_particles
+from spsim.particles.pieces import piece_measure
 from spsim.particles.transport import CREATED, REMOVED
 
 NI, NJ = 3, 1  # three unit cells in a row: cell c is [c, c + 1] x [0, 1]
@@ -95,7 +96,8 @@ def test_small_and_new_particles_join_the_piece_they_complete() -> None:
         density=1.0,
     )  # fmt: skip
     # Cell 1: a particle made from an inflow (CREATED) joins its neighbour even where
-    # their union is no box, in the neighbour's box.
+    # their union is no box: into one piece that holds both, their bounding box cut by
+    # the moment-of-fluid line of their volume and centroid.
     append_boxes(
         store, 1, [box(1.0, 1.5, 0.0, 0.5), box(1.6, 1.7, 0.6, 0.7)], density=1.0,
         mother=[-1, CREATED],
@@ -114,22 +116,32 @@ def test_small_and_new_particles_join_the_piece_they_complete() -> None:
         [store.x[joined][0], store.extent_x[joined][0], store.volume[joined][0]],
         [0.3, 0.6, 0.3],
     )
+    # Their centroid, (0.25 (1.25, 0.25) + 0.01 (1.65, 0.65)) / 0.26, lies on the
+    # bounding box's diagonal: the line's normal is the diagonal's, s + t <= c in the box's
+    # unit coordinates with the area 1 - (2 - c)^2 / 2 = 0.26 / 0.49.
     took = store.ident == 3
     np.testing.assert_allclose(
-        [store.x[took][0], store.extent_x[took][0], store.volume[took][0]], [1.25, 0.5, 0.26]
-    )
+        [store.x[took][0], store.extent_x[took][0], store.y[took][0], store.extent_y[took][0],
+         store.volume[took][0]], [1.35, 0.7, 0.35, 0.7, 0.26],
+    )  # fmt: skip
+    level = (2.0 - np.sqrt(2.0 * (1.0 - 0.26 / 0.49))) / np.sqrt(2.0)
+    np.testing.assert_allclose(
+        [store.cut_s[took][0], store.cut_t[took][0], store.cut_d[took][0]],
+        [np.sqrt(0.5), np.sqrt(0.5), level], rtol=1e-8,
+    )  # fmt: skip
     assert store.mother[~removed].tolist() == [-1, -1, -1, -1]  # CREATED is cleared
 
 
 def test_count_limit_in_every_cell() -> None:
-    """The count limit applies to each cell, whatever the cells before it held."""
+    """The count limit applies to each cell, whatever the cells before it held (six
+    pieces apart, each holding its volume, their box's)."""
     store = ParticleStore()
-    rng = np.random.default_rng(3)
     for c in range(NI):
         x = c + 0.05 + 0.9 * np.linspace(0.0, 1.0, 6)
+        extent_y = 0.01 * (1.0 + np.arange(6))
         store.append(
-            x=x, y=0.5, extent_x=0.01, extent_y=0.01 * (1.0 + np.arange(6)), cell_i=c,
-            cell_j=0, volume=rng.random(6) + 0.1, density=1.0,
+            x=x, y=0.5, extent_x=0.01, extent_y=extent_y, cell_i=c, cell_j=0,
+            volume=0.01 * extent_y, density=1.0,
         )  # fmt: skip
     removed = combine(store, fraction=[0.5, 0.5, 0.5], max_per_cell=2)
     assert np.bincount(store.cell_i[~removed], minlength=NI).tolist() == [2, 2, 2]
@@ -149,6 +161,9 @@ def test_a_staircase_of_pieces_is_rebuilt_as_the_boxes_of_its_union(rz) -> None:
     ]  # fmt: skip
     append_boxes(store, 0, pieces, density=[1.0, 2.0, 3.0, 4.0, 5.0, 6.0],
                  energy=[1.0, 0.0, 2.0, 0.0, 3.0, 1.0])  # fmt: skip
+    if rz:  # each piece holds its volume, its box's integral of r dA
+        low, high = store.y - 0.5 * store.extent_y, store.y + 0.5 * store.extent_y
+        store.volume[:] = store.extent_x * (high**2 - low**2) / 2.0
     volume, mass = store.volume.sum(), store.mass.sum()
     energy = (store.mass * store.energy).sum()
 
@@ -174,8 +189,10 @@ def test_a_staircase_of_pieces_is_rebuilt_as_the_boxes_of_its_union(rz) -> None:
 def test_boxes_bounding_a_curved_piece_join_on_closeness() -> None:
     """A box that holds less than its area bounds a curved piece (a cut cell of a
     circle, test 4): its geometry is approximate already, so two such particles join
-    on the paper's closeness criterion though their union is no box.  Exact boxes in
-    the same places (cell 1) stay apart."""
+    on the paper's closeness criterion though their union is no box, and become the
+    cell cut by the moment-of-fluid line that holds their volume (the transport takes
+    a piece for where its material is).  Exact boxes in the same places (cell 1) stay
+    apart."""
     store = ParticleStore()
     append_boxes(store, 0, [box(0.0, 0.5, 0.0, 0.5), box(0.6, 0.9, 0.1, 0.4)], density=1.0)
     store.volume[:2] *= 0.8  # curved pieces: 80 % of their boxes
@@ -183,7 +200,13 @@ def test_boxes_bounding_a_curved_piece_join_on_closeness() -> None:
     removed = combine(store, fraction=[0.28, 0.34, 0.0])
     assert removed.tolist() == [False, True, False, False]
     np.testing.assert_allclose(store.volume[0], 0.8 * (0.25 + 0.09))
-    np.testing.assert_allclose([store.x[0], store.extent_x[0], store.extent_y[0]], [0.45, 0.9, 0.5])
+    np.testing.assert_allclose([store.x[0], store.y[0], store.extent_x[0], store.extent_y[0]],
+                               [0.5, 0.5, 1.0, 1.0])  # fmt: skip
+    held = piece_measure(0.0, 1.0, 0.0, 1.0, store.cut_s[0], store.cut_t[0], store.cut_d[0], False)
+    np.testing.assert_allclose(held, store.volume[0], rtol=1e-12)
+    # their volume-weighted centroid (0.2 (0.25, 0.25) + 0.072 (0.75, 0.25)) / 0.272 is
+    # low and left of the cell's centre: the piece is on that side of its line
+    assert store.cut_s[0] > 0.0 and store.cut_t[0] > 0.0
 
 
 def cut_box(x_low, x_high, y_low, y_high, n_x, n_y, level) -> dict:

@@ -20,15 +20,19 @@ middle for pieces of one state).  Three or more pieces whose union is one box
 or two are rebuilt as those boxes.  A small
 particle joins the nearest particle it fills a box with, if any (a round-off
 scrap, ``SCRAP``, joins anyway); a new (inflow) or surplus particle joins that
-one, else the nearest, and the result takes the box of the larger of the two by
-volume (the smaller piece's place is lost).
+one, else the nearest, and two pieces that do not fit together become one
+piece that holds their volume: their bounding box cut by the moment-of-fluid
+line of their volume and centroid (``fitted_piece``).  Last, where a material's
+pieces in a cell it does not fill do not all hold their volumes, they become
+one particle, the cell cut by that line (``fit_material``): the transport
+takes a piece for where its material is.
 """
 
 import numba
 import numpy as np
 
 from spsim.particles.boxes import one_or_two_boxes
-from spsim.particles.pieces import box_measure, fit_line, piece_measure, unit_piece
+from spsim.particles.pieces import box_measure, fit_cut, fit_line, piece_measure, unit_piece
 from spsim.particles.transport import CREATED, EXACT, REMOVED, WHOLE
 from spsim.remap.interfaces import PURE
 from spsim.setup import SUBSAMPLES
@@ -133,6 +137,57 @@ def joined_line(
     if unit_piece(a, b, c)[0] >= 1.0 - WHOLE:
         return 0.0, 0.0, 0.0
     return a, b, c
+
+
+@numba.njit(cache=True)
+def piece_centroid(low_x, high_x, low_y, high_y, cut_s, cut_t, cut_d):
+    """The area centroid of a piece in the plane (its box's centre where no line cuts
+    it, or where the line leaves nothing)."""
+    area, moment_t = unit_piece(cut_s, cut_t, cut_d)
+    if (cut_s == 0.0 and cut_t == 0.0) or area <= 0.0:
+        return 0.5 * (low_x + high_x), 0.5 * (low_y + high_y)
+    moment_s = unit_piece(cut_t, cut_s, cut_d)[1]
+    return (
+        low_x + (high_x - low_x) * moment_s / area, low_y + (high_y - low_y) * moment_t / area
+    )  # fmt: skip
+
+
+@numba.njit(cache=True)
+def fitted_piece(
+    p_low_x, p_high_x, p_low_y, p_high_y, p_s, p_t, p_d, p_volume,
+    q_low_x, q_high_x, q_low_y, q_high_y, q_s, q_t, q_d, q_volume,
+    cell_low_x, cell_high_x, cell_low_y, cell_high_y, rz,
+):  # fmt: skip
+    """One piece for two pieces that do not fit together (a lossy join): the bounding
+    box of their boxes in the cell (the cell, where their volumes would overflow it),
+    cut by the moment-of-fluid line (``fit_cut``) whose piece holds their volumes and
+    lies nearest their volume-weighted centroid.  Returns the box (low_x, high_x,
+    low_y, high_y) and its line (zeros: the whole box)."""
+    low_x, high_x = (
+        max(min(p_low_x, q_low_x), cell_low_x),
+        min(max(p_high_x, q_high_x), cell_high_x),
+    )
+    low_y, high_y = (
+        max(min(p_low_y, q_low_y), cell_low_y),
+        min(max(p_high_y, q_high_y), cell_high_y),
+    )
+    total = p_volume + q_volume
+    whole = box_measure(low_x, high_x, low_y, high_y, rz)
+    if total >= (1.0 - WHOLE) * whole:
+        low_x, high_x, low_y, high_y = cell_low_x, cell_high_x, cell_low_y, cell_high_y
+        whole = box_measure(low_x, high_x, low_y, high_y, rz)
+    fill = total / whole if whole > 0.0 else 1.0
+    if fill >= 1.0 - WHOLE or high_x <= low_x or high_y <= low_y:
+        return low_x, high_x, low_y, high_y, 0.0, 0.0, 0.0
+    p_x, p_y = piece_centroid(p_low_x, p_high_x, p_low_y, p_high_y, p_s, p_t, p_d)
+    q_x, q_y = piece_centroid(q_low_x, q_high_x, q_low_y, q_high_y, q_s, q_t, q_d)
+    centroid_x = (p_volume * p_x + q_volume * q_x) / total
+    centroid_y = (p_volume * p_y + q_volume * q_y) / total
+    a, b, c = fit_cut(
+        fill, (centroid_x - low_x) / (high_x - low_x), (centroid_y - low_y) / (high_y - low_y),
+        low_y, high_y - low_y, rz,
+    )  # fmt: skip
+    return low_x, high_x, low_y, high_y, a, b, c
 
 
 @numba.njit(cache=True)
@@ -297,22 +352,13 @@ def combine_particles(
         set_box(keep, low_x, high_x, low_y, high_y)
         cut_s[keep], cut_t[keep], cut_d[keep] = a, b, c
 
-    def merge(keep, gone, at_mother, cell):
-        """Combine particle ``gone`` into ``keep`` (eq. 18)."""
+    def merge_state(keep, gone, at_mother):
+        """Combine particle ``gone``'s state, volume and lineage into ``keep`` (eq. 18)
+        and remove ``gone``; their places are the caller's."""
         m_keep = density[keep] * volume[keep]
         m_gone = density[gone] * volume[gone]
         mass = m_keep + m_gone
         w = m_gone / mass if mass > 0.0 else 0.5
-        if not boxes:
-            if not at_mother:
-                x[keep] += (x[gone] - x[keep]) * w
-                y[keep] += (y[gone] - y[keep]) * w
-        elif joinable(keep, gone, cell):  # the union is their bounding box, in the cell
-            join_boxes(keep, gone, cell)
-        elif volume[gone] > volume[keep]:  # a lossy join: the larger piece's box
-            x[keep], y[keep] = x[gone], y[gone]
-            extent_x[keep], extent_y[keep] = extent_x[gone], extent_y[gone]
-            cut_s[keep], cut_t[keep], cut_d[keep] = cut_s[gone], cut_t[gone], cut_d[gone]
         u[keep] += (u[gone] - u[keep]) * w
         v[keep] += (v[gone] - v[keep]) * w
         energy[keep] = (energy[keep] * m_keep + energy[gone] * m_gone) / mass if mass > 0.0 else 0.0
@@ -326,6 +372,36 @@ def combine_particles(
         if mother[keep] == CREATED:
             mother[keep] = -1
         cell_i[gone] = REMOVED
+
+    def merge(keep, gone, at_mother, cell):
+        """Combine particle ``gone`` into ``keep`` (eq. 18), ``keep`` taking the place
+        and piece of both."""
+        m_keep = density[keep] * volume[keep]
+        m_gone = density[gone] * volume[gone]
+        w = m_gone / (m_keep + m_gone) if m_keep + m_gone > 0.0 else 0.5
+        if not boxes:
+            if not at_mother:
+                x[keep] += (x[gone] - x[keep]) * w
+                y[keep] += (y[gone] - y[keep]) * w
+        elif joinable(keep, gone, cell):  # the union is their bounding box, in the cell
+            join_boxes(keep, gone, cell)
+        elif min(volume[keep], volume[gone]) <= EXACT * cell_volume_flat[cell]:
+            if volume[gone] > volume[keep]:  # beside round-off, the larger piece holds both
+                x[keep], y[keep] = x[gone], y[gone]
+                extent_x[keep], extent_y[keep] = extent_x[gone], extent_y[gone]
+                cut_s[keep], cut_t[keep], cut_d[keep] = cut_s[gone], cut_t[gone], cut_d[gone]
+        else:  # a lossy join: one piece of their volume and centroid
+            i, j = cell // nj, cell % nj
+            k_low_x, k_high_x, k_low_y, k_high_y = sides(keep)
+            g_low_x, g_high_x, g_low_y, g_high_y = sides(gone)
+            low_x, high_x, low_y, high_y, a, b, c = fitted_piece(
+                k_low_x, k_high_x, k_low_y, k_high_y, cut_s[keep], cut_t[keep], cut_d[keep],
+                volume[keep], g_low_x, g_high_x, g_low_y, g_high_y, cut_s[gone], cut_t[gone],
+                cut_d[gone], volume[gone], x_all[i], x_all[i + 1], y_all[j], y_all[j + 1], rz,
+            )  # fmt: skip
+            set_box(keep, low_x, high_x, low_y, high_y)
+            cut_s[keep], cut_t[keep], cut_d[keep] = a, b, c
+        merge_state(keep, gone, at_mother)
 
     def partner(p, start, stop, cell):
         """The particle of p's material in p's cell to take p: the nearest it is joinable
@@ -392,7 +468,7 @@ def combine_particles(
                 keep = members[c_]
         for c_ in range(n):
             if members[c_] != keep:
-                merge(keep, members[c_], False, cell)
+                merge_state(keep, members[c_], False)
         set_box(keep, x_all[i], x_all[i + 1], y_all[j], y_all[j + 1])
         cut_s[keep], cut_t[keep], cut_d[keep] = a, b, c
         return True
@@ -440,7 +516,7 @@ def combine_particles(
         other = members[0] if members[0] != keep else members[1]
         for c in range(n):
             if members[c] != keep:
-                merge(keep, members[c], False, cell)
+                merge_state(keep, members[c], False)
         box_a = (edges_x[first[0]], edges_x[first[1]], edges_y[first[2]], edges_y[first[3]])
         set_box(keep, box_a[0], box_a[1], box_a[2], box_a[3])
         if count == 1:
@@ -460,6 +536,50 @@ def combine_particles(
         volume[keep] = total * volume_a / (volume_a + volume_b)
         volume[other] = total - volume[keep]
         set_box(other, box_b[0], box_b[1], box_b[2], box_b[3])
+
+    def fit_material(start, stop, cell, k):
+        """Material k's pieces in a cell it does not fill, where one of them does not
+        hold its volume (its box bounds less or more of the material: eq. 12's scaling
+        of a share, an rz stretch): they become one particle of their combined state
+        (eq. 18), the cell cut by the moment-of-fluid line whose piece holds their
+        volume and lies nearest their volume-weighted centroid (``fit_cut``).  Else the
+        transport would take such a box for where the material is, and move the
+        material through a face its interface is far from."""
+        n = 0
+        exact = True
+        total, centroid_x, centroid_y = 0.0, 0.0, 0.0
+        for p in range(start, stop):
+            if cell_i[p] != REMOVED and material[p] == k:
+                low_x, high_x, low_y, high_y = sides(p)
+                held = piece_measure(low_x, high_x, low_y, high_y, cut_s[p], cut_t[p],
+                                     cut_d[p], rz)  # fmt: skip
+                exact = exact and abs(volume[p] - held) <= EXACT * cell_volume_flat[cell]
+                p_x, p_y = piece_centroid(low_x, high_x, low_y, high_y, cut_s[p], cut_t[p],
+                                          cut_d[p])  # fmt: skip
+                total += volume[p]
+                centroid_x += volume[p] * p_x
+                centroid_y += volume[p] * p_y
+                members[n] = p
+                n += 1
+        if exact or total <= 0.0:
+            return
+        keep = members[0]
+        for c in range(n):
+            if density[members[c]] * volume[members[c]] > density[keep] * volume[keep]:
+                keep = members[c]
+        for c in range(n):
+            if members[c] != keep:
+                merge_state(keep, members[c], False)
+        i, j = cell // nj, cell % nj
+        low_x, high_x, low_y, high_y = x_all[i], x_all[i + 1], y_all[j], y_all[j + 1]
+        set_box(keep, low_x, high_x, low_y, high_y)
+        fill = total / box_volume(low_x, high_x, low_y, high_y)
+        cut_s[keep], cut_t[keep], cut_d[keep] = 0.0, 0.0, 0.0
+        if fill < 1.0 - WHOLE:
+            cut_s[keep], cut_t[keep], cut_d[keep] = fit_cut(
+                fill, (centroid_x / total - low_x) / (high_x - low_x),
+                (centroid_y / total - low_y) / (high_y - low_y), low_y, high_y - low_y, rz,
+            )  # fmt: skip
 
     for cell in range(offsets.size - 1):
         start, stop = offsets[cell], offsets[cell + 1]
@@ -521,6 +641,8 @@ def combine_particles(
                 if count <= max_per_cell[k]:
                     break
                 merge(partner(smallest, start, stop, cell), smallest, False, cell)
+            if boxes and 0.0 < fraction_flat[k, cell] < PURE:
+                fit_material(start, stop, cell, k)
             if boxes and count == 1 and fraction_flat[k, cell] >= PURE:
                 # The one particle of a material that fills its cell: the cell's box.
                 i, j = cell // nj, cell % nj
