@@ -373,6 +373,18 @@ def combine_particles(
             mother[keep] = -1
         cell_i[gone] = REMOVED
 
+    def join_members(n):
+        """The heaviest of ``members[:n]`` takes the others' state, volume and lineage
+        (eq. 18); returns it."""
+        keep = members[0]
+        for c in range(n):
+            if density[members[c]] * volume[members[c]] > density[keep] * volume[keep]:
+                keep = members[c]
+        for c in range(n):
+            if members[c] != keep:
+                merge_state(keep, members[c], False)
+        return keep
+
     def merge(keep, gone, at_mother, cell):
         """Combine particle ``gone`` into ``keep`` (eq. 18), ``keep`` taking the place
         and piece of both."""
@@ -462,13 +474,7 @@ def combine_particles(
         )  # fmt: skip
         if not fills:
             return False
-        keep = members[0]
-        for c_ in range(n):
-            if density[members[c_]] * volume[members[c_]] > density[keep] * volume[keep]:
-                keep = members[c_]
-        for c_ in range(n):
-            if members[c_] != keep:
-                merge_state(keep, members[c_], False)
+        keep = join_members(n)
         set_box(keep, x_all[i], x_all[i + 1], y_all[j], y_all[j + 1])
         cut_s[keep], cut_t[keep], cut_d[keep] = a, b, c
         return True
@@ -508,15 +514,8 @@ def combine_particles(
         count, first, second = one_or_two_boxes(covered, columns, rows)
         if count == 0:
             return
-        keep = members[0]
-        for c in range(n):
-            p = members[c]
-            if density[p] * volume[p] > density[keep] * volume[keep]:
-                keep = p
+        keep = join_members(n)
         other = members[0] if members[0] != keep else members[1]
-        for c in range(n):
-            if members[c] != keep:
-                merge_state(keep, members[c], False)
         box_a = (edges_x[first[0]], edges_x[first[1]], edges_y[first[2]], edges_y[first[3]])
         set_box(keep, box_a[0], box_a[1], box_a[2], box_a[3])
         if count == 1:
@@ -563,13 +562,7 @@ def combine_particles(
                 n += 1
         if exact or total <= 0.0:
             return
-        keep = members[0]
-        for c in range(n):
-            if density[members[c]] * volume[members[c]] > density[keep] * volume[keep]:
-                keep = members[c]
-        for c in range(n):
-            if members[c] != keep:
-                merge_state(keep, members[c], False)
+        keep = join_members(n)
         i, j = cell // nj, cell % nj
         low_x, high_x, low_y, high_y = x_all[i], x_all[i + 1], y_all[j], y_all[j + 1]
         set_box(keep, low_x, high_x, low_y, high_y)
