@@ -1,10 +1,65 @@
 """spsim: a 2D multi-material Eulerian (Lagrange + remap) hydrocode with the
-monotonic split-particle method of Yanilkin, Shmelev and Kolobyanin."""
+monotonic split-particle method of Yanilkin, Shmelev and Kolobyanin.
+
+From Python (docs/python.md)::
+
+    import spsim
+
+    deck = spsim.load_deck("configs/sod.toml", set={"mesh.cells": [100, 4]})
+    result = spsim.run(deck, out="out/sod-100")      # what `spsim run` does
+    result = spsim.open("out/sod-100")               # an output folder read back
+    result.times, result.fields(0.2)["density"], result.history["total_energy"]
+"""
+
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # what the lazy look-up below gives, for type checkers and editors
+    from spsim.api import load_deck, overrides
+    from spsim.api import run as run
+    from spsim.deck import Deck, DeckError
+    from spsim.io.errors import OutputError
+    from spsim.io.folder import FolderError
+    from spsim.results import Fields, Particles, Result, ResultError, open
+    from spsim.run import SimulationError
+    from spsim.stop import Terminated
+
+    __version__: str
+
+__all__ = [
+    "Deck", "DeckError", "Fields", "FolderError", "OutputError", "Particles", "Result",
+    "ResultError", "SimulationError", "Terminated", "load_deck", "open", "overrides", "run",
+]  # fmt: skip
+
+# Name -> module of the public API, imported when first asked for: importing spsim
+# stays instant, so the command line installs its signal handlers at once
+# (``spsim.__main__``).
+_LAZY = {
+    "Deck": "spsim.deck",
+    "DeckError": "spsim.deck",
+    "Fields": "spsim.results",
+    "FolderError": "spsim.io.folder",
+    "OutputError": "spsim.io.errors",
+    "Particles": "spsim.results",
+    "Result": "spsim.results",
+    "ResultError": "spsim.results",
+    "SimulationError": "spsim.run",
+    "Terminated": "spsim.stop",
+    "load_deck": "spsim.api",
+    "open": "spsim.results",
+    "overrides": "spsim.api",
+}
 
 
-def __getattr__(name: str) -> str:
-    """``__version__``, looked up when first asked for: importing spsim stays instant, so
-    the command line installs its signal handlers at once (``spsim.__main__``)."""
+def __getattr__(name: str):
+    """The public API and ``__version__``, looked up when first asked for.  ``spsim.run``
+    is the module spsim/run.py, which is callable: ``spsim.run(deck)`` is
+    ``spsim.api.run(deck)``."""
+    import importlib
+
+    if name == "run":
+        return importlib.import_module("spsim.run")
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
     if name != "__version__":
         raise AttributeError(f"module 'spsim' has no attribute {name!r}")
     from importlib.metadata import PackageNotFoundError, version

@@ -9,7 +9,6 @@ import os
 import shlex
 import signal
 import time
-import traceback
 from pathlib import Path
 from typing import Annotated, NoReturn
 
@@ -20,11 +19,8 @@ from spsim.deck import Deck, DeckError, deck_json_schema, load_deck
 from spsim.io.errors import OutputError
 from spsim.io.folder import (
     FolderError,
-    FolderLock,
-    check_contents,
     check_folder,
     claim_folder,
-    empty_folder,
     live_holder,
 )
 
@@ -144,12 +140,6 @@ def schema() -> None:
     typer.echo(json.dumps(deck_json_schema(), indent=2))
 
 
-def default_out_dir(deck: Deck, deck_path: Path) -> Path:
-    """``<output.dir, else out/<deck file stem>>/<method>``: each method its own folder,
-    as in ``spsim compare``'s layout."""
-    return Path(deck.output.dir or Path("out") / deck_path.stem) / deck.run.method
-
-
 @app.command()
 def run(
     deck: DeckArgument,
@@ -187,10 +177,7 @@ def run(
     if restart is not None and (overwrite or (out is not None and out != restart)):
         _fail([f"--restart {restart}: continues the output in {restart}; give no --overwrite "
                "or other --out with it"])  # fmt: skip
-    out_dir = restart or out or default_out_dir(loaded, deck)
-    if restart is None:
-        _or_fail(check_folder, out_dir, overwrite)
-    _simulate(loaded, deck, out_dir, quiet, overwrite, restart is not None)
+    _simulate(loaded, deck, restart or out, quiet, overwrite, restart is not None)
 
 
 @app.command()
@@ -219,52 +206,32 @@ def _or_fail(check, *args):
 
 
 def _simulate(
-    deck: Deck, deck_path: Path, out_dir: Path, quiet: bool, overwrite: bool, restart: bool
+    deck: Deck, deck_path: Path, out_dir: Path | None, quiet: bool, overwrite: bool, restart: bool
 ) -> None:
-    """Lock the output folder, prepare, make the folder ready (empty it, or restore its
-    checkpoint), execute; every way out an exit code.  Bad input found before the run
-    starts leaves the folder as it was."""
-    _catch_stops()
-    lock = _or_fail(FolderLock.acquired, out_dir)  # first: a second run exits 2 at once
-    started = False
-    try:
-        from spsim.checkpoint import AlreadyFinished, resume_checkpoint  # loaded to run
-        from spsim.run import SimulationError, execute, prepare
+    """``spsim.api.run``, every way out an exit code."""
+    from spsim import api
 
-        simulation = prepare(deck, deck_path)
-        if restart:
-            try:
-                checkpoint = resume_checkpoint(out_dir, simulation)
-            except AlreadyFinished as finished:
-                if not quiet:
-                    typer.echo(f"spsim: {finished}", err=True)
-                return
-        else:
-            check_contents(out_dir, overwrite)
-            empty_folder(out_dir)
-            checkpoint = None
-        started = True
-        execute(simulation, out_dir, "quiet" if quiet else "auto", checkpoint)
-    except (DeckError, FolderError) as error:
-        if not started:
-            lock.abandon()
-        _fail(error.problems if isinstance(error, DeckError) else [str(error)])
-    except SimulationError as error:
-        _fail([str(error)], EXIT_FAILED)
+    _catch_stops()
+    try:
+        api.run_deck(deck, deck_path, out_dir, progress=not quiet, overwrite=overwrite,
+                     restart=restart)  # fmt: skip
+    except DeckError as error:
+        _fail(error.problems)
+    except FolderError as error:
+        _fail([str(error)])
     except OutputError as error:
         _fail([str(error)], EXIT_FAILED)
     except KeyboardInterrupt as stopped:
-        if not started:
-            lock.abandon()
         _stopped(stopped)
-    except typer.Exit:
-        raise
-    except Exception as error:  # a bug, not bad input: say so, keep the trace for a report
-        trace = out_dir / "crash.txt"
-        trace.write_text(traceback.format_exc())
-        _fail([f"internal error ({type(error).__name__}: {error}); traceback in {trace}"], 1)
-    finally:
-        lock.release()
+    except Exception as error:
+        from spsim.run import SimulationError
+
+        if isinstance(error, SimulationError):
+            _fail([str(error)], EXIT_FAILED)
+        # a bug, not bad input: say so; the traceback is kept for a report
+        trace = getattr(error, "crash_report", None)
+        where = f"; traceback in {trace}" if trace else ""
+        _fail([f"internal error ({type(error).__name__}: {error}){where}"], EXIT_FAILED)
 
 
 @app.command()

@@ -9,7 +9,9 @@ import contextlib
 import math
 import os
 import socket
+import sys
 import time
+import types
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -474,3 +476,16 @@ def execute(
         f"{state.cycle} cycles, {info['wall_seconds']:.2f} s wall; output in {out_dir}"
     )
     return info
+
+
+class _CallableModule(types.ModuleType):
+    """This module, callable: ``spsim.run(deck, ...)`` is ``spsim.api.run`` (the package
+    cannot hold both the module spsim.run and a function of that name)."""
+
+    def __call__(self, *args, **kwargs):
+        from spsim.api import run
+
+        return run(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule
