@@ -377,3 +377,102 @@ def _methods(option: str | None, deck: Deck) -> list[str]:
     if unknown or not chosen or len(set(chosen)) != len(chosen):
         _fail([f"--methods {option}: must be distinct methods among {', '.join(METHODS)}"])
     return chosen
+
+
+FolderArgument = Annotated[
+    Path,
+    typer.Argument(metavar="DIR", help="The output folder of a run.", show_default=False),
+]
+
+
+def _result(folder: Path):
+    """The run in ``folder``, or exit 2 saying why it is not one."""
+    from spsim.results import ResultError, open_result
+
+    try:
+        return open_result(folder)
+    except ResultError as error:
+        _fail([str(error)])
+
+
+@app.command()
+def export(
+    folder: FolderArgument,
+    fmt: Annotated[
+        str,
+        typer.Option(
+            "--format",
+            metavar="FORMAT",
+            help="vtu (with .pvd time series), vtk, xdmf, med or gmsh.",
+        ),
+    ] = "vtu",
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "--out", metavar="DIR", help="Where (default: DIR/export/FORMAT).", show_default=False
+        ),
+    ] = None,
+    overwrite: Annotated[
+        bool, typer.Option("--overwrite", help="Replace a previous export in the same folder.")
+    ] = False,
+) -> None:
+    """Write every snapshot of DIR (fields and particles) in a format meshio writes."""
+    from spsim.export import check_format, export_run
+    from spsim.results import ResultError
+
+    try:
+        check_format(fmt)
+        result = _result(folder)
+        written = export_run(result, fmt, out, overwrite)
+    except ResultError as error:
+        _fail([str(error)])
+    files = sorted(path.name for path in written.iterdir())
+    typer.echo(
+        f"{written}: {len(files)} files ({', '.join(files[:3])}{', ...' * (len(files) > 3)})"
+    )
+
+
+@app.command()
+def plot(
+    folder: FolderArgument,
+    field: Annotated[
+        str, typer.Option("--field", metavar="NAME", help="The field to map.")
+    ] = "density",
+    time: Annotated[
+        float | None,
+        typer.Option(
+            "--time",
+            metavar="T",
+            help="The snapshot nearest T (default: the last).",
+            show_default=False,
+        ),
+    ] = None,
+    particles: Annotated[
+        bool, typer.Option("--particles", help="Draw the particles on the map (pic, sp).")
+    ] = False,
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "--out", metavar="DIR", help="Where (default: DIR/plots).", show_default=False
+        ),
+    ] = None,
+) -> None:
+    """Write a PNG map of a field (particles on top if asked) and a PNG of the history."""
+    from spsim.quicklook import check_map, plot_history, plot_map
+    from spsim.results import ResultError
+
+    result = _result(folder)
+    out = out if out is not None else folder / "plots"
+    try:
+        snapshot = check_map(result, field, time, particles)
+        if out.exists() and not out.is_dir():
+            raise ResultError(f"--out {out}: exists and is not a folder")
+        out.mkdir(parents=True, exist_ok=True)
+        paths = [
+            plot_map(result, out / f"{field}_t{snapshot.time:.6g}.png", field, time, particles),
+            plot_history(result, out / "history.png"),
+        ]
+    except (ResultError, OSError) as error:
+        _fail([str(error)])
+    for path in paths:
+        typer.echo(str(path))
