@@ -15,12 +15,14 @@ import json
 import os
 from collections.abc import Iterator, Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import h5py
 import numpy as np
 
-from spsim.deck import Deck
+if TYPE_CHECKING:
+    from spsim.deck import Deck
+
 
 # The relative tolerance of a time asked for beyond the first or last snapshot.
 TIME_SLACK = 1e-9
@@ -219,6 +221,8 @@ class Result:
     @property
     def deck(self) -> Deck:
         """The deck the run ran (after its overrides)."""
+        from spsim.deck import Deck  # pydantic: loaded only when asked for
+
         return Deck.model_validate_json(json.dumps(self.info["resolved_deck"]), strict=True)
 
     @property
