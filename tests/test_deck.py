@@ -364,10 +364,10 @@ def test_every_field_has_a_description():
 
 
 def test_docs_name_every_key():
-    text = (Path(__file__).parents[1] / "README.md").read_text()
+    text = (Path(__file__).parents[1] / "docs" / "decks.md").read_text()
     for model in deck_models():
         for name in model.model_fields:
-            assert f"`{name}`" in text, f"README.md does not mention {model.__name__}.{name}"
+            assert f"`{name}`" in text, f"docs/decks.md does not mention {model.__name__}.{name}"
 
 
 def deck_models() -> list[type[BaseModel]]:

@@ -1,6 +1,7 @@
 """Pydantic models of a deck: the contract between the TOML input and the solver.
 
-Attribute names are the TOML key names; README.md, "Deck reference", documents them.
+Attribute names are the TOML key names; docs/decks.md documents them (written from these
+models by scripts/deck_reference.py: rerun it after a change here).
 Units are any consistent set: the code is unit-free (the paper's decks use g/cm^3, cm
 and 10 us). Checks that involve one field are field constraints; checks that involve
 several fields are each model's `_problems`, reported at the offending key.
