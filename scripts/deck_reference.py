@@ -27,8 +27,6 @@ from pydantic_core import PydanticUndefined
 from spsim.api import toml_value
 from spsim.deck import models
 
-DOCS = Path(__file__).resolve().parents[1] / "docs" / "decks.md"
-
 # What the models' own validators check (spsim/deck/models.py), as the tables say it.
 VALIDATORS = {
     "_increasing": "low < high",
@@ -37,42 +35,10 @@ VALIDATORS = {
     "_usable_name": "",  # its description says what
 }
 
-EXAMPLE = """\
-[run]
-title = "Paper test 2: steady shock"
-method = "egak"          # "egak" | "pic" | "sp"
-t_end = 10.0
-cfl = 0.5
-
-[mesh]
-geometry = "planar"      # "planar" | "rz" (x = axis, y = radius)
-x = [0.0, 50.0]
-y = [0.0, 4.0]
-cells = [100, 4]
-
-[boundary]               # per side: wall | outflow | inflow | pressure
-xmin = { kind = "inflow", material = "gas", rho = 2.0, e = 2.0, u = [2.0, 0.0] }
-xmax = { kind = "outflow" }
-ymin = { kind = "wall" }
-ymax = { kind = "wall" }
-
-[[material]]
-name = "gas"
-eos = { kind = "ideal_gas", gamma = 3.0 }
-particles = { per_cell = 4 }           # used by pic / sp; absent = grid-only material
-
-[[region]]                             # painted in order; later regions override earlier
-material = "gas"
-shape = { kind = "everywhere" }
-rho = 1.0
-e = 0.0
-u = [0.0, 0.0]
-
-[output]
-dir = "out/test2"
-every = 1.0                            # simulation time between snapshots
-particles = true
-"""
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE_DECK = "configs/paper/test2_steady_shock.toml"
+EXAMPLE = (ROOT / EXAMPLE_DECK).read_text(encoding="utf-8")
+DOCS = ROOT / "docs" / "decks.md"
 
 INTRO = f"""\
 # Deck reference
@@ -98,7 +64,7 @@ errors, with a suggestion when a known key is close. A key whose default is
 
 ## Example
 
-The deck of the paper's test 2 (a steady shock):
+The paper's test 2, a steady shock, as shipped in `{EXAMPLE_DECK}`:
 
 ```toml
 {EXAMPLE}```

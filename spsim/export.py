@@ -18,6 +18,7 @@ when complete: a failed or interrupted export leaves nothing half written.
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import shutil
 import tempfile
@@ -27,6 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
+import spsim
+from spsim.io.folder import FolderError, check_folder
 from spsim.results import Fields, Particles, Result, ResultError
 
 # --format -> (meshio's format name, file extension, whether ParaView reads it in a .pvd)
@@ -38,6 +41,7 @@ FORMATS: dict[str, tuple[str, str, bool]] = {
     "gmsh": ("gmsh", ".msh", False),
 }
 TIME_SERIES = {"xdmf"}  # formats that hold every grid snapshot in one file
+MARKER = "export.json"  # what was exported, from where: marks the folder an export
 
 
 def default_out(result: Result, fmt: str) -> Path:
@@ -51,20 +55,11 @@ def check_format(fmt: str) -> None:
 
 def check_out(out: Path, overwrite: bool) -> None:
     """``ResultError`` unless ``out`` may be written: absent, empty, or (``overwrite``) a
-    previous export (a folder holding a fields file)."""
-    if not out.exists():
-        if any(parent.exists() and not parent.is_dir() for parent in out.parents):
-            raise ResultError(f"--out {out}: a parent is not a folder")
-        return
-    if not out.is_dir():
-        raise ResultError(f"--out {out}: exists and is not a folder")
-    contents = list(out.iterdir())
-    if not contents:
-        return
-    if not overwrite:
-        raise ResultError(f"--out {out}: already exists and is not empty (use --overwrite)")
-    if not any(path.name.startswith("fields") for path in contents):
-        raise ResultError(f"--out {out}: not a previous spsim export; not replacing it")
+    previous export (a folder holding its ``MARKER``)."""
+    try:
+        check_folder(out, overwrite, MARKER)
+    except FolderError as error:
+        raise ResultError(str(error)) from None
 
 
 def grid_mesh(fields: Fields):
@@ -148,6 +143,14 @@ def _write(result: Result, fmt: str, work: Path) -> None:
         write_pvd(work / "fields.pvd", grid_times)
         if cloud_times:
             write_pvd(work / "particles.pvd", cloud_times)
+    about = {
+        "spsim_version": spsim.__version__,
+        "run": str(result.folder.resolve()),
+        "format": fmt,
+        "times": [float(t) for t in times],
+        "particle_times": [t for t, _ in cloud_times],
+    }
+    (work / MARKER).write_text(json.dumps(about, indent=2) + "\n")
 
 
 @contextlib.contextmanager

@@ -99,35 +99,20 @@ def test_api_run_gives_the_command_lines_output(deck, tmp_path):
     assert_same_output(tmp_path / "api", tmp_path / "cli")
 
 
-NON_SQUARE = """\
-[run]
-t_end = 0.01
-
-[mesh]
-x = [0.0, 7.0]
-y = [0.0, 2.0]
-cells = [7, 4]
-
-[[material]]
-name = "gas"
-eos = { kind = "ideal_gas", gamma = 1.4 }
-
-[[region]]
-material = "gas"
-shape = { kind = "everywhere" }
-rho = 1.0
-p = 1.0
-
-[[region]]
-material = "gas"
-shape = { kind = "box", x = [0.0, 2.0], y = [0.0, 1.0] }
-rho = 3.0
-p = 1.0
-"""
+# SOD on a 7 x 4 grid of unit-by-half cells, a dense box in its lower left corner.
+NON_SQUARE = (
+    SOD.replace("t_end = 0.2", "t_end = 0.01")
+    .replace("x = [0.0, 1.0]\ny = [0.0, 0.1]\ncells = [20, 2]",
+             "x = [0.0, 7.0]\ny = [0.0, 2.0]\ncells = [7, 4]")
+    .replace('{ kind = "half_plane", point = [0.5, 0.0], normal = [-1.0, 0.0] }\n'
+             "rho = 0.125\np = 0.1",
+             '{ kind = "box", x = [0.0, 2.0], y = [0.0, 1.0] }\nrho = 3.0\np = 1.0')
+)  # fmt: skip
 
 
 @pytest.fixture(scope="module")
 def non_square(tmp_path_factory):
+    assert NON_SQUARE.count("[7, 4]") == 1 and NON_SQUARE.count("rho = 3.0") == 1
     """A 7 x 4 grid whose density differs along x and along y: 3 in the cells with
     x < 2 and y < 1, 1 elsewhere (at t = 0)."""
     folder = tmp_path_factory.mktemp("nonsquare")

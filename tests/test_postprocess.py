@@ -92,7 +92,7 @@ def test_export_reads_back_with_the_runs_arrays(runs, name, fmt, tmp_path):
     for k in clouds:
         assert_cloud(meshio.read(out / f"particles_{k:05d}{ext}"), result.particles(index=k))
     written = {path.name for path in out.iterdir()}
-    expected = {f"particles_{k:05d}{ext}" for k in clouds}
+    expected = {"export.json"} | {f"particles_{k:05d}{ext}" for k in clouds}
     if fmt == "xdmf":  # heavy data in an .h5 beside each .xdmf
         expected |= {"fields.xdmf", "fields.h5"} | {f"particles_{k:05d}.h5" for k in clouds}
     else:
@@ -236,8 +236,8 @@ def test_export_bad_input_exits_2_and_writes_nothing(runs, tmp_path):
     out = tmp_path / "taken"
     out.mkdir()
     (out / "mine.txt").write_text("keep me")
-    assert_bad_input(invoke("export", folder, "--out", out), f"--out {out}", "not empty")
-    assert_bad_input(invoke("export", folder, "--out", out, "--overwrite"), "not a previous")
+    assert_bad_input(invoke("export", folder, "--out", out), str(out), "not empty", "--overwrite")
+    assert_bad_input(invoke("export", folder, "--out", out, "--overwrite"), "no export.json")
     assert list(not_a_run.iterdir()) == [] and [p.name for p in out.iterdir()] == ["mine.txt"]
     assert not (folder / "export").exists() and not (tmp_path / "missing").exists()
 
