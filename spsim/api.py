@@ -141,8 +141,8 @@ def run_deck(
 def _set_threads(threads: int) -> None:
     import numba
 
-    if not 1 <= threads <= numba.config.NUMBA_NUM_THREADS:
-        most = numba.config.NUMBA_NUM_THREADS
+    most = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]
+    if not 1 <= threads <= most:
         raise ValueError(f"threads = {threads}: must be between 1 and {most} (NUMBA_NUM_THREADS)")
     numba.set_num_threads(threads)
 

@@ -1,4 +1,4 @@
-"""The `spsim` command line: run, resume, status, compare, validate, schema.
+"""The `spsim` command line: run, resume, status, compare, validate, schema, export, plot.
 
 Exit codes: 0 ok, 1 the simulation failed, 2 bad input (deck, options, output folder),
 130 interrupted (Ctrl-C), 143 terminated (SIGTERM, e.g. a batch system's time limit).

@@ -15,7 +15,7 @@ import json
 import os
 from collections.abc import Iterator, Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import h5py
 import numpy as np
@@ -89,6 +89,9 @@ class _Series:
         return self.steps[int(np.argmin(np.abs(times - time)))]
 
 
+_S = TypeVar("_S", bound="Snapshot")
+
+
 class Snapshot(Mapping[str, np.ndarray]):
     """One snapshot's arrays by name, read from the file when first indexed."""
 
@@ -109,7 +112,7 @@ class Snapshot(Mapping[str, np.ndarray]):
     def _from_file(self, data: np.ndarray) -> np.ndarray:
         return data
 
-    def load(self) -> Snapshot:
+    def load(self: _S) -> _S:
         """Read every array now, in one opening of the file; returns self."""
         with h5py.File(self.path, "r") as h5:
             group = h5[self.step]
@@ -133,7 +136,10 @@ class Fields(Snapshot):
     fields (nx + 1, ny + 1).  ``x``, ``y``: the node coordinates; ``xc``, ``yc``: the cell
     centres; ``cell`` and ``node``: the names of each kind."""
 
-    def __init__(self, path, step, names, time, cycle, x, y, cell, node):
+    def __init__(
+        self, path: Path, step: str, names: list[str], time: float, cycle: int,
+        x: np.ndarray, y: np.ndarray, cell: list[str], node: list[str],
+    ) -> None:  # fmt: skip
         super().__init__(path, step, names, time, cycle)
         self.x, self.y = x, y
         self.cell: list[str] = cell
@@ -160,7 +166,9 @@ class Particles(Snapshot):
     """The particles of one snapshot: one array of length ``count`` per quantity
     (``material``, ``mass``, ``volume``, ``density``, ...); ``x``, ``y``: positions."""
 
-    def __init__(self, path, step, names, time, cycle, count):
+    def __init__(
+        self, path: Path, step: str, names: list[str], time: float, cycle: int, count: int
+    ) -> None:
         super().__init__(path, step, names, time, cycle)
         self.count: int = count
 
