@@ -18,6 +18,7 @@ SIGTERM) for a stopped one.
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import sys
@@ -69,8 +70,8 @@ def toml_value(value: Any) -> str:
         if math.isnan(value):
             return "nan"
         return repr(value) if math.isfinite(value) else ("inf" if value > 0 else "-inf")
-    if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, str):  # JSON's escapes are TOML's (astral characters unescaped)
+        return json.dumps(value, ensure_ascii=False)
     if isinstance(value, Mapping):
         return "{ " + ", ".join(f"{k} = {toml_value(v)}" for k, v in value.items()) + " }"
     if isinstance(value, list | tuple):

@@ -191,6 +191,23 @@ def test_load_deck_takes_python_values_or_strings(tmp_path):
         spsim.load_deck(path, set={"run.t_end": -1})
 
 
+def test_overrides_write_any_value_as_toml(tmp_path):
+    title = 'a "quoted" \\ back\tslash\nnewline, é, \U0001f600'
+    values = {"run.title": title, "run.t_end": 0.25, "run.max_cycles": 7, "run.check": False,
+              "mesh.x": (0.0, 2.0), "boundary.xmax": {"kind": "pressure", "p": 0.5}}  # fmt: skip
+    deck = spsim.load_deck(write_deck(tmp_path), set=values)
+    assert deck.run.title == title and deck.run.t_end == 0.25 and deck.run.max_cycles == 7
+    assert deck.mesh.x == (0.0, 2.0) and deck.boundary.xmax.p == 0.5
+    assert spsim.overrides({"mesh.cells": np.array([3, 4])}) == ["mesh.cells=[3, 4]"]
+
+
+def test_threads_are_checked(tmp_path):
+    with pytest.raises(ValueError, match="threads = 0: must be between 1 and"):
+        spsim.run(write_deck(tmp_path), out=tmp_path / "o", threads=0)
+    assert not (tmp_path / "o").exists()
+    assert spsim.run(write_deck(tmp_path), out=tmp_path / "o", threads=1).status == "ok"
+
+
 def test_run_refuses_bad_input_and_writes_nothing(tmp_path, non_square):
     with pytest.raises(spsim.FolderError, match="already exists and is not empty"):
         spsim.run(write_deck(tmp_path), out=non_square.folder)
