@@ -3,6 +3,9 @@
 ``prepare`` turns a validated deck into a ready ``Simulation`` without touching
 the file system (bad input raises ``DeckError``); ``execute`` runs it and
 writes the output folder.
+
+The module is callable: ``spsim.run(deck, out=..., set=..., progress=...)`` is
+``spsim.api.run``, what ``spsim run`` does, returning the run's ``spsim.Result``.
 """
 
 import contextlib
@@ -489,3 +492,13 @@ class _CallableModule(types.ModuleType):
 
 
 sys.modules[__name__].__class__ = _CallableModule
+
+
+def __getattr__(name: str):
+    if name == "__signature__":  # inspect.signature(spsim.run), for editors and notebooks
+        import inspect
+
+        from spsim.api import run
+
+        return inspect.signature(run)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
