@@ -33,6 +33,11 @@ SHIPPED = {
     "verification/noh_rz.toml": SQUARE,
     "verification/sedov_rz.toml": SQUARE,
 }
+# The particle methods too, on the deck that has particles in every shipped deck's form.
+CASES = [(deck, overrides) for deck, overrides in sorted(SHIPPED.items())] + [
+    ("paper/test1_cruciform.toml", {**SQUARE, "run.t_end": 1.0, "run.method": method})
+    for method in ("sp", "pic")
+]
 # run.json entries that differ between any two runs.
 VOLATILE = {"pid", "host", "wall_seconds", "cell_updates_per_second"}
 
@@ -78,10 +83,12 @@ def assert_same_output(a: Path, b: Path) -> None:
             assert (a / name).read_bytes() == (b / name).read_bytes(), name
 
 
-@pytest.mark.parametrize("deck", sorted(SHIPPED))
-def test_api_run_gives_the_command_lines_output(deck, tmp_path):
-    path, overrides = CONFIGS / deck, spsim.overrides(SHIPPED[deck])
-    result = spsim.run(path, out=tmp_path / "api", set=SHIPPED[deck])
+@pytest.mark.parametrize(
+    ("deck", "values"), CASES, ids=[f"{d}-{v.get('run.method', 'egak')}" for d, v in CASES]
+)
+def test_api_run_gives_the_command_lines_output(deck, values, tmp_path):
+    path, overrides = CONFIGS / deck, spsim.overrides(values)
+    result = spsim.run(path, out=tmp_path / "api", set=values)
     sets = [arg for override in overrides for arg in ("--set", override)]
     command = [
         sys.executable,
