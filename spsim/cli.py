@@ -409,7 +409,7 @@ def export(
     out: Annotated[
         Path | None,
         typer.Option(
-            "--out", metavar="DIR", help="Where (default: DIR/export/FORMAT).", show_default=False
+            "--out", metavar="OUT", help="Where (default: DIR/export/FORMAT).", show_default=False
         ),
     ] = None,
     overwrite: Annotated[
@@ -453,7 +453,7 @@ def plot(
     out: Annotated[
         Path | None,
         typer.Option(
-            "--out", metavar="DIR", help="Where (default: DIR/plots).", show_default=False
+            "--out", metavar="OUT", help="Where (default: DIR/plots).", show_default=False
         ),
     ] = None,
 ) -> None:
