@@ -426,10 +426,11 @@ def export(
         written = export_run(result, fmt, out, overwrite)
     except ResultError as error:
         _fail([str(error)])
+    except OSError as error:  # found writing, not bad input; nothing is left half written
+        _fail([f"cannot write the export of {folder}: {error}"], EXIT_FAILED)
     files = sorted(path.name for path in written.iterdir())
-    typer.echo(
-        f"{written}: {len(files)} files ({', '.join(files[:3])}{', ...' * (len(files) > 3)})"
-    )
+    shown = ", ".join(files[:3]) + (", ..." if len(files) > 3 else "")
+    typer.echo(f"{written}: {len(files)} files ({shown})")
 
 
 @app.command()
@@ -465,14 +466,20 @@ def plot(
     out = out if out is not None else folder / "plots"
     try:
         snapshot = check_map(result, field, time, particles)
+        _ = result.history  # read now: a bad history.csv is found before drawing
         if out.exists() and not out.is_dir():
             raise ResultError(f"--out {out}: exists and is not a folder")
         out.mkdir(parents=True, exist_ok=True)
+    except ResultError as error:
+        _fail([str(error)])
+    except OSError as error:
+        _fail([f"--out {out}: cannot create the folder ({error.strerror})"])
+    try:
         paths = [
             plot_map(result, out / f"{field}_t{snapshot.time:.6g}.png", field, time, particles),
             plot_history(result, out / "history.png"),
         ]
-    except (ResultError, OSError) as error:
-        _fail([str(error)])
+    except OSError as error:  # found writing, not bad input
+        _fail([f"cannot write the plots of {folder}: {error}"], EXIT_FAILED)
     for path in paths:
         typer.echo(str(path))
