@@ -1,4 +1,4 @@
-"""The `spsim` command line: run, resume, status, compare, validate, schema.
+"""The `spsim` command line: run, resume, status, compare, validate, schema, export, plot.
 
 Exit codes: 0 ok, 1 the simulation failed, 2 bad input (deck, options, output folder),
 130 interrupted (Ctrl-C), 143 terminated (SIGTERM, e.g. a batch system's time limit).
@@ -9,7 +9,6 @@ import os
 import shlex
 import signal
 import time
-import traceback
 from pathlib import Path
 from typing import Annotated, NoReturn
 
@@ -20,11 +19,8 @@ from spsim.deck import Deck, DeckError, deck_json_schema, load_deck
 from spsim.io.errors import OutputError
 from spsim.io.folder import (
     FolderError,
-    FolderLock,
-    check_contents,
     check_folder,
     claim_folder,
-    empty_folder,
     live_holder,
 )
 
@@ -144,12 +140,6 @@ def schema() -> None:
     typer.echo(json.dumps(deck_json_schema(), indent=2))
 
 
-def default_out_dir(deck: Deck, deck_path: Path) -> Path:
-    """``<output.dir, else out/<deck file stem>>/<method>``: each method its own folder,
-    as in ``spsim compare``'s layout."""
-    return Path(deck.output.dir or Path("out") / deck_path.stem) / deck.run.method
-
-
 @app.command()
 def run(
     deck: DeckArgument,
@@ -187,10 +177,7 @@ def run(
     if restart is not None and (overwrite or (out is not None and out != restart)):
         _fail([f"--restart {restart}: continues the output in {restart}; give no --overwrite "
                "or other --out with it"])  # fmt: skip
-    out_dir = restart or out or default_out_dir(loaded, deck)
-    if restart is None:
-        _or_fail(check_folder, out_dir, overwrite)
-    _simulate(loaded, deck, out_dir, quiet, overwrite, restart is not None)
+    _simulate(loaded, deck, restart or out, quiet, overwrite, restart is not None)
 
 
 @app.command()
@@ -219,52 +206,32 @@ def _or_fail(check, *args):
 
 
 def _simulate(
-    deck: Deck, deck_path: Path, out_dir: Path, quiet: bool, overwrite: bool, restart: bool
+    deck: Deck, deck_path: Path, out_dir: Path | None, quiet: bool, overwrite: bool, restart: bool
 ) -> None:
-    """Lock the output folder, prepare, make the folder ready (empty it, or restore its
-    checkpoint), execute; every way out an exit code.  Bad input found before the run
-    starts leaves the folder as it was."""
-    _catch_stops()
-    lock = _or_fail(FolderLock.acquired, out_dir)  # first: a second run exits 2 at once
-    started = False
-    try:
-        from spsim.checkpoint import AlreadyFinished, resume_checkpoint  # loaded to run
-        from spsim.run import SimulationError, execute, prepare
+    """``spsim.api.run``, every way out an exit code."""
+    from spsim import api
 
-        simulation = prepare(deck, deck_path)
-        if restart:
-            try:
-                checkpoint = resume_checkpoint(out_dir, simulation)
-            except AlreadyFinished as finished:
-                if not quiet:
-                    typer.echo(f"spsim: {finished}", err=True)
-                return
-        else:
-            check_contents(out_dir, overwrite)
-            empty_folder(out_dir)
-            checkpoint = None
-        started = True
-        execute(simulation, out_dir, "quiet" if quiet else "auto", checkpoint)
-    except (DeckError, FolderError) as error:
-        if not started:
-            lock.abandon()
-        _fail(error.problems if isinstance(error, DeckError) else [str(error)])
-    except SimulationError as error:
-        _fail([str(error)], EXIT_FAILED)
+    _catch_stops()
+    try:
+        api.run_deck(deck, deck_path, out_dir, progress=not quiet, overwrite=overwrite,
+                     restart=restart)  # fmt: skip
+    except DeckError as error:
+        _fail(error.problems)
+    except FolderError as error:
+        _fail([str(error)])
     except OutputError as error:
         _fail([str(error)], EXIT_FAILED)
     except KeyboardInterrupt as stopped:
-        if not started:
-            lock.abandon()
         _stopped(stopped)
-    except typer.Exit:
-        raise
-    except Exception as error:  # a bug, not bad input: say so, keep the trace for a report
-        trace = out_dir / "crash.txt"
-        trace.write_text(traceback.format_exc())
-        _fail([f"internal error ({type(error).__name__}: {error}); traceback in {trace}"], 1)
-    finally:
-        lock.release()
+    except Exception as error:
+        from spsim.run import SimulationError
+
+        if isinstance(error, SimulationError):
+            _fail([str(error)], EXIT_FAILED)
+        # a bug, not bad input: say so; the traceback is kept for a report
+        trace = getattr(error, "crash_report", None)
+        where = f"; traceback in {trace}" if trace else ""
+        _fail([f"internal error ({type(error).__name__}: {error}){where}"], EXIT_FAILED)
 
 
 @app.command()
@@ -410,3 +377,109 @@ def _methods(option: str | None, deck: Deck) -> list[str]:
     if unknown or not chosen or len(set(chosen)) != len(chosen):
         _fail([f"--methods {option}: must be distinct methods among {', '.join(METHODS)}"])
     return chosen
+
+
+FolderArgument = Annotated[
+    Path,
+    typer.Argument(metavar="DIR", help="The output folder of a run.", show_default=False),
+]
+
+
+def _result(folder: Path):
+    """The run in ``folder``, or exit 2 saying why it is not one."""
+    from spsim.results import ResultError, open_result
+
+    try:
+        return open_result(folder)
+    except ResultError as error:
+        _fail([str(error)])
+
+
+@app.command()
+def export(
+    folder: FolderArgument,
+    fmt: Annotated[
+        str,
+        typer.Option(
+            "--format",
+            metavar="FORMAT",
+            help="vtu (with .pvd time series), vtk, xdmf, med or gmsh.",
+        ),
+    ] = "vtu",
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "--out", metavar="OUT", help="Where (default: DIR/export/FORMAT).", show_default=False
+        ),
+    ] = None,
+    overwrite: Annotated[
+        bool, typer.Option("--overwrite", help="Replace a previous export in the same folder.")
+    ] = False,
+) -> None:
+    """Write every snapshot of DIR (fields and particles) in a format meshio writes."""
+    from spsim.export import check_format, export_run
+    from spsim.results import ResultError
+
+    try:
+        check_format(fmt)
+        result = _result(folder)
+        written = export_run(result, fmt, out, overwrite)
+    except ResultError as error:
+        _fail([str(error)])
+    except OSError as error:  # found writing, not bad input; nothing is left half written
+        _fail([f"cannot write the export of {folder}: {error}"], EXIT_FAILED)
+    files = sorted(path.name for path in written.iterdir())
+    shown = ", ".join(files[:3]) + (", ..." if len(files) > 3 else "")
+    typer.echo(f"{written}: {len(files)} files ({shown})")
+
+
+@app.command()
+def plot(
+    folder: FolderArgument,
+    field: Annotated[
+        str, typer.Option("--field", metavar="NAME", help="The field to map.")
+    ] = "density",
+    time: Annotated[
+        float | None,
+        typer.Option(
+            "--time",
+            metavar="T",
+            help="The snapshot nearest T (default: the last).",
+            show_default=False,
+        ),
+    ] = None,
+    particles: Annotated[
+        bool, typer.Option("--particles", help="Draw the particles on the map (pic, sp).")
+    ] = False,
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "--out", metavar="OUT", help="Where (default: DIR/plots).", show_default=False
+        ),
+    ] = None,
+) -> None:
+    """Write a PNG map of a field (particles on top if asked) and a PNG of the history."""
+    from spsim.quicklook import check_map, plot_history, plot_map
+    from spsim.results import ResultError
+
+    result = _result(folder)
+    out = out if out is not None else folder / "plots"
+    try:
+        snapshot = check_map(result, field, time, particles)
+        _ = result.history  # read now: a bad history.csv is found before drawing
+        if out.exists() and not out.is_dir():
+            raise ResultError(f"--out {out}: exists and is not a folder")
+        out.mkdir(parents=True, exist_ok=True)
+    except ResultError as error:
+        _fail([str(error)])
+    except OSError as error:
+        _fail([f"--out {out}: cannot create the folder ({error.strerror})"])
+    try:
+        paths = [
+            plot_map(result, out / f"{field}_t{snapshot.time:.6g}.png", field, time, particles),
+            plot_history(result, out / "history.png"),
+        ]
+    except OSError as error:  # found writing, not bad input
+        _fail([f"cannot write the plots of {folder}: {error}"], EXIT_FAILED)
+    for path in paths:
+        typer.echo(str(path))

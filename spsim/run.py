@@ -3,13 +3,18 @@
 ``prepare`` turns a validated deck into a ready ``Simulation`` without touching
 the file system (bad input raises ``DeckError``); ``execute`` runs it and
 writes the output folder.
+
+The module is callable: ``spsim.run(deck, out=..., set=..., progress=...)`` is
+``spsim.api.run``, what ``spsim run`` does, returning the run's ``spsim.Result``.
 """
 
 import contextlib
 import math
 import os
 import socket
+import sys
 import time
+import types
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -474,3 +479,26 @@ def execute(
         f"{state.cycle} cycles, {info['wall_seconds']:.2f} s wall; output in {out_dir}"
     )
     return info
+
+
+class _CallableModule(types.ModuleType):
+    """This module, callable: ``spsim.run(deck, ...)`` is ``spsim.api.run`` (the package
+    cannot hold both the module spsim.run and a function of that name)."""
+
+    def __call__(self, *args, **kwargs):
+        from spsim.api import run
+
+        return run(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule
+
+
+def __getattr__(name: str):
+    if name == "__signature__":  # inspect.signature(spsim.run), for editors and notebooks
+        import inspect
+
+        from spsim.api import run
+
+        return inspect.signature(run)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
