@@ -22,7 +22,7 @@ from spsim.particles.lagrange import move_particles
 from spsim.particles.remap import gain_energy, particles_to_cells, scale_particle_volumes
 from spsim.particles.seeding import seed_particles
 from spsim.particles.store import ParticleStore, cell_sums
-from spsim.particles.transport import REMOVED, transport_sweep
+from spsim.particles.transport import REMOVED, Sweep, transport_faces
 from spsim.remap.advection import (
     advect_materials,
     advect_momentum,
@@ -343,7 +343,7 @@ class ParticleHydro(GridHydro):
         offsets = self._offsets()
         n = len(store)
         faces = (m.nx + 1) * (m.ny + 1)
-        a = store.reserve(n + faces * len(self.eos_list))
+        particles = store.reserve(n + faces * len(self.eos_list))
         if self.moved.size < store.capacity:
             self.moved = np.zeros(store.capacity, dtype=np.bool_)
         w.particle_face[...] = False
@@ -351,16 +351,14 @@ class ParticleHydro(GridHydro):
             store.cell_i, store.cell_j, store.material, ~self.near_interface, s.fraction,
             self.holds,
         )  # fmt: skip
-        n, next_ident = transport_sweep(
-            di, dj, self.split, m.rz, GHOSTS, m.nx, m.ny, m.x_all, m.y_all,
-            volume_flux, self.carried, self.holds, s.fraction, w.pre_vol, s.mat_density1,
-            s.mat_energy1, offsets, m.shape[1],
-            a["x"], a["y"], a["u"], a["v"], a["extent_x"], a["extent_y"], a["cut_s"],
-            a["cut_t"], a["cut_d"], a["material"], a["cell_i"], a["cell_j"], a["density"],
-            a["energy"], a["volume"], a["mother"], a["daughter"], a["ident"],
-            a["x0"], a["y0"], a["peak_pressure"], self.moved, n, store.next_ident,
+        sweep = Sweep(
+            di, dj, self.split, m.rz, m.x_all, m.y_all, w.pre_vol, volume_flux, s.fraction,
+            s.mat_density1, s.mat_energy1, self.carried, self.holds, offsets, m.shape[1],
             w.mat_volume_flux, w.particle_mass_flux, w.particle_energy_flux, w.particle_face,
         )  # fmt: skip
+        n, next_ident = transport_faces(
+            sweep, GHOSTS, m.nx, m.ny, particles, self.moved, n, store.next_ident
+        )
         store.set_count(n, next_ident)
         store.remove(store.cell_i == REMOVED)  # particles that left the grid
         return w.mat_volume_flux

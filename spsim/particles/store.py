@@ -14,6 +14,8 @@ of the original mother (daughters of daughters too) in ``mother`` and the
 unique id, assigned on append and never reused.
 """
 
+from collections import namedtuple
+
 import numba
 import numpy as np
 
@@ -41,6 +43,10 @@ FIELDS = {
     "y0": np.float64,
     "peak_pressure": np.float64,
 }
+
+# Every field's array, as one value a kernel takes whole (numba accepts a named tuple of
+# arrays): the backing arrays `ParticleStore.reserve` returns, for kernels that append.
+Particles = namedtuple("Particles", list(FIELDS))
 
 # Value of a field that `append` is not given (x0 and y0 default to x and y).
 DEFAULTS = {name: 0 for name in FIELDS} | {"cell_i": -1, "cell_j": -1, "mother": -1}
@@ -127,13 +133,13 @@ class ParticleStore:
         self._n = count
         self._next_ident = next_ident
 
-    def reserve(self, extra: int) -> dict[str, np.ndarray]:
+    def reserve(self, extra: int) -> Particles:
         """Make room for ``extra`` more particles and return the backing arrays
         (full capacity) for a kernel that appends; it reports the new count
         and next ident through `set_count`."""
         if self._n + extra > self.capacity:
             self._grow(max(self._n + extra, 2 * self.capacity))
-        return self._data
+        return Particles(**self._data)
 
     def set_count(self, n: int, next_ident: int) -> None:
         """The live count and next ident after a kernel appended particles."""

@@ -45,7 +45,17 @@ material entering from a donor that holds it without particles (an inflow, or
 a cell outside the near-interface band) becomes a new particle, the slab of
 its volume on the face (fig. 6b), that the combination step merges.
 Daughters carry the ident of the original mother (section 5.2).
+
+Each rule is a kernel of its own, over the store's arrays (``Particles``), the sweep's
+grid state (``Sweep``) and the face (``Face``): `crossing_part` (section 5.1),
+`crossing_volume` (eq. 11), `crossing_scale` (eq. 12), `cross` (eqs. 12, 13),
+`make_up_from_nearest` (section 5.1), `free_volumes`, `fill_by_shares` and
+`free_materials_give` (section 6), `create` (fig. 6b), `move_whole` (PIC);
+`through_face` takes them in section 6's order for one face, `transport_faces` for
+every face of a sweep.
 """
+
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -77,12 +87,412 @@ def slab_volume(low, high, radial):
     return 0.5 * (high * high - low * low)
 
 
+class Sweep(NamedTuple):
+    """What the transport of one sweep reads, and (the last four) the face fluxes it
+    writes; see `transport_faces`.  Arrays are over the mesh's index space, the
+    material ones with a leading material axis."""
+
+    di: int  # the sweep's direction (1, 0) or (0, 1)
+    dj: int
+    split: bool  # split particles (sp) or move them whole (pic)
+    rz: bool  # y is the radius
+    x_all: np.ndarray  # node coordinates
+    y_all: np.ndarray
+    pre_vol: np.ndarray  # the cells' volumes before the sweep
+    volume_flux: np.ndarray  # the grid's volume flux of each face
+    fraction: np.ndarray
+    mat_density: np.ndarray
+    mat_energy: np.ndarray
+    carried: np.ndarray  # per material: has particles
+    holds: np.ndarray  # per material and cell: represented by particles there
+    offsets: np.ndarray  # CSR of the particles over the flat cell index i * nj + j
+    nj: int
+    mat_volume_flux: np.ndarray
+    particle_mass_flux: np.ndarray
+    particle_energy_flux: np.ndarray
+    particle_face: np.ndarray
+
+
+class Face(NamedTuple):
+    """Face (i, j) of a sweep, at coordinate ``at``, its flux leaving donor (d_i, d_j) for
+    acceptor (a_i, a_j), towards ``sign`` along the sweep."""
+
+    i: int
+    j: int
+    at: float
+    sign: float
+    d_i: int
+    d_j: int
+    a_i: int
+    a_j: int
+    acceptor_inside: bool
+
+
+class Tally(NamedTuple):
+    """A face's volume, mass and energy fluxes per material, without the sweep's sign."""
+
+    volume: np.ndarray
+    mass: np.ndarray
+    energy: np.ndarray
+
+
+class Free(NamedTuple):
+    """Per material, the donor's particle-free volume, what it gives, and a bound on it."""
+
+    volume: np.ndarray
+    share: np.ndarray
+    limit: np.ndarray
+
+
 @numba.njit(cache=True)
-def _fill_by_shares(volume, free, share):
+def box(P, p, along_x):
+    """Particle p's box along the sweep: (low, high)."""
+    if along_x:
+        return P.x[p] - 0.5 * P.extent_x[p], P.x[p] + 0.5 * P.extent_x[p]
+    return P.y[p] - 0.5 * P.extent_y[p], P.y[p] + 0.5 * P.extent_y[p]
+
+
+@numba.njit(cache=True)
+def set_box(P, p, along_x, low, high):
+    """Particle p's box along the sweep becomes [low, high]."""
+    if along_x:
+        P.x[p], P.extent_x[p] = 0.5 * (low + high), high - low
+    else:
+        P.y[p], P.extent_y[p] = 0.5 * (low + high), high - low
+
+
+@numba.njit(cache=True)
+def is_cut(P, p):
+    """Whether a line cuts particle p's box."""
+    return P.cut_s[p] != 0.0 or P.cut_t[p] != 0.0 or P.cut_d[p] != 0.0
+
+
+@numba.njit(cache=True)
+def cut_box(P, p, along_x, low, high):
+    """Particle p's box cut to [low, high] along the sweep, its line with it; a piece that
+    fills its new box (to ``WHOLE``) becomes that box, and one of no width a point."""
+    if is_cut(P, p):
+        box_low, box_high = box(P, p, along_x)
+        if high > low and box_high > box_low:
+            P.cut_s[p], P.cut_t[p], P.cut_d[p] = slab_line(
+                box_low, box_high, P.cut_s[p], P.cut_t[p], P.cut_d[p], low, high, along_x, WHOLE
+            )
+        else:  # a box of no width: a point, which has no line
+            P.cut_s[p], P.cut_t[p], P.cut_d[p] = 0.0, 0.0, 0.0
+    set_box(P, p, along_x, low, high)
+
+
+@numba.njit(cache=True)
+def piece_between(P, p, low, high, along_x, rz):
+    """The volume of particle p's piece in the range [low, high] of its box along the
+    sweep (``spsim.particles.pieces``)."""
+    return slab_measure(
+        P.x[p] - 0.5 * P.extent_x[p], P.x[p] + 0.5 * P.extent_x[p],
+        P.y[p] - 0.5 * P.extent_y[p], P.y[p] + 0.5 * P.extent_y[p],
+        P.cut_s[p], P.cut_t[p], P.cut_d[p], low, high, along_x, rz,
+    )  # fmt: skip
+
+
+@numba.njit(cache=True)
+def crossing_part(P, p, face, sign, along_x, rz, cell_volume):
+    """The fraction of particle p's volume beyond the face at ``face``, on the side
+    ``sign`` points to (section 5.1): its piece's part there (a box of no width: all or
+    nothing), rounded to none or all where it or the rest would be a sliver (under
+    ``SLIVER`` of ``cell_volume``, its cell's, which the split would leave as a fragment
+    of no use); a particle under two slivers crosses whole when half of it is beyond."""
+    radial = rz and not along_x
+    low, high = box(P, p, along_x)
+    cut = is_cut(P, p)
+    whole = piece_between(P, p, low, high, along_x, rz) if cut else slab_volume(low, high, radial)
+    if whole <= 0.0:
+        centre = 0.5 * (low + high)
+        return 1.0 if sign * (centre - face) > 0.0 else 0.0
+    if cut and sign > 0.0:
+        beyond = piece_between(P, p, max(low, face), high, along_x, rz)
+    elif cut:
+        beyond = piece_between(P, p, low, min(high, face), along_x, rz)
+    elif sign > 0.0:
+        beyond = slab_volume(max(low, face), high, radial)
+    else:
+        beyond = slab_volume(low, min(high, face), radial)
+    part = min(beyond / whole, 1.0)
+    sliver = SLIVER * cell_volume
+    volume = P.volume[p]
+    if volume < 2.0 * sliver:  # a particle this small goes whole, or not at all
+        return 1.0 if part >= 0.5 else 0.0
+    if part * volume < sliver:
+        return 0.0
+    if (1.0 - part) * volume < sliver:
+        return 1.0
+    return part
+
+
+@numba.njit(cache=True)
+def crossing_volume(P, moved, s, f, only, start, stop):
+    """Eq. 11: S, the crossing volume of the donor's particles (of material ``only``; -1:
+    any) not yet moved, particles start .. stop - 1."""
+    crossing = 0.0
+    for p in range(start, stop):
+        if not moved[p] and (only < 0 or P.material[p] == only):
+            cell_volume = s.pre_vol[P.cell_i[p], P.cell_j[p]]
+            crossing += P.volume[p] * crossing_part(
+                P, p, f.at, f.sign, s.di == 1, s.rz, cell_volume
+            )
+    return crossing
+
+
+@numba.njit(cache=True)
+def crossing_scale(target, crossing):
+    """Eq. 12: the ratio dV / S that scales the crossing parts when they exceed the flux
+    dV, else 1 (they move whole)."""
+    return min(target / crossing, 1.0) if crossing > 0.0 else 1.0
+
+
+@numba.njit(cache=True)
+def boxes_hold_volumes(P, moved, start, stop, cell_volume, rz):
+    """Whether each of the donor's particles holds its box's volume (to ``EXACT`` of the
+    cell's): then the boxes are where the material is, and the particle-free materials
+    are the rest (section 6)."""
+    for p in range(start, stop):
+        if moved[p]:
+            continue
+        held = piece_measure(
+            P.x[p] - 0.5 * P.extent_x[p], P.x[p] + 0.5 * P.extent_x[p],
+            P.y[p] - 0.5 * P.extent_y[p], P.y[p] + 0.5 * P.extent_y[p],
+            P.cut_s[p], P.cut_t[p], P.cut_d[p], rz,
+        )  # fmt: skip
+        if abs(P.volume[p] - held) > EXACT * cell_volume:
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def split_off(P, p, n, next_ident, piece, ci, cj):
+    """Split volume ``piece`` off particle p into a new daughter (slot n) in cell (ci, cj),
+    with p's box for now: same state, and she remembers the original mother (section
+    5.2).  Returns n, next_ident."""
+    P.volume[p] -= piece
+    P.x[n], P.y[n], P.u[n], P.v[n] = P.x[p], P.y[p], P.u[p], P.v[p]
+    P.extent_x[n], P.extent_y[n] = P.extent_x[p], P.extent_y[p]
+    P.cut_s[n], P.cut_t[n], P.cut_d[n] = P.cut_s[p], P.cut_t[p], P.cut_d[p]
+    P.material[n] = P.material[p]
+    P.cell_i[n], P.cell_j[n] = ci, cj
+    P.density[n], P.energy[n], P.volume[n] = P.density[p], P.energy[p], piece
+    P.mother[n] = P.mother[p] if P.daughter[p] and P.mother[p] >= 0 else P.ident[p]
+    P.daughter[n] = True
+    P.ident[n] = next_ident
+    P.x0[n], P.y0[n], P.peak_pressure[n] = P.x0[p], P.y0[p], P.peak_pressure[p]
+    return n + 1, next_ident + 1
+
+
+@numba.njit(cache=True)
+def swap(P, a, b):
+    """Exchange the stored data of particles a and b."""
+    P.x[a], P.x[b] = P.x[b], P.x[a]
+    P.y[a], P.y[b] = P.y[b], P.y[a]
+    P.u[a], P.u[b] = P.u[b], P.u[a]
+    P.v[a], P.v[b] = P.v[b], P.v[a]
+    P.extent_x[a], P.extent_x[b] = P.extent_x[b], P.extent_x[a]
+    P.extent_y[a], P.extent_y[b] = P.extent_y[b], P.extent_y[a]
+    P.cut_s[a], P.cut_s[b] = P.cut_s[b], P.cut_s[a]
+    P.cut_t[a], P.cut_t[b] = P.cut_t[b], P.cut_t[a]
+    P.cut_d[a], P.cut_d[b] = P.cut_d[b], P.cut_d[a]
+    P.density[a], P.density[b] = P.density[b], P.density[a]
+    P.energy[a], P.energy[b] = P.energy[b], P.energy[a]
+    P.volume[a], P.volume[b] = P.volume[b], P.volume[a]
+    P.x0[a], P.x0[b] = P.x0[b], P.x0[a]
+    P.y0[a], P.y0[b] = P.y0[b], P.y0[a]
+    P.peak_pressure[a], P.peak_pressure[b] = P.peak_pressure[b], P.peak_pressure[a]
+    P.material[a], P.material[b] = P.material[b], P.material[a]
+    P.cell_i[a], P.cell_i[b] = P.cell_i[b], P.cell_i[a]
+    P.cell_j[a], P.cell_j[b] = P.cell_j[b], P.cell_j[a]
+    P.mother[a], P.mother[b] = P.mother[b], P.mother[a]
+    P.daughter[a], P.daughter[b] = P.daughter[b], P.daughter[a]
+    P.ident[a], P.ident[b] = P.ident[b], P.ident[a]
+
+
+@numba.njit(cache=True)
+def move_across(P, moved, tally, p, a_i, a_j, inside):
+    """Particle p crosses into cell (a_i, a_j), or leaves the grid (``inside`` false):
+    its logical cell changes, its true position stays (section 5.2); tally what it
+    carries."""
+    k = P.material[p]
+    mass = P.density[p] * P.volume[p]
+    tally.volume[k] += P.volume[p]
+    tally.mass[k] += mass
+    tally.energy[k] += mass * P.energy[p]
+    moved[p] = True
+    if inside:
+        P.cell_i[p], P.cell_j[p] = a_i, a_j
+    else:
+        P.cell_i[p], P.cell_j[p] = REMOVED, REMOVED
+
+
+@numba.njit(cache=True)
+def create(P, moved, tally, s, f, m, share, rho, e, n, next_ident):
+    """A particle-free donor's flux ``share`` of material m (state rho, e) becomes a new
+    particle in the acceptor, marked CREATED so that the combination step joins it to a
+    neighbour at once (section 7, fig. 6b): the slab of that volume on the face's
+    acceptor side (PIC: a point at the face's centre, as the classical method's
+    particles are points).  Returns n, next_ident."""
+    a_i, a_j = f.a_i, f.a_j
+    P.x[n] = 0.5 * (s.x_all[a_i] + s.x_all[a_i + 1])
+    P.y[n] = 0.5 * (s.y_all[a_j] + s.y_all[a_j + 1])
+    P.extent_x[n] = s.x_all[a_i + 1] - s.x_all[a_i]
+    P.extent_y[n] = s.y_all[a_j + 1] - s.y_all[a_j]
+    P.cut_s[n], P.cut_t[n], P.cut_d[n] = 0.0, 0.0, 0.0
+    along_x = s.di == 1
+    width = share / s.pre_vol[a_i, a_j] * (P.extent_x[n] if along_x else P.extent_y[n])
+    if not s.split:
+        width = P.extent_x[n] = P.extent_y[n] = 0.0
+    if f.sign > 0.0:
+        set_box(P, n, along_x, f.at, f.at + width)
+    else:
+        set_box(P, n, along_x, f.at - width, f.at)
+    P.u[n], P.v[n] = 0.0, 0.0
+    P.material[n] = m
+    P.cell_i[n], P.cell_j[n] = a_i, a_j
+    P.density[n], P.energy[n], P.volume[n] = rho, e, share
+    P.mother[n] = CREATED
+    P.daughter[n] = False
+    P.ident[n] = next_ident
+    P.x0[n], P.y0[n], P.peak_pressure[n] = P.x[n], P.y[n], 0.0
+    moved[n] = True
+    tally.mass[m] += share * rho
+    tally.energy[m] += share * rho * e
+    return n + 1, next_ident + 1
+
+
+@numba.njit(cache=True)
+def cross(P, moved, tally, s, f, p, ratio, inside, n, next_ident):
+    """Particle p's part beyond the face moves, its volume scaled by ``ratio`` (eq. 12);
+    the rest stays in the donor as a daughter, her box the part on the donor's side
+    (eq. 13).  Returns n, next_ident."""
+    along_x = s.di == 1
+    face, sign = f.at, f.sign
+    cell_volume = s.pre_vol[P.cell_i[p], P.cell_j[p]]
+    part = crossing_part(P, p, face, sign, along_x, s.rz, cell_volume)
+    low, high = box(P, p, along_x)
+    stay = P.volume[p] * (1.0 - part * ratio)
+    mover = p
+    if stay > 0.0:
+        n, next_ident = split_off(P, p, n, next_ident, stay, f.d_i, f.d_j)
+        # The daughter takes the mother's slot, so she stays among the donor's
+        # particles (its other face may need her); the mother moves from the new slot.
+        mover = n - 1
+        swap(P, p, mover)
+        moved[p] = False  # not beyond the face: free for the other face
+        if sign > 0.0:
+            cut_box(P, p, along_x, min(low, face), face)
+        else:
+            cut_box(P, p, along_x, face, max(high, face))
+        if not inside:  # her mother is removed: she becomes ordinary
+            P.daughter[p] = False
+            P.mother[p] = -1
+    if sign > 0.0:
+        cut_box(P, mover, along_x, max(low, face), max(high, face))
+    else:
+        cut_box(P, mover, along_x, min(low, face), min(high, face))
+    move_across(P, moved, tally, mover, f.a_i, f.a_j, inside)
+    return n, next_ident
+
+
+@numba.njit(cache=True)
+def nearest_to_face(P, moved, f, only, start, stop, along_x):
+    """The donor's particle (of material ``only``; -1: any) not yet moved whose box is
+    nearest the face, the first of equals; -1 if there is none."""
+    best = -1
+    best_distance = 0.0
+    for p in range(start, stop):
+        if moved[p] or (only >= 0 and P.material[p] != only):
+            continue
+        low, high = box(P, p, along_x)
+        distance = f.at - high if f.sign > 0.0 else low - f.at
+        if best < 0 or distance < best_distance:
+            best, best_distance = p, distance
+    return best
+
+
+@numba.njit(cache=True)
+def make_up_from_nearest(P, moved, tally, s, f, missing, only, start, stop, n, next_ident):
+    """delta V > 0: the donor's particles nearest the face (of material ``only``; -1: any)
+    make up ``missing`` volume, the last one split: the slab of her box on the face side,
+    of the missing volume, moves onto the face (section 5.1); a round-off remainder
+    (``ROUND_OFF`` of the cell) is left.  Returns what is still missing, n, next_ident."""
+    along_x = s.di == 1
+    face, sign = f.at, f.sign
+    while missing > ROUND_OFF * s.pre_vol[f.d_i, f.d_j]:
+        best = nearest_to_face(P, moved, f, only, start, stop, along_x)
+        if best < 0:
+            break  # the donor has no particle left: its volume cannot be made up
+        inside = f.acceptor_inside and s.holds[P.material[best], f.a_i, f.a_j]
+        low, high = box(P, best, along_x)
+        mover = best
+        piece = P.volume[best]
+        if piece > missing:
+            piece = missing
+            n, next_ident = split_off(P, best, n, next_ident, missing, f.a_i, f.a_j)
+            mover = n - 1
+            width = (high - low) * piece / (piece + P.volume[best])
+            if is_cut(P, best):  # the slab that holds the piece's share of the piece
+                width = slab_width(
+                    P.x[best] - 0.5 * P.extent_x[best], P.x[best] + 0.5 * P.extent_x[best],
+                    P.y[best] - 0.5 * P.extent_y[best], P.y[best] + 0.5 * P.extent_y[best],
+                    P.cut_s[best], P.cut_t[best], P.cut_d[best],
+                    piece / (piece + P.volume[best]), along_x, sign > 0.0, s.rz,
+                )  # fmt: skip
+            if sign > 0.0:
+                cut_box(P, mover, along_x, high - width, high)
+                cut_box(P, best, along_x, low, high - width)
+            else:
+                cut_box(P, mover, along_x, low, low + width)
+                cut_box(P, best, along_x, low + width, high)
+        else:
+            width = high - low
+        # The slab moves onto the face: a translation, its line unchanged in its box.
+        if sign > 0.0:
+            set_box(P, mover, along_x, face, face + width)
+        else:
+            set_box(P, mover, along_x, face - width, face)
+        missing -= piece
+        move_across(P, moved, tally, mover, f.a_i, f.a_j, inside)
+    return missing, n, next_ident
+
+
+@numba.njit(cache=True)
+def cross_parts(P, moved, tally, s, f, target, only, start, stop, n, next_ident):
+    """The crossing parts of the donor's particles (of material ``only``; -1: any) move,
+    scaled by eq. 12 where together they exceed ``target`` (eq. 11).
+    Returns the volume moved, n, next_ident."""
+    crossing = crossing_volume(P, moved, s, f, only, start, stop)
+    ratio = crossing_scale(target, crossing)
+    along_x = s.di == 1
+    for p in range(start, stop):
+        if moved[p] or (only >= 0 and P.material[p] != only):
+            continue
+        cell_volume = s.pre_vol[P.cell_i[p], P.cell_j[p]]
+        if crossing_part(P, p, f.at, f.sign, along_x, s.rz, cell_volume) > 0.0:
+            inside = f.acceptor_inside and s.holds[P.material[p], f.a_i, f.a_j]
+            n, next_ident = cross(P, moved, tally, s, f, p, ratio, inside, n, next_ident)
+    return crossing * ratio, n, next_ident
+
+
+@numba.njit(cache=True)
+def move_whole(P, moved, tally, s, f, start, stop):
+    """PIC: the donor's particles whose centres are beyond the face cross whole."""
+    along_x = s.di == 1
+    for p in range(start, stop):
+        if not moved[p] and f.sign * ((P.x[p] if along_x else P.y[p]) - f.at) > 0.0:
+            inside = f.acceptor_inside and s.holds[P.material[p], f.a_i, f.a_j]
+            move_across(P, moved, tally, p, f.a_i, f.a_j, inside)
+
+
+@numba.njit(cache=True)
+def fill_by_shares(volume, free, share):
     """Share ``volume`` among the particle-free materials in proportion to their PLIC
-    shares ``share`` (their held volumes ``free`` where all shares are zero), none
-    giving more than it holds; the excess goes to those with room (section 6).
-    ``share`` is overwritten with what each gives."""
+    shares ``share`` (their held volumes ``free`` where all shares are zero), none giving
+    more than it holds; the excess goes to those with room (section 6).  ``share`` is
+    overwritten with what each gives."""
     nmat = free.shape[0]
     weights = 0.0
     for m in range(nmat):
@@ -112,462 +522,175 @@ def _fill_by_shares(volume, free, share):
 
 
 @numba.njit(cache=True)
-def transport_sweep(
-    di, dj, split, rz, g, nx, ny, x_all, y_all, volume_flux, carried, holds, fraction,
-    pre_vol, mat_density, mat_energy, offsets, nj,
-    x, y, u, v, extent_x, extent_y, cut_s, cut_t, cut_d, material, cell_i, cell_j, density,
-    energy, volume, mother,
-    daughter, ident, x0, y0, peak_pressure, moved, n, next_ident,
-    mat_volume_flux, particle_mass_flux, particle_energy_flux, particle_face,
-):  # fmt: skip
-    """Move particle volume through every face of the sweep with an interior cell beside it.
+def free_volumes(s, f, free):
+    """The donor's particle-free materials (section 6): ``free.volume``, what it still
+    holds of each (less what left by its low face in this sweep), ``free.share`` their
+    PLIC shares of the face; zero for the materials it holds by particles."""
+    d_i, d_j, i, j = f.d_i, f.d_j, f.i, f.j
+    for m in range(free.volume.shape[0]):
+        free.volume[m] = 0.0
+        free.share[m] = 0.0
+        if s.carried[m] and s.holds[m, d_i, d_j]:
+            continue
+        free.volume[m] = s.fraction[m, d_i, d_j] * s.pre_vol[d_i, d_j]
+        if f.sign > 0.0 and s.volume_flux[i - s.di, j - s.dj] < 0.0:  # it left by the low face
+            free.volume[m] -= abs(s.mat_volume_flux[m, i - s.di, j - s.dj])
+        free.volume[m] = max(free.volume[m], 0.0)
+        free.share[m] = abs(s.mat_volume_flux[m, i, j])
 
-    On entry ``mat_volume_flux`` holds the grid's (PLIC) split of each face's
-    flux; on the faces with an interior cell beside them it is replaced by what
-    the particles and the particle-free materials carry, and, where a carried
-    material's flux is its particles' (marked per material in ``particle_face``),
-    ``particle_mass_flux`` / ``particle_energy_flux`` receive its mass and
-    energy fluxes.  ``holds[m, i, j]``: cell (i, j) represents material m by
-    particles (always, for a material with particles everywhere; near the
-    interface only, section 7, for the others).  A carried material flowing from
-    a cell that does not hold it into one that does becomes a new particle
-    (fig. 6b); its particles flowing into a cell that does not hold it are
-    removed into that cell's grid state (fig. 6a).  ``fraction`` and ``pre_vol``
-    give what the donor holds of its particle-free materials; ``rz``: y is the
-    radius.  Particles are sorted by cell
-    (``offsets``: CSR over the flat cell index i*nj + j) and the arrays have
-    room for one new particle per particle and per face after ``n``.
-    Returns the new ``n`` and ``next_ident``.
 
-    The steps of a face are inner functions, which numba inlines: a call to a
-    separate kernel increfs and decrefs every array it is given (~10 ns each),
-    and they would need some 30 each, on every face.  ``given``, ``mass_flux``
-    and ``energy_flux`` are the current face's volume, mass and energy fluxes
-    per material, without the sweep's sign.
-    """
-    nmat = mat_volume_flux.shape[0]
-    radial = rz and dj == 1  # the sweep runs along the radius
+@numba.njit(cache=True)
+def free_materials_give(P, moved, tally, s, f, share, n, next_ident):
+    """The donor's particle-free materials give ``share`` (section 6); a carried one
+    becomes a particle if the acceptor holds it with particles (fig. 6b), else its flux
+    is the grid's.  Returns the volume given, n, next_ident."""
+    gave = 0.0
+    for m in range(share.shape[0]):
+        if share[m] <= 0.0:
+            continue
+        gave += share[m]
+        tally.volume[m] += share[m]
+        if not s.carried[m]:
+            continue
+        if f.acceptor_inside and s.holds[m, f.a_i, f.a_j]:
+            rho, e = s.mat_density[m, f.d_i, f.d_j], s.mat_energy[m, f.d_i, f.d_j]
+            n, next_ident = create(P, moved, tally, s, f, m, share[m], rho, e, n, next_ident)
+        else:
+            s.particle_face[m, f.i, f.j] = False  # grid to grid: the grid's flux
+    return gave, n, next_ident
+
+
+@numba.njit(cache=True)
+def shares_through_particles(P, moved, tally, free, s, f, start, stop, n, next_ident):
+    """A donor holding several particle materials: every material gives its PLIC share,
+    the particle-free ones directly, each particle material through its particles (their
+    crossing parts, split by eq. 12 if they exceed the share, else made up from its
+    particles nearest the face).  Returns n, next_ident."""
+    for m in range(free.share.shape[0]):
+        target = abs(s.mat_volume_flux[m, f.i, f.j])
+        free.share[m] = 0.0 if s.carried[m] and s.holds[m, f.d_i, f.d_j] else target
+        if free.share[m] > 0.0 or target <= 0.0:
+            continue
+        gave, n, next_ident = cross_parts(
+            P, moved, tally, s, f, target, m, start, stop, n, next_ident
+        )
+        if gave < target:
+            _, n, next_ident = make_up_from_nearest(
+                P, moved, tally, s, f, target - gave, m, start, stop, n, next_ident
+            )
+    _, n, next_ident = free_materials_give(P, moved, tally, s, f, free.share, n, next_ident)
+    return n, next_ident
+
+
+@numba.njit(cache=True)
+def through_face(P, moved, tally, free, s, f, n, next_ident):
+    """Interior donor (d_i, d_j) gives its flux through the face: sections 5.1, 6, 7 (see
+    the module's docstring).  A carried material the donor holds without particles is
+    particle-free there; it becomes a particle if the acceptor holds it with particles
+    (fig. 6b).  Returns n, next_ident."""
+    d_i, d_j = f.d_i, f.d_j
+    nmat = free.share.shape[0]
+    start, stop = s.offsets[d_i * s.nj + d_j], s.offsets[d_i * s.nj + d_j + 1]
+    total = abs(s.volume_flux[f.i, f.j])
+    carried_here = 0
+    for m in range(nmat):
+        if s.carried[m] and s.holds[m, d_i, d_j] and s.fraction[m, d_i, d_j] > 0.0:
+            carried_here += 1
+    if s.split and carried_here > 1:
+        return shares_through_particles(P, moved, tally, free, s, f, start, stop, n, next_ident)
+    if s.split:
+        gave, n, next_ident = cross_parts(
+            P, moved, tally, s, f, total, -1, start, stop, n, next_ident
+        )
+        missing = total - gave
+    else:
+        move_whole(P, moved, tally, s, f, start, stop)
+        missing = 0.0
+    free_volumes(s, f, free)
+    capped = s.split and not boxes_hold_volumes(P, moved, start, stop, s.pre_vol[d_i, d_j], s.rz)
+    if s.split:
+        for m in range(nmat):
+            free.limit[m] = min(free.volume[m], free.share[m]) if capped else free.volume[m]
+        fill_by_shares(missing, free.limit, free.share)
+    gave, n, next_ident = free_materials_give(P, moved, tally, s, f, free.share, n, next_ident)
+    missing -= gave
+    if s.split and missing > 0.0:
+        missing, n, next_ident = make_up_from_nearest(
+            P, moved, tally, s, f, missing, -1, start, stop, n, next_ident
+        )
+    if capped and missing > 0.0:
+        for m in range(nmat):
+            free.limit[m] = max(free.volume[m] - free.share[m], 0.0)
+            free.share[m] = free.limit[m]
+        fill_by_shares(missing, free.limit, free.share)
+        gave, n, next_ident = free_materials_give(P, moved, tally, s, f, free.share, n, next_ident)
+    return n, next_ident
+
+
+@numba.njit(cache=True)
+def face_of(s, g, nx, ny, i, j):
+    """Face (i, j) of the sweep, its donor and acceptor by its flux's sign, and whether
+    each is an interior cell (of g ghost layers around nx x ny); also whether the donor
+    is."""
+    flux = s.volume_flux[i, j]
+    sign = 1.0 if flux > 0.0 else -1.0
+    if flux > 0.0:
+        d_i, d_j, a_i, a_j = i - s.di, j - s.dj, i, j
+    else:
+        d_i, d_j, a_i, a_j = i, j, i - s.di, j - s.dj
+    at = s.x_all[i] if s.di == 1 else s.y_all[j]
+    donor_inside = g <= d_i < g + nx and g <= d_j < g + ny
+    acceptor_inside = g <= a_i < g + nx and g <= a_j < g + ny
+    return Face(i, j, at, sign, d_i, d_j, a_i, a_j, acceptor_inside), donor_inside
+
+
+@numba.njit(cache=True)
+def transport_faces(s, g, nx, ny, P, moved, n, next_ident):
+    """Move particle volume through every face of the sweep with an interior cell beside
+    it (g ghost layers around nx x ny cells).
+
+    On entry ``s.mat_volume_flux`` holds the grid's (PLIC) split of each face's flux; on
+    these faces it is replaced by what the particles and the particle-free materials
+    carry, and, where a carried material's flux is its particles' (marked per material in
+    ``s.particle_face``), ``s.particle_mass_flux`` / ``s.particle_energy_flux`` receive
+    its mass and energy fluxes.  ``s.holds[m, i, j]``: cell (i, j) represents material m
+    by particles (always, for a material with particles everywhere; near the interface
+    only, section 7, for the others).  A carried material flowing from a cell that does
+    not hold it into one that does becomes a new particle (fig. 6b); its particles
+    flowing into a cell that does not hold it are removed into that cell's grid state
+    (fig. 6a).  ``P``: the particle store's arrays (``spsim.particles.store.Particles``),
+    sorted by cell (``s.offsets``), with room for one new particle per particle and per
+    face and material after ``n``; ``moved`` as long.  Returns the new ``n`` and
+    ``next_ident``."""
+    nmat = s.mat_volume_flux.shape[0]
     for p in range(n):
         moved[p] = False
-    given = np.zeros(nmat)
-    mass_flux = np.zeros(nmat)
-    energy_flux = np.zeros(nmat)
-    free_volume = np.zeros(nmat)
-    free_share = np.zeros(nmat)
-    free_limit = np.zeros(nmat)
-
-    def box(p):
-        """Particle p's box along the sweep: (low, high)."""
-        if di == 1:
-            return x[p] - 0.5 * extent_x[p], x[p] + 0.5 * extent_x[p]
-        return y[p] - 0.5 * extent_y[p], y[p] + 0.5 * extent_y[p]
-
-    def set_box(p, low, high):
-        if di == 1:
-            x[p], extent_x[p] = 0.5 * (low + high), high - low
-        else:
-            y[p], extent_y[p] = 0.5 * (low + high), high - low
-
-    def is_cut(p):
-        return cut_s[p] != 0.0 or cut_t[p] != 0.0 or cut_d[p] != 0.0
-
-    def cut_box(p, low, high):
-        """Particle p's box cut to [low, high] along the sweep, its line with it; a piece
-        that fills its new box (to ``WHOLE``) becomes that box, and one of no width a
-        point."""
-        if is_cut(p):
-            box_low, box_high = box(p)
-            if high > low and box_high > box_low:
-                cut_s[p], cut_t[p], cut_d[p] = slab_line(
-                    box_low, box_high, cut_s[p], cut_t[p], cut_d[p], low, high, di == 1, WHOLE
-                )
-            else:  # a box of no width: a point, which has no line
-                cut_s[p], cut_t[p], cut_d[p] = 0.0, 0.0, 0.0
-        set_box(p, low, high)
-
-    def measure(p, low, high):
-        """The volume of particle p's piece in the range [low, high] of its box along the
-        sweep (``spsim.particles.pieces``)."""
-        return slab_measure(
-            x[p] - 0.5 * extent_x[p], x[p] + 0.5 * extent_x[p], y[p] - 0.5 * extent_y[p],
-            y[p] + 0.5 * extent_y[p], cut_s[p], cut_t[p], cut_d[p], low, high, di == 1, rz,
-        )  # fmt: skip
-
-    def crossing_part(p, face, sign):
-        """The fraction of particle p's volume beyond the face, on the side ``sign``
-        points to: its box's part there (a box of no width: all or nothing), rounded to
-        none or all where it or the rest would be a sliver (under ``SLIVER`` of the
-        cell's volume, which the split would leave as a fragment of no use); a particle
-        under two slivers crosses whole when half of it is beyond."""
-        low, high = box(p)
-        cut = is_cut(p)
-        whole = measure(p, low, high) if cut else slab_volume(low, high, radial)
-        if whole <= 0.0:
-            centre = 0.5 * (low + high)
-            return 1.0 if sign * (centre - face) > 0.0 else 0.0
-        if cut and sign > 0.0:
-            beyond = measure(p, max(low, face), high)
-        elif cut:
-            beyond = measure(p, low, min(high, face))
-        elif sign > 0.0:
-            beyond = slab_volume(max(low, face), high, radial)
-        else:
-            beyond = slab_volume(low, min(high, face), radial)
-        part = min(beyond / whole, 1.0)
-        sliver = SLIVER * pre_vol[cell_i[p], cell_j[p]]
-        if volume[p] < 2.0 * sliver:  # a particle this small goes whole, or not at all
-            return 1.0 if part >= 0.5 else 0.0
-        if part * volume[p] < sliver:
-            return 0.0
-        if (1.0 - part) * volume[p] < sliver:
-            return 1.0
-        return part
-
-    def boxes_hold_volumes(start, stop, cell_volume):
-        """Whether each of the donor's particles holds its box's volume (to ``EXACT`` of
-        the cell's): then the boxes are where the material is, and the particle-free
-        materials are the rest."""
-        for p in range(start, stop):
-            if moved[p]:
-                continue
-            held = piece_measure(
-                x[p] - 0.5 * extent_x[p], x[p] + 0.5 * extent_x[p], y[p] - 0.5 * extent_y[p],
-                y[p] + 0.5 * extent_y[p], cut_s[p], cut_t[p], cut_d[p], rz,
-            )  # fmt: skip
-            if abs(volume[p] - held) > EXACT * cell_volume:
-                return False
-        return True
-
-    def split_off(p, n, next_ident, piece, ci, cj):
-        """Split volume ``piece`` off particle p into a new daughter (slot n) in cell
-        (ci, cj), with p's box for now: same state, and she remembers the original
-        mother (section 5.2).  Returns n, next_ident."""
-        volume[p] -= piece
-        x[n], y[n], u[n], v[n] = x[p], y[p], u[p], v[p]
-        extent_x[n], extent_y[n] = extent_x[p], extent_y[p]
-        cut_s[n], cut_t[n], cut_d[n] = cut_s[p], cut_t[p], cut_d[p]
-        material[n] = material[p]
-        cell_i[n], cell_j[n] = ci, cj
-        density[n], energy[n], volume[n] = density[p], energy[p], piece
-        mother[n] = mother[p] if daughter[p] and mother[p] >= 0 else ident[p]
-        daughter[n] = True
-        ident[n] = next_ident
-        x0[n], y0[n], peak_pressure[n] = x0[p], y0[p], peak_pressure[p]
-        return n + 1, next_ident + 1
-
-    def swap(a, b):
-        """Exchange the stored data of particles a and b.  (Field by field: a loop over
-        a tuple of the captured arrays would swap copies in an inner function.)"""
-        x[a], x[b] = x[b], x[a]
-        y[a], y[b] = y[b], y[a]
-        u[a], u[b] = u[b], u[a]
-        v[a], v[b] = v[b], v[a]
-        extent_x[a], extent_x[b] = extent_x[b], extent_x[a]
-        extent_y[a], extent_y[b] = extent_y[b], extent_y[a]
-        cut_s[a], cut_s[b] = cut_s[b], cut_s[a]
-        cut_t[a], cut_t[b] = cut_t[b], cut_t[a]
-        cut_d[a], cut_d[b] = cut_d[b], cut_d[a]
-        density[a], density[b] = density[b], density[a]
-        energy[a], energy[b] = energy[b], energy[a]
-        volume[a], volume[b] = volume[b], volume[a]
-        x0[a], x0[b] = x0[b], x0[a]
-        y0[a], y0[b] = y0[b], y0[a]
-        peak_pressure[a], peak_pressure[b] = peak_pressure[b], peak_pressure[a]
-        material[a], material[b] = material[b], material[a]
-        cell_i[a], cell_i[b] = cell_i[b], cell_i[a]
-        cell_j[a], cell_j[b] = cell_j[b], cell_j[a]
-        mother[a], mother[b] = mother[b], mother[a]
-        daughter[a], daughter[b] = daughter[b], daughter[a]
-        ident[a], ident[b] = ident[b], ident[a]
-
-    def move(p, a_i, a_j, inside):
-        """Particle p crosses into cell (a_i, a_j) (or leaves the grid); tally what it
-        carries."""
-        k = material[p]
-        mass = density[p] * volume[p]
-        given[k] += volume[p]
-        mass_flux[k] += mass
-        energy_flux[k] += mass * energy[p]
-        moved[p] = True
-        if inside:
-            cell_i[p], cell_j[p] = a_i, a_j
-        else:
-            cell_i[p], cell_j[p] = REMOVED, REMOVED
-
-    def create(m, share, rho, e, face, sign, a_i, a_j, n, next_ident):
-        """A particle-free donor's flux ``share`` of material m (state rho, e) becomes a
-        new particle in cell (a_i, a_j), marked CREATED so that the combination step
-        joins it to a neighbour at once (section 7, fig. 6b): the slab of that volume on
-        the face's acceptor side (PIC: a point at the face's centre, as the classical
-        method's particles are points).  Returns n, next_ident."""
-        x[n], y[n] = 0.5 * (x_all[a_i] + x_all[a_i + 1]), 0.5 * (y_all[a_j] + y_all[a_j + 1])
-        extent_x[n], extent_y[n] = x_all[a_i + 1] - x_all[a_i], y_all[a_j + 1] - y_all[a_j]
-        cut_s[n], cut_t[n], cut_d[n] = 0.0, 0.0, 0.0
-        width = share / pre_vol[a_i, a_j] * (extent_x[n] if di == 1 else extent_y[n])
-        if not split:
-            width = extent_x[n] = extent_y[n] = 0.0
-        if sign > 0.0:
-            set_box(n, face, face + width)
-        else:
-            set_box(n, face - width, face)
-        u[n], v[n] = 0.0, 0.0
-        material[n] = m
-        cell_i[n], cell_j[n] = a_i, a_j
-        density[n], energy[n], volume[n] = rho, e, share
-        mother[n] = CREATED
-        daughter[n] = False
-        ident[n] = next_ident
-        x0[n], y0[n], peak_pressure[n] = x[n], y[n], 0.0
-        moved[n] = True
-        mass_flux[m] += share * rho
-        energy_flux[m] += share * rho * e
-        return n + 1, next_ident + 1
-
-    def cross(p, ratio, face, sign, d_i, d_j, a_i, a_j, inside, n, next_ident):
-        """Particle p's part beyond the face moves, its volume scaled by ``ratio``
-        (eq. 12); the rest stays in the donor as a daughter, her box the part on the
-        donor's side (eq. 13).  Returns n, next_ident."""
-        part = crossing_part(p, face, sign)
-        low, high = box(p)
-        stay = volume[p] * (1.0 - part * ratio)
-        mover = p
-        if stay > 0.0:
-            n, next_ident = split_off(p, n, next_ident, stay, d_i, d_j)
-            # The daughter takes the mother's slot, so she stays among the donor's
-            # particles (its other face may need her); the mother moves from the new slot.
-            mover = n - 1
-            swap(p, mover)
-            moved[p] = False  # not beyond the face: free for the other face
-            if sign > 0.0:
-                cut_box(p, min(low, face), face)
-            else:
-                cut_box(p, face, max(high, face))
-            if not inside:  # her mother is removed: she becomes ordinary
-                daughter[p] = False
-                mother[p] = -1
-        if sign > 0.0:
-            cut_box(mover, max(low, face), max(high, face))
-        else:
-            cut_box(mover, min(low, face), min(high, face))
-        move(mover, a_i, a_j, inside)
-        return n, next_ident
-
-    def force_split(missing, face, sign, d_i, d_j, a_i, a_j, acceptor_inside, start, stop,
-                    only, n, next_ident):  # fmt: skip
-        """delta V > 0: the donor's particles nearest the face (of material ``only``; -1:
-        any) make up ``missing`` volume, the last one split: the slab of her box on the
-        face side, of the missing volume, moves onto the face (section 5.1); a round-off
-        remainder (``ROUND_OFF`` of the cell) is left.  Returns what is still missing, n,
-        next_ident."""
-        while missing > ROUND_OFF * pre_vol[d_i, d_j]:
-            best = -1
-            best_distance = 0.0
-            for p in range(start, stop):
-                if moved[p] or (only >= 0 and material[p] != only):
-                    continue
-                low, high = box(p)
-                distance = face - high if sign > 0.0 else low - face
-                if best < 0 or distance < best_distance:
-                    best, best_distance = p, distance
-            if best < 0:
-                break  # the donor has no particle left: its volume cannot be made up
-            inside = acceptor_inside and holds[material[best], a_i, a_j]
-            low, high = box(best)
-            mover = best
-            piece = volume[best]
-            if piece > missing:
-                piece = missing
-                n, next_ident = split_off(best, n, next_ident, missing, a_i, a_j)
-                mover = n - 1
-                width = (high - low) * piece / (piece + volume[best])
-                if is_cut(best):  # the slab that holds the piece's share of the piece
-                    width = slab_width(
-                        x[best] - 0.5 * extent_x[best], x[best] + 0.5 * extent_x[best],
-                        y[best] - 0.5 * extent_y[best], y[best] + 0.5 * extent_y[best],
-                        cut_s[best], cut_t[best], cut_d[best], piece / (piece + volume[best]),
-                        di == 1, sign > 0.0, rz,
-                    )  # fmt: skip
-                if sign > 0.0:
-                    cut_box(mover, high - width, high)
-                    cut_box(best, low, high - width)
-                else:
-                    cut_box(mover, low, low + width)
-                    cut_box(best, low + width, high)
-            else:
-                width = high - low
-            # The slab moves onto the face: a translation, its line unchanged in its box.
-            if sign > 0.0:
-                set_box(mover, face, face + width)
-            else:
-                set_box(mover, face - width, face)
-            missing -= piece
-            move(mover, a_i, a_j, inside)
-        return missing, n, next_ident
-
-    def free_materials_give(face, sign, d_i, d_j, a_i, a_j, acceptor_inside, i, j, n,
-                            next_ident):  # fmt: skip
-        """The particle-free materials of the donor give ``free_share`` (section 6); a carried
-        one becomes a particle if the acceptor holds it with particles (fig. 6b).
-        Returns the volume given, n, next_ident."""
-        gave = 0.0
-        for m in range(nmat):
-            if free_share[m] <= 0.0:
-                continue
-            gave += free_share[m]
-            given[m] += free_share[m]
-            if not carried[m]:
-                continue
-            if acceptor_inside and holds[m, a_i, a_j]:
-                n, next_ident = create(
-                    m, free_share[m], mat_density[m, d_i, d_j], mat_energy[m, d_i, d_j], face,
-                    sign, a_i, a_j, n, next_ident,
-                )  # fmt: skip
-            else:
-                particle_face[m, i, j] = False  # grid to grid: the grid's flux
-        return gave, n, next_ident
-
-    def cross_parts(target, only, face, sign, d_i, d_j, a_i, a_j, acceptor_inside, start,
-                    stop, n, next_ident):  # fmt: skip
-        """The crossing parts of the donor's particles (of material ``only``; -1: any)
-        move, scaled by eq. 12 where together they exceed ``target`` (eq. 11).
-        Returns the volume moved, n, next_ident."""
-        crossing = 0.0
-        for p in range(start, stop):
-            if not moved[p] and (only < 0 or material[p] == only):
-                crossing += volume[p] * crossing_part(p, face, sign)
-        ratio = min(target / crossing, 1.0) if crossing > 0.0 else 1.0
-        for p in range(start, stop):
-            if moved[p] or (only >= 0 and material[p] != only):
-                continue
-            if crossing_part(p, face, sign) > 0.0:
-                inside = acceptor_inside and holds[material[p], a_i, a_j]
-                n, next_ident = cross(
-                    p, ratio, face, sign, d_i, d_j, a_i, a_j, inside, n, next_ident
-                )
-        return crossing * ratio, n, next_ident
-
-    def shares_through_particles(face, sign, d_i, d_j, a_i, a_j, acceptor_inside, i, j, start,
-                                 stop, n, next_ident):  # fmt: skip
-        """A donor holding several particle materials: every material gives its PLIC share,
-        the particle-free ones directly, each particle material through its particles
-        (their crossing parts, split by eq. 12 if they exceed the share, else made up
-        from its particles nearest the face).  Returns n, next_ident."""
-        for m in range(nmat):
-            target = abs(mat_volume_flux[m, i, j])
-            free_share[m] = 0.0 if carried[m] and holds[m, d_i, d_j] else target
-            if free_share[m] > 0.0 or target <= 0.0:
-                continue
-            gave, n, next_ident = cross_parts(
-                target, m, face, sign, d_i, d_j, a_i, a_j, acceptor_inside, start, stop, n,
-                next_ident,
-            )  # fmt: skip
-            if gave < target:
-                _, n, next_ident = force_split(
-                    target - gave, face, sign, d_i, d_j, a_i, a_j, acceptor_inside, start,
-                    stop, m, n, next_ident,
-                )  # fmt: skip
-        _, n, next_ident = free_materials_give(
-            face, sign, d_i, d_j, a_i, a_j, acceptor_inside, i, j, n, next_ident
-        )
-        return n, next_ident
-
-    def through_face(face, sign, d_i, d_j, a_i, a_j, acceptor_inside, i, j, n, next_ident):
-        """Interior donor (d_i, d_j) gives its flux through face (i, j): sections 5.1, 6, 7
-        (see the module's docstring).  A carried material the donor holds without
-        particles is particle-free there; it becomes a particle if the acceptor holds it
-        with particles (fig. 6b).  Returns n, next_ident.
-        """
-        start, stop = offsets[d_i * nj + d_j], offsets[d_i * nj + d_j + 1]
-        total = abs(volume_flux[i, j])
-        carried_here = 0
-        for m in range(nmat):
-            if carried[m] and holds[m, d_i, d_j] and fraction[m, d_i, d_j] > 0.0:
-                carried_here += 1
-        if split and carried_here > 1:
-            return shares_through_particles(
-                face, sign, d_i, d_j, a_i, a_j, acceptor_inside, i, j, start, stop, n,
-                next_ident,
-            )  # fmt: skip
-        if split:
-            gave, n, next_ident = cross_parts(
-                total, -1, face, sign, d_i, d_j, a_i, a_j, acceptor_inside, start, stop, n,
-                next_ident,
-            )  # fmt: skip
-            missing = total - gave
-        else:
-            for p in range(start, stop):
-                if not moved[p] and sign * ((x[p] if di == 1 else y[p]) - face) > 0.0:
-                    move(p, a_i, a_j, acceptor_inside and holds[material[p], a_i, a_j])
-            missing = 0.0
-        # The particle-free materials: what the donor still holds of each, and its PLIC share.
-        for m in range(nmat):
-            free_volume[m] = 0.0
-            free_share[m] = 0.0
-            if carried[m] and holds[m, d_i, d_j]:
-                continue
-            free_volume[m] = fraction[m, d_i, d_j] * pre_vol[d_i, d_j]
-            if sign > 0.0 and volume_flux[i - di, j - dj] < 0.0:  # it left by the low face too
-                free_volume[m] -= abs(mat_volume_flux[m, i - di, j - dj])
-            free_volume[m] = max(free_volume[m], 0.0)
-            free_share[m] = abs(mat_volume_flux[m, i, j])
-        capped = split and not boxes_hold_volumes(start, stop, pre_vol[d_i, d_j])
-        if split:
-            for m in range(nmat):
-                free_limit[m] = min(free_volume[m], free_share[m]) if capped else free_volume[m]
-            _fill_by_shares(missing, free_limit, free_share)
-        gave, n, next_ident = free_materials_give(
-            face, sign, d_i, d_j, a_i, a_j, acceptor_inside, i, j, n, next_ident
-        )
-        missing -= gave
-        if split and missing > 0.0:
-            missing, n, next_ident = force_split(
-                missing, face, sign, d_i, d_j, a_i, a_j, acceptor_inside, start, stop, -1, n,
-                next_ident,
-            )  # fmt: skip
-        if capped and missing > 0.0:
-            for m in range(nmat):
-                free_limit[m] = max(free_volume[m] - free_share[m], 0.0)
-                free_share[m] = free_limit[m]
-            _fill_by_shares(missing, free_limit, free_share)
-            gave, n, next_ident = free_materials_give(
-                face, sign, d_i, d_j, a_i, a_j, acceptor_inside, i, j, n, next_ident
-            )
-        return n, next_ident
-
-    hi_i = g + nx + 1 if di == 1 else g + nx
-    hi_j = g + ny + 1 if dj == 1 else g + ny
+    tally = Tally(np.zeros(nmat), np.zeros(nmat), np.zeros(nmat))
+    free = Free(np.zeros(nmat), np.zeros(nmat), np.zeros(nmat))
+    hi_i = g + nx + 1 if s.di == 1 else g + nx
+    hi_j = g + ny + 1 if s.dj == 1 else g + ny
     for i in range(g, hi_i):
         for j in range(g, hi_j):
             for m in range(nmat):
-                particle_face[m, i, j] = carried[m]
-            given[:] = 0.0
-            mass_flux[:] = 0.0
-            energy_flux[:] = 0.0
-            flux = volume_flux[i, j]
-            sign = 1.0 if flux > 0.0 else -1.0
-            if flux > 0.0:
-                d_i, d_j, a_i, a_j = i - di, j - dj, i, j
-            else:
-                d_i, d_j, a_i, a_j = i, j, i - di, j - dj
-            face = x_all[i] if di == 1 else y_all[j]
-            donor_inside = g <= d_i < g + nx and g <= d_j < g + ny
-            acceptor_inside = g <= a_i < g + nx and g <= a_j < g + ny
-            if flux == 0.0:
+                s.particle_face[m, i, j] = s.carried[m]
+            tally.volume[:] = 0.0
+            tally.mass[:] = 0.0
+            tally.energy[:] = 0.0
+            f, donor_inside = face_of(s, g, nx, ny, i, j)
+            if s.volume_flux[i, j] == 0.0:
                 pass
             elif not donor_inside:
                 # Matter entering from outside the grid is particle-free: carried materials
                 # become particles where the acceptor holds them so.
                 for m in range(nmat):
-                    free_share[m] = abs(mat_volume_flux[m, i, j])
+                    free.share[m] = abs(s.mat_volume_flux[m, i, j])
                 _, n, next_ident = free_materials_give(
-                    face, sign, d_i, d_j, a_i, a_j, acceptor_inside, i, j, n, next_ident
+                    P, moved, tally, s, f, free.share, n, next_ident
                 )
             else:
-                n, next_ident = through_face(
-                    face, sign, d_i, d_j, a_i, a_j, acceptor_inside, i, j, n, next_ident
-                )
+                n, next_ident = through_face(P, moved, tally, free, s, f, n, next_ident)
             for m in range(nmat):
-                mat_volume_flux[m, i, j] = sign * given[m]
-                particle_mass_flux[m, i, j] = sign * mass_flux[m]
-                particle_energy_flux[m, i, j] = sign * energy_flux[m]
+                s.mat_volume_flux[m, i, j] = f.sign * tally.volume[m]
+                s.particle_mass_flux[m, i, j] = f.sign * tally.mass[m]
+                s.particle_energy_flux[m, i, j] = f.sign * tally.energy[m]
     return n, next_ident
