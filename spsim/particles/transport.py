@@ -52,13 +52,21 @@ grid state (``Sweep``) and the face (``Face``): `crossing_part` (section 5.1),
 `make_up_from_nearest` (section 5.1), `free_volumes`, `fill_by_shares` and
 `free_materials_give` (section 6), `create` (fig. 6b), `move_whole` (PIC);
 `through_face` takes them in section 6's order for one face, `transport_faces` for
-every face of a sweep.
+every face of a sweep.  The kernels on the path of every face and particle are inlined
+into `transport_faces` (``inline="always"``): called, each passes its tuples' some forty
+arrays as ~300 flattened arguments, and the transport took 20-30 ms a cycle at 128^2
+(scripts/bench.py) against the old single kernel's 2.4-4 ms; inlined, 4-5 ms.  The
+rarely taken ones (`create`, `shares_through_particles`, `fill_by_shares`) and the
+geometry of ``spsim.particles.pieces`` stay calls, which keeps the compile time near the
+old kernel's.
 """
 
 from typing import NamedTuple
 
 import numba
 import numpy as np
+from numba.core import cgutils, types
+from numba.extending import intrinsic
 
 from spsim.particles.pieces import piece_measure, slab_line, slab_measure, slab_width
 
@@ -85,6 +93,26 @@ def slab_volume(low, high, radial):
     low = max(low, 0.0)
     high = max(high, 0.0)
     return 0.5 * (high * high - low * low)
+
+
+@intrinsic
+def borrowed(typingctx, values):
+    """The tuple ``values`` with its arrays' memory-info pointers null: views of arrays
+    the caller keeps alive, which the kernels then pass on and bind with no reference
+    counting (an atomic increment and decrement per array, per call: with a tuple of
+    twenty arrays that made the transport ten times slower)."""
+
+    def codegen(context, builder, signature, args):
+        (value,) = args
+        for k, kind in enumerate(signature.args[0]):
+            if isinstance(kind, types.Array):
+                array = context.make_array(kind)(context, builder, builder.extract_value(value, k))
+                array.meminfo = cgutils.get_null_value(array.meminfo.type)
+                array.parent = cgutils.get_null_value(array.parent.type)
+                value = builder.insert_value(value, array._getvalue(), k)
+        return value
+
+    return values(values), codegen
 
 
 class Sweep(NamedTuple):
@@ -144,7 +172,7 @@ class Free(NamedTuple):
     limit: np.ndarray
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def box(P, p, along_x):
     """Particle p's box along the sweep: (low, high)."""
     if along_x:
@@ -152,7 +180,7 @@ def box(P, p, along_x):
     return P.y[p] - 0.5 * P.extent_y[p], P.y[p] + 0.5 * P.extent_y[p]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def set_box(P, p, along_x, low, high):
     """Particle p's box along the sweep becomes [low, high]."""
     if along_x:
@@ -161,13 +189,13 @@ def set_box(P, p, along_x, low, high):
         P.y[p], P.extent_y[p] = 0.5 * (low + high), high - low
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def is_cut(P, p):
     """Whether a line cuts particle p's box."""
     return P.cut_s[p] != 0.0 or P.cut_t[p] != 0.0 or P.cut_d[p] != 0.0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def cut_box(P, p, along_x, low, high):
     """Particle p's box cut to [low, high] along the sweep, its line with it; a piece that
     fills its new box (to ``WHOLE``) becomes that box, and one of no width a point."""
@@ -182,7 +210,7 @@ def cut_box(P, p, along_x, low, high):
     set_box(P, p, along_x, low, high)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def piece_between(P, p, low, high, along_x, rz):
     """The volume of particle p's piece in the range [low, high] of its box along the
     sweep (``spsim.particles.pieces``)."""
@@ -193,7 +221,7 @@ def piece_between(P, p, low, high, along_x, rz):
     )  # fmt: skip
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def crossing_part(P, p, face, sign, along_x, rz, cell_volume):
     """The fraction of particle p's volume beyond the face at ``face``, on the side
     ``sign`` points to (section 5.1): its piece's part there (a box of no width: all or
@@ -227,7 +255,7 @@ def crossing_part(P, p, face, sign, along_x, rz, cell_volume):
     return part
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def crossing_volume(P, moved, s, f, only, start, stop):
     """Eq. 11: S, the crossing volume of the donor's particles (of material ``only``; -1:
     any) not yet moved, particles start .. stop - 1."""
@@ -241,14 +269,14 @@ def crossing_volume(P, moved, s, f, only, start, stop):
     return crossing
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def crossing_scale(target, crossing):
     """Eq. 12: the ratio dV / S that scales the crossing parts when they exceed the flux
     dV, else 1 (they move whole)."""
     return min(target / crossing, 1.0) if crossing > 0.0 else 1.0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def boxes_hold_volumes(P, moved, start, stop, cell_volume, rz):
     """Whether each of the donor's particles holds its box's volume (to ``EXACT`` of the
     cell's): then the boxes are where the material is, and the particle-free materials
@@ -266,7 +294,7 @@ def boxes_hold_volumes(P, moved, start, stop, cell_volume, rz):
     return True
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def split_off(P, p, n, next_ident, piece, ci, cj):
     """Split volume ``piece`` off particle p into a new daughter (slot n) in cell (ci, cj),
     with p's box for now: same state, and she remembers the original mother (section
@@ -285,7 +313,7 @@ def split_off(P, p, n, next_ident, piece, ci, cj):
     return n + 1, next_ident + 1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def swap(P, a, b):
     """Exchange the stored data of particles a and b."""
     P.x[a], P.x[b] = P.x[b], P.x[a]
@@ -311,7 +339,7 @@ def swap(P, a, b):
     P.ident[a], P.ident[b] = P.ident[b], P.ident[a]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def move_across(P, moved, tally, p, a_i, a_j, inside):
     """Particle p crosses into cell (a_i, a_j), or leaves the grid (``inside`` false):
     its logical cell changes, its true position stays (section 5.2); tally what it
@@ -363,7 +391,7 @@ def create(P, moved, tally, s, f, m, share, rho, e, n, next_ident):
     return n + 1, next_ident + 1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def cross(P, moved, tally, s, f, p, ratio, inside, n, next_ident):
     """Particle p's part beyond the face moves, its volume scaled by ``ratio`` (eq. 12);
     the rest stays in the donor as a daughter, her box the part on the donor's side
@@ -397,7 +425,7 @@ def cross(P, moved, tally, s, f, p, ratio, inside, n, next_ident):
     return n, next_ident
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def nearest_to_face(P, moved, f, only, start, stop, along_x):
     """The donor's particle (of material ``only``; -1: any) not yet moved whose box is
     nearest the face, the first of equals; -1 if there is none."""
@@ -413,7 +441,7 @@ def nearest_to_face(P, moved, f, only, start, stop, along_x):
     return best
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def make_up_from_nearest(P, moved, tally, s, f, missing, only, start, stop, n, next_ident):
     """delta V > 0: the donor's particles nearest the face (of material ``only``; -1: any)
     make up ``missing`` volume, the last one split: the slab of her box on the face side,
@@ -459,7 +487,7 @@ def make_up_from_nearest(P, moved, tally, s, f, missing, only, start, stop, n, n
     return missing, n, next_ident
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def cross_parts(P, moved, tally, s, f, target, only, start, stop, n, next_ident):
     """The crossing parts of the donor's particles (of material ``only``; -1: any) move,
     scaled by eq. 12 where together they exceed ``target`` (eq. 11).
@@ -477,7 +505,7 @@ def cross_parts(P, moved, tally, s, f, target, only, start, stop, n, next_ident)
     return crossing * ratio, n, next_ident
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def move_whole(P, moved, tally, s, f, start, stop):
     """PIC: the donor's particles whose centres are beyond the face cross whole."""
     along_x = s.di == 1
@@ -521,7 +549,7 @@ def fill_by_shares(volume, free, share):
             share[m] += taken * (free[m] - share[m]) / room
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def free_volumes(s, f, free):
     """The donor's particle-free materials (section 6): ``free.volume``, what it still
     holds of each (less what left by its low face in this sweep), ``free.share`` their
@@ -539,7 +567,7 @@ def free_volumes(s, f, free):
         free.share[m] = abs(s.mat_volume_flux[m, i, j])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def free_materials_give(P, moved, tally, s, f, share, n, next_ident):
     """The donor's particle-free materials give ``share`` (section 6); a carried one
     becomes a particle if the acceptor holds it with particles (fig. 6b), else its flux
@@ -582,7 +610,7 @@ def shares_through_particles(P, moved, tally, free, s, f, start, stop, n, next_i
     return n, next_ident
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def through_face(P, moved, tally, free, s, f, n, next_ident):
     """Interior donor (d_i, d_j) gives its flux through the face: sections 5.1, 6, 7 (see
     the module's docstring).  A carried material the donor holds without particles is
@@ -627,7 +655,7 @@ def through_face(P, moved, tally, free, s, f, n, next_ident):
     return n, next_ident
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def face_of(s, g, nx, ny, i, j):
     """Face (i, j) of the sweep, its donor and acceptor by its flux's sign, and whether
     each is an interior cell (of g ghost layers around nx x ny); also whether the donor
@@ -662,6 +690,7 @@ def transport_faces(s, g, nx, ny, P, moved, n, next_ident):
     sorted by cell (``s.offsets``), with room for one new particle per particle and per
     face and material after ``n``; ``moved`` as long.  Returns the new ``n`` and
     ``next_ident``."""
+    s, P, (moved,) = borrowed(s), borrowed(P), borrowed((moved,))  # the caller holds them
     nmat = s.mat_volume_flux.shape[0]
     for p in range(n):
         moved[p] = False
