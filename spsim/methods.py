@@ -102,6 +102,7 @@ class GridHydro:
         dt, where = stable_timestep(
             GHOSTS, m.nx, m.ny, m.dx, m.dy, self.cfl, self.volume_change_limit,
             m.xarea, m.yarea, m.volume, s.density0, s.soundspeed, s.viscosity, s.xvel0, s.yvel0,
+            s.fraction,
         )  # fmt: skip
         if where >= 0:
             self.limiting_cell = divmod(where, m.shape[1])

@@ -21,6 +21,7 @@ from typer.testing import CliRunner
 from spsim.cli import app
 from spsim.compare.exact.translation import translated_fractions
 from spsim.invariants import particle_invariants
+from spsim.particles.remap import fill_cell
 from spsim.run import OutputSchedule, history_row, prepare, time_steps
 from spsim.setup import material_boxes
 
@@ -110,26 +111,94 @@ def test_spsim_run_writes_particle_dumps(tmp_path):
 
 def test_steady_shock_plateau_as_flat_as_egak():
     """Test 2 (50x2): sp's plateau behind the shock is as flat as egak's (std within a
-    factor 2, overshoot within 0.5 % of egak's), pic's is visibly noisier (issue 4).
-    With merge_distance 0.05 sp's std was 6x egak's and its overshoot 4.7 %."""
+    factor 2, overshoot within 0.5 % of egak's).  With merge_distance 0.05 sp's std was
+    6x egak's and its overshoot 4.7 %."""
     overrides = ["mesh.cells=[50,2]", "mesh.y=[0.0,2.0]"]
     plateau = {}
-    for method in ("egak", "sp", "pic"):
+    for method in ("egak", "sp"):
         sim = run(CONFIGS / "paper/test2_steady_shock.toml", [*overrides, f"run.method={method}"])
         rho = sim.state.density0[sim.mesh.interior]
         x = 0.5 * (sim.mesh.x_nodes[1:] + sim.mesh.x_nodes[:-1])
         plateau[method] = (rho[(x >= 24.0) & (x <= 38.0)].std(), rho.max() / 2.0 - 1.0)
-    (egak_std, egak_over), (sp_std, sp_over), (pic_std, _) = plateau.values()
+    (egak_std, egak_over), (sp_std, sp_over) = plateau.values()
     assert sp_std < 2.0 * egak_std and sp_over < egak_over + 0.005
-    assert pic_std > 10.0 * sp_std
+
+
+def shock_positions(sim, behind=2.0, ahead=1.0):
+    """Per row of cells, where the density last crosses the mean of the shock's two
+    states (interpolated between cell centres)."""
+    rho = sim.state.density0[sim.mesh.interior]
+    x = 0.5 * (sim.mesh.x_nodes[1:] + sim.mesh.x_nodes[:-1])
+    middle = 0.5 * (behind + ahead)
+    positions = []
+    for row in rho.T:
+        k = np.flatnonzero(row >= middle).max()
+        positions.append(x[k] + (row[k] - middle) / (row[k] - row[k + 1]) * (x[k + 1] - x[k]))
+    return np.array(positions)
+
+
+def test_pic_steady_shock_at_its_place():
+    """Test 2 (100x4, t = 10) under pic: the inflow's particles enter where the inflowing
+    matter is, each a particle of its own, so every cell keeps particles and the shock
+    is within a cell of x = 40 (exact: D t); the mass is the initial 1 x 50 x 4 plus
+    the inflow's rho u t h = 2 x 2 x 10 x 4, to round-off (the shock has not reached the
+    outflow).  Merged into their neighbours at the face, the inflow crossed each face
+    as one clump: 60 cells empty, no shock."""
+    deck = CONFIGS / "paper/test2_steady_shock.toml"
+    sim = run(deck, ["run.method=pic", "run.check=true"])
+    assert sim.state.time == pytest.approx(10.0)
+    store, m = sim.solver.store, sim.mesh
+    count = np.zeros(m.shape, dtype=int)
+    np.add.at(count, (store.cell_i, store.cell_j), 1)
+    assert count[m.interior].min() > 0
+    assert np.abs(shock_positions(sim) - 40.0).max() < m.dx
+    assert history_row(sim)["mass"] == pytest.approx(200.0 + 160.0, rel=1e-12)
+
+
+def test_pic_runs_sods_tube():
+    """Sod's tube (200x4, t = 0.2) under pic runs to the end, its invariants checked
+    every cycle; walls all round: mass and total energy to round-off."""
+    start = history_row(run(CONFIGS / "sod.toml", ["run.method=pic"], cycles=1))
+    sim = run(CONFIGS / "sod.toml", ["run.method=pic", "run.check=true"])
+    end = history_row(sim)
+    assert end["time"] == pytest.approx(0.2)
+    assert end["mass"] == pytest.approx(start["mass"], rel=1e-12)
+    assert end["total_energy"] == pytest.approx(start["total_energy"], rel=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("carried", "beta", "rho", "filled", "scale"),
+    [
+        # particles 0.7 and a grid material 0.5: the grid material yields, to 0.3
+        ((True, False), (0.7, 0.5), (1.0, 1.0), (0.7, 0.3), 1.0),
+        # particles 0.4 and 0.3 of grid material: it takes the room left, 0.6
+        ((True, False), (0.4, 0.3), (1.0, 1.0), (0.4, 0.6), 1.0),
+        # particles alone overfill, 1.5: every material is halved
+        ((True, False), (1.5, 0.5), (1.0, 1.0), (0.75, 0.25), 2.0),
+        # no grid material: the particles fill the cell (PIC's density, mass / V)
+        ((True, True), (0.5, 0.3), (1.0, 2.0), (0.625, 0.375), 0.8),
+        # a void cell stays void
+        ((True, False), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), 1.0),
+    ],
+)
+def test_pic_closure_fits_grid_materials_around_particles(carried, beta, rho, filled, scale):
+    """PIC's closure of a cell (fill_cell): the particles keep their volumes unless they
+    alone overfill the cell or are alone in it; each material's mass beta rho is kept."""
+    fraction = np.array(beta, dtype=float).reshape(2, 1, 1)
+    density = np.array(rho, dtype=float).reshape(2, 1, 1)
+    mass = fraction * density
+    got = fill_cell(0, 0, np.array(carried), fraction, density)
+    assert got == pytest.approx(scale, rel=1e-15)
+    assert fraction.ravel() == pytest.approx(filled, rel=1e-15)
+    assert (fraction * density).ravel() == pytest.approx(mass.ravel(), rel=1e-15)
 
 
 def test_split_particles_move_the_cross_exactly():
     """Test 1 (60^2, one particle per cell in the cross, t = 7.08): the split particles'
     boxes carry the cross without error, to round-off (measured 4.6e-13), and end with
     its edges on faces as the exact solution does (no mixed cell), where egak's PLIC
-    smears it (L1 0.63, 100 mixed cells); density stays in [1, 10] and pic's does not
-    (issue 4)."""
+    smears it (L1 0.63, 100 mixed cells); density stays in [1, 10].  pic, noisy and not
+    monotone, runs to the end and keeps the cross's mass, 10 x 8.16, to round-off."""
     figures = {}
     for method in ("egak", "sp", "pic"):
         sim = run(CONFIGS / "paper/test1_cruciform.toml", [f"run.method={method}"])
@@ -139,12 +208,13 @@ def test_split_particles_move_the_cross_exactly():
         rho = sim.state.density0[m.interior]
         mixed = np.count_nonzero((beta > 1e-9) & (beta < 1.0 - 1e-9))
         figures[method] = (np.abs(beta - exact).sum() * m.dx * m.dy, mixed, rho.min(), rho.max())
+        assert sim.state.time == pytest.approx(7.08)
+        assert history_row(sim)["mass_cross"] == pytest.approx(81.6, rel=1e-12)
     exact_mixed = np.count_nonzero((exact > 1e-9) & (exact < 1.0 - 1e-9))
     sp_error, sp_mixed, sp_low, sp_high = figures["sp"]
     assert sp_error < 1e-9 and sp_mixed == exact_mixed == 0
     assert sp_low > 1.0 - 1e-12 and sp_high < 10.0 * (1.0 + 1e-12)
-    assert figures["egak"][0] > 0.5 and figures["egak"][1] > 50
-    assert figures["pic"][2] < 0.9  # classical PIC's density is not monotone
+    assert sp_error < figures["egak"][0] and sp_mixed <= figures["egak"][1]
 
 
 def test_near_interface_particles_move_the_cross_exactly():

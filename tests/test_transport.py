@@ -270,17 +270,20 @@ def test_boxes_hold_volumes_to_a_billionth():
 # --- Fig. 6b: a particle-free donor's carried material becomes a particle ---
 
 
-@pytest.mark.parametrize(("split", "box"), [(True, (1.125, 0.25)), (False, (1.0, 0.0))])
-def test_create_puts_the_slab_on_the_face(split, box):
-    """0.25 of material 1 (rho 2, e 3) into the unit cell [1, 2]: the slab [1, 1.25] (PIC:
-    a point on the face), marked CREATED."""
+@pytest.mark.parametrize(
+    ("split", "box", "mother"), [(True, (1.125, 0.25), CREATED), (False, (1.125, 0.0), -1)]
+)
+def test_create_puts_the_slab_on_the_face(split, box, mother):
+    """0.25 of material 1 (rho 2, e 3) into the unit cell [1, 2]: the slab [1, 1.25],
+    marked CREATED for the combination to join; PIC: a point in the middle of that slab,
+    where the matter went, a particle of its own."""
     p = particles(x=[0.5], y=[0.5], volume=[1.0])
     moved, t = np.zeros(CAPACITY, dtype=np.bool_), tally()
     n, next_ident = create(p, moved, t, sweep(split=split), RIGHT, 1, 0.25, 2.0, 3.0, 1, 4)
     assert (n, next_ident) == (2, 5) and moved[1]
     assert (p.x[1], p.extent_x[1]) == box
     assert (p.y[1], p.extent_y[1]) == ((0.5, 1.0) if split else (0.5, 0.0))
-    assert (p.material[1], p.cell_i[1], p.mother[1], p.ident[1]) == (1, 2, CREATED, 4)
+    assert (p.material[1], p.cell_i[1], p.mother[1], p.ident[1]) == (1, 2, mother, 4)
     assert (p.volume[1], t.mass[1], t.energy[1]) == (0.25, 0.5, 1.5)
     assert t.volume[1] == 0.0  # the caller tallies the volume it gives
 

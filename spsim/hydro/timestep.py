@@ -8,20 +8,23 @@ import numpy as np
 @numba.njit(cache=True)
 def stable_timestep(
     g, nx, ny, dx, dy, cfl, volume_change_limit, xarea, yarea, volume,
-    density, soundspeed, viscosity, xvel, yvel,
+    density, soundspeed, viscosity, xvel, yvel, fraction,
 ):  # fmt: skip
     """The largest dt every interior cell allows, and the flat index of the cell that limits it.
 
     Per cell the minimum of: ``cfl * min(dx, dy) / sqrt(c^2 + 2 q / rho)``
     (sound and viscous signals), ``cfl * V / |face volume rate|`` in each
     direction (no face sweeps more than a cfl fraction of the cell), and
-    ``volume_change_limit / |div u|``.
+    ``volume_change_limit / |div u|``.  A void cell, which holds no material at all
+    (whole particles, pic, left it), has nothing to keep stable and takes no part.
     """
     dt_min = np.inf
     where = -1
     width = min(dx, dy)
     for i in range(g, g + nx):
         for j in range(g, g + ny):
+            if fraction[:, i, j].sum() <= 0.0:
+                continue
             signal2 = soundspeed[i, j] ** 2
             if density[i, j] > 0.0:
                 signal2 += 2.0 * viscosity[i, j] / density[i, j]

@@ -19,8 +19,7 @@ def particles_to_cells(
     mass * energy.  Split particles already fill each cell's volume exactly
     (eq. 16), so the fractions are the particles' volumes over the cell's.
     Whole-particle (PIC) transport does not: there the materials' volumes are
-    scaled to fill the cell (the cell's density is its particles' mass over
-    its volume, the classical PIC density) and ``volume_scale`` receives, per
+    scaled to fill the cell (`fill_cell`) and ``volume_scale`` receives, per
     cell, the factor by which its particles' volumes must be divided.
     """
     nmat = fraction.shape[0]
@@ -32,16 +31,41 @@ def particles_to_cells(
                         m, i, j, sum_volume[m, i, j], sum_mass[m, i, j], sum_energy[m, i, j],
                         volume[i, j], fraction, mat_density, mat_energy,
                     )  # fmt: skip
-            volume_scale[i, j] = 1.0
-            if pic:
-                total = 0.0
-                for m in range(nmat):
-                    total += fraction[m, i, j]
-                if total > 0.0:
-                    for m in range(nmat):
-                        fraction[m, i, j] /= total
-                        mat_density[m, i, j] *= total
-                    volume_scale[i, j] = total
+            volume_scale[i, j] = fill_cell(i, j, carried, fraction, mat_density) if pic else 1.0
+
+
+@numba.njit(cache=True)
+def fill_cell(i, j, carried, fraction, mat_density):
+    """PIC's closure of cell (i, j): whole particles leave its fractions summing to more
+    or less than one.  The particles keep their volumes, and the grid materials fit in
+    what they leave, squeezed or expanded (a particle squeezed to make room for the grid
+    materials, cycle after cycle, reached 565 times its density in test 4); where the
+    particles alone overfill the cell, or there is no grid material, every material is
+    scaled to fill it (the classical PIC density: the particles' mass over the cell's
+    volume).  Masses are kept: a fraction scaled by s has its density scaled by 1 / s.
+    A cell without matter stays void.  Returns the particles' scale."""
+    nmat = fraction.shape[0]
+    particles = 0.0
+    grid = 0.0
+    for m in range(nmat):
+        if carried[m]:
+            particles += fraction[m, i, j]
+        else:
+            grid += fraction[m, i, j]
+    if grid > 0.0 and particles < 1.0:
+        scale = (1.0 - particles) / grid
+        for m in range(nmat):
+            if not carried[m]:
+                fraction[m, i, j] *= scale
+                mat_density[m, i, j] /= scale
+        return 1.0
+    total = particles + grid
+    if total <= 0.0:
+        return 1.0
+    for m in range(nmat):
+        fraction[m, i, j] /= total
+        mat_density[m, i, j] *= total
+    return total
 
 
 @numba.njit(cache=True)

@@ -359,10 +359,12 @@ def move_across(P, moved, tally, p, a_i, a_j, inside):
 @numba.njit(cache=True)
 def create(P, moved, tally, s, f, m, share, rho, e, n, next_ident):
     """A particle-free donor's flux ``share`` of material m (state rho, e) becomes a new
-    particle in the acceptor, marked CREATED so that the combination step joins it to a
-    neighbour at once (section 7, fig. 6b): the slab of that volume on the face's
-    acceptor side (PIC: a point at the face's centre, as the classical method's
-    particles are points).  Returns n, next_ident."""
+    particle in the acceptor (section 7, fig. 6b): the slab of that volume on the face's
+    acceptor side, marked CREATED so that the combination step joins it to a neighbour
+    at once.  PIC's particles are points, and this one is where the matter it carries
+    went, the middle of that slab; it stays a particle of its own (an inflow merged into
+    its neighbour crossed the next face as one clump and emptied the cells behind it).
+    Returns n, next_ident."""
     a_i, a_j = f.a_i, f.a_j
     P.x[n] = 0.5 * (s.x_all[a_i] + s.x_all[a_i + 1])
     P.y[n] = 0.5 * (s.y_all[a_j] + s.y_all[a_j + 1])
@@ -372,8 +374,10 @@ def create(P, moved, tally, s, f, m, share, rho, e, n, next_ident):
     along_x = s.di == 1
     width = share / s.pre_vol[a_i, a_j] * (P.extent_x[n] if along_x else P.extent_y[n])
     if not s.split:
-        width = P.extent_x[n] = P.extent_y[n] = 0.0
-    if f.sign > 0.0:
+        P.extent_x[n] = P.extent_y[n] = 0.0
+        middle = f.at + 0.5 * f.sign * width
+        set_box(P, n, along_x, middle, middle)
+    elif f.sign > 0.0:
         set_box(P, n, along_x, f.at, f.at + width)
     else:
         set_box(P, n, along_x, f.at - width, f.at)
@@ -381,7 +385,7 @@ def create(P, moved, tally, s, f, m, share, rho, e, n, next_ident):
     P.material[n] = m
     P.cell_i[n], P.cell_j[n] = a_i, a_j
     P.density[n], P.energy[n], P.volume[n] = rho, e, share
-    P.mother[n] = CREATED
+    P.mother[n] = CREATED if s.split else -1
     P.daughter[n] = False
     P.ident[n] = next_ident
     P.x0[n], P.y0[n], P.peak_pressure[n] = P.x[n], P.y[n], 0.0
