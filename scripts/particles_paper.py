@@ -5,6 +5,8 @@
     python scripts/particles_paper.py test1 test4     # some of them
     python scripts/particles_paper.py test4_convergence test4_variants
                                  # test 4 on 55^2/110^2/220^2; near-interface, planar
+    python scripts/particles_paper.py test2_options test4_spray
+                                 # sp's test 2 at other particle options; test 4's spray
 
 Test 1: L1 of the cross's fraction against the exact translation, mixed
 cells, density bounds. Test 2: shock position, plateau std and overshoot.
@@ -104,6 +106,25 @@ def test4() -> None:
         test4_figures(f"{method:4s}", [f"run.method={method}"])
 
 
+def test4_spray() -> None:
+    """Test 4 after the bounce (t = 0.5): cells holding a shell fraction in (0, 0.01),
+    the outermost cell with shell above 1e-6, mixed cells, the largest speed."""
+    for method in ("egak", "sp"):
+        sim, rows = simulate("test4_converging_shell.toml", [f"run.method={method}"])
+        m = sim.mesh
+        shell = sim.state.fraction[1][m.interior]
+        x = 0.5 * (m.x_nodes[1:] + m.x_nodes[:-1])
+        y = 0.5 * (m.y_nodes[1:] + m.y_nodes[:-1])
+        radius = np.hypot(*np.meshgrid(x, y, indexing="ij"))
+        speed = np.hypot(sim.state.xvel0, sim.state.yvel0).max()
+        mean = max(r["gas_mean_density"] for r in rows)
+        print(f"test 4 {method:4s} t = {sim.state.time:.3f}: shell fraction in (0, 0.01) in "
+              f"{np.count_nonzero((shell > 0) & (shell < 0.01))} cells, outermost shell cell "
+              f"at r = {radius[shell > 1e-6].max():.4f}, mixed cells "
+              f"{np.count_nonzero((shell > 1e-9) & (shell < 1 - 1e-9))}, largest speed "
+              f"{speed:.2f}, peak mean gas density {mean:.3f}")  # fmt: skip
+
+
 def test4_convergence() -> None:
     """55^2, 110^2, 220^2 (sp on 220^2 takes a few minutes)."""
     for cells in (55, 110, 220):
@@ -128,7 +149,7 @@ def count(sim) -> int:
 
 METHODS = ("egak", "sp", "pic")
 SECTIONS = {"test1": test1, "test2": test2, "test2_options": test2_options, "test3": test3,
-            "test4": test4, "test4_convergence": test4_convergence,
+            "test4": test4, "test4_spray": test4_spray, "test4_convergence": test4_convergence,
             "test4_variants": test4_variants}  # fmt: skip
 DEFAULT = ("test1", "test2", "test3", "test4")
 

@@ -397,3 +397,25 @@ def test_each_particle_takes_its_materials_cell_state():
     share_material_state(cell_i, cell_j, material, mat_density, mat_energy, density, energy)
     assert density.tolist() == [2.0, 2.0, 5.0] and energy.tolist() == [1.25, 1.25, 7.0]
     assert density @ volume == mass and (density * energy) @ volume == internal
+
+
+def test_split_particles_keep_the_bounced_shell_as_compact_as_the_grid():
+    """Test 4 on 55^2 at t = 0.5, after the bounce: sp's cells holding a shell fraction
+    in (0, 0.01) are within twice egak's (measured 11 and 9; on 110^2 42 and 14, and 487
+    before the pieces were refitted to their volumes, ``combine.fit_material``), its
+    mixed cells within 20 % (118 and 107), and the peak mean gas density within 2 %
+    (15.56 and 15.47)."""
+    figures = {}
+    for method in ("egak", "sp"):
+        deck = load(CONFIGS / "paper/test4_converging_shell.toml",
+                    [f"run.method={method}", "mesh.cells=[55,55]"])  # fmt: skip
+        sim = prepare(deck, CONFIGS / "deck.toml")
+        steps = time_steps(sim, OutputSchedule(deck.output, deck.run.t_end))
+        peak = max(history_row(sim)["gas_mean_density"] for _ in steps)
+        shell = sim.state.fraction[1][sim.mesh.interior]
+        spray = np.count_nonzero((shell > 0.0) & (shell < 0.01))
+        mixed = np.count_nonzero((shell > 1e-9) & (shell < 1.0 - 1e-9))
+        figures[method] = spray, mixed, peak
+    (egak_spray, egak_mixed, egak_peak), (sp_spray, sp_mixed, sp_peak) = figures.values()
+    assert sp_spray <= 2 * egak_spray and sp_mixed <= 1.2 * egak_mixed
+    assert sp_peak == pytest.approx(egak_peak, rel=0.02)
