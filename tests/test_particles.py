@@ -401,10 +401,10 @@ def test_each_particle_takes_its_materials_cell_state():
 
 def test_split_particles_keep_the_bounced_shell_as_compact_as_the_grid():
     """Test 4 on 55^2 at t = 0.5, after the bounce: sp's cells holding a shell fraction
-    in (0, 0.01) are within twice egak's (measured 11 and 9; on 110^2 42 and 14, and 487
-    before the pieces were refitted to their volumes, ``combine.fit_material``), its
-    mixed cells within 20 % (118 and 107), and the peak mean gas density within 2 %
-    (15.56 and 15.47)."""
+    in (0, 0.01) are within twice egak's (measured 9 and 9, 69 before the pieces were
+    refitted to their volumes, ``combine.fit_material``; on 110^2 21, 14 and 487), its
+    mixed cells within 20 % (111 and 107), and the peak mean gas density within 2 %
+    (15.57 and 15.47)."""
     figures = {}
     for method in ("egak", "sp"):
         deck = load(CONFIGS / "paper/test4_converging_shell.toml",

@@ -32,7 +32,14 @@ import numba
 import numpy as np
 
 from spsim.particles.boxes import one_or_two_boxes
-from spsim.particles.pieces import box_measure, fit_cut, fit_line, piece_measure, unit_piece
+from spsim.particles.pieces import (
+    box_measure,
+    fit_cut,
+    fit_cut_near,
+    fit_line,
+    piece_measure,
+    unit_piece,
+)
 from spsim.particles.transport import CREATED, EXACT, REMOVED, WHOLE
 from spsim.remap.interfaces import PURE
 from spsim.setup import SUBSAMPLES
@@ -46,6 +53,9 @@ SCRAP = 1e-9
 # fitted cell by cell to the painted volumes and centroids (``spsim.setup.material_cuts``),
 # differ by that much.
 SAME_LINE = 1.0 / SUBSAMPLES
+# A material's refitted line (``fit_material``) lies within this angle of its cut pieces'
+# mean normal: they are pieces of its interface, moved and split since their last fit.
+NEAR_NORMAL = np.pi / 6.0
 
 
 @numba.njit(cache=True)
@@ -541,12 +551,14 @@ def combine_particles(
         hold its volume (its box bounds less or more of the material: eq. 12's scaling
         of a share, an rz stretch): they become one particle of their combined state
         (eq. 18), the cell cut by the moment-of-fluid line whose piece holds their
-        volume and lies nearest their volume-weighted centroid (``fit_cut``).  Else the
-        transport would take such a box for where the material is, and move the
-        material through a face its interface is far from."""
+        volume and lies nearest their volume-weighted centroid (``fit_cut``; within
+        ``NEAR_NORMAL`` of their cut pieces' volume-weighted normal where they have
+        one).  Else the transport would take such a box for where the material is,
+        and move the material through a face its interface is far from."""
         n = 0
         exact = True
         total, centroid_x, centroid_y = 0.0, 0.0, 0.0
+        normal_x, normal_y = 0.0, 0.0
         for p in range(start, stop):
             if cell_i[p] != REMOVED and material[p] == k:
                 low_x, high_x, low_y, high_y = sides(p)
@@ -558,6 +570,11 @@ def combine_particles(
                 total += volume[p]
                 centroid_x += volume[p] * p_x
                 centroid_y += volume[p] * p_y
+                if is_cut_piece(low_x, high_x, low_y, high_y, cut_s[p], cut_t[p]):
+                    m_x, m_y, _ = plane_line(low_x, high_x, low_y, high_y, cut_s[p], cut_t[p],
+                                             cut_d[p])  # fmt: skip
+                    normal_x += volume[p] * m_x
+                    normal_y += volume[p] * m_y
                 members[n] = p
                 n += 1
         if exact or total <= 0.0:
@@ -568,11 +585,19 @@ def combine_particles(
         set_box(keep, low_x, high_x, low_y, high_y)
         fill = total / box_volume(low_x, high_x, low_y, high_y)
         cut_s[keep], cut_t[keep], cut_d[keep] = 0.0, 0.0, 0.0
-        if fill < 1.0 - WHOLE:
+        if fill >= 1.0 - WHOLE:
+            return
+        centroid_s = (centroid_x / total - low_x) / (high_x - low_x)
+        centroid_t = (centroid_y / total - low_y) / (high_y - low_y)
+        if np.hypot(normal_x, normal_y) > 0.0:
+            angle = np.arctan2(normal_y * (high_y - low_y), normal_x * (high_x - low_x))
+            cut_s[keep], cut_t[keep], cut_d[keep] = fit_cut_near(
+                fill, centroid_s, centroid_t, angle, NEAR_NORMAL, low_y, high_y - low_y, rz
+            )
+        else:
             cut_s[keep], cut_t[keep], cut_d[keep] = fit_cut(
-                fill, (centroid_x / total - low_x) / (high_x - low_x),
-                (centroid_y / total - low_y) / (high_y - low_y), low_y, high_y - low_y, rz,
-            )  # fmt: skip
+                fill, centroid_s, centroid_t, low_y, high_y - low_y, rz
+            )
 
     for cell in range(offsets.size - 1):
         start, stop = offsets[cell], offsets[cell + 1]

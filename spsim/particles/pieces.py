@@ -201,8 +201,16 @@ def fit_cut(fill, centroid_s, centroid_t, low_y, height, radial):
         miss = _centroid_miss(angle, fill, centroid_s, centroid_t, low_y, height, radial)
         if miss < best_miss:
             best_angle, best_miss = angle, miss
-    low = best_angle - 2.0 * np.pi / steps
-    high = best_angle + 2.0 * np.pi / steps
+    return fit_cut_near(
+        fill, centroid_s, centroid_t, best_angle, 2.0 * np.pi / steps, low_y, height, radial
+    )
+
+
+@numba.njit(cache=True)
+def fit_cut_near(fill, centroid_s, centroid_t, angle, spread, low_y, height, radial):
+    """``fit_cut`` with the normal's angle known to within ``spread`` of ``angle``:
+    golden sections over that bracket alone."""
+    low, high = angle - spread, angle + spread
     golden = 0.5 * (np.sqrt(5.0) - 1.0)
     a = high - golden * (high - low)
     b = low + golden * (high - low)
