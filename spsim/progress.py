@@ -1,7 +1,9 @@
 """Progress of a run on stderr: a bar on a terminal, log lines otherwise, or nothing."""
 
+import os
 import sys
 import time
+from pathlib import Path
 
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
@@ -11,7 +13,8 @@ class RunProgress:
     """Reports simulation time, cycle, dt and an ETA while a run goes.
 
     ``mode``: ``"auto"`` (bar when stderr is a terminal, else a log line every
-    ``log_every`` wall seconds) or ``"quiet"``.
+    ``log_every`` wall seconds) or ``"quiet"``.  The ETA is extrapolated from the
+    cycles after the first, which may have spent its time compiling the kernels.
     """
 
     def __init__(self, mode: str, t_end: float, log_every: float = 5.0, stream=None):
@@ -20,6 +23,7 @@ class RunProgress:
         self.stream = stream if stream is not None else sys.stderr
         self.started = time.perf_counter()
         self.last_log = self.started
+        self.first = None  # (wall clock, simulation time) at the end of the first cycle
         self.bar = None
         self.quiet = mode == "quiet"
         if not self.quiet and self.stream.isatty():
@@ -41,17 +45,29 @@ class RunProgress:
             self.bar.update(self.task, completed=t, status=status)
             return
         now = time.perf_counter()
+        if self.first is None:
+            self.first = now, t
         if self.quiet or now - self.last_log < self.log_every:
             return
         self.last_log = now
-        wall = now - self.started
-        fraction = t / self.t_end
-        eta = wall * (1.0 - fraction) / fraction if fraction > 0 else float("nan")
+        first_wall, first_t = self.first
+        eta = "?"
+        if t > first_t:
+            eta = f"{(now - first_wall) * (self.t_end - t) / (t - first_t):.1f}s"
         print(
-            f"spsim: {status} ({100 * fraction:.1f}%) wall {wall:.1f}s eta {eta:.1f}s",
+            f"spsim: {status} ({100 * t / self.t_end:.1f}%) wall {now - self.started:.1f}s "
+            f"eta {eta}",
             file=self.stream,
             flush=True,
         )
+
+    def compiling(self) -> None:
+        """Say so before the first cycle where numba has no cached kernels yet (a fresh
+        install), which then compiles them for a minute or more."""
+        cache = os.environ.get("NUMBA_CACHE_DIR") or Path(__file__).parent
+        if not self.quiet and not any(Path(cache).rglob("*.nbi")):
+            print("spsim: compiling kernels, first run only (numba caches them)",
+                  file=self.stream, flush=True)  # fmt: skip
 
     def close(self) -> None:
         if self.bar is not None:

@@ -387,6 +387,7 @@ def execute(
     output = None
     checkpoints = CheckpointSchedule(deck.output.checkpoint_every, state.time)
     reporter = RunProgress(progress, deck.run.t_end, deck.output.progress_every)
+    reporter.compiling()
     started, first_cycle = time.perf_counter(), state.cycle
     status, message, output_fault = "failed", "internal error", False
 

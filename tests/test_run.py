@@ -226,3 +226,29 @@ def test_checkpoints_by_simulation_time_and_wall_clock(tmp_path):
                  "--quiet").returncode == 0  # fmt: skip
     cycles = json.loads((out / "run.json").read_text())["cycles"]
     assert [read_checkpoint(path).cycle for path in checkpoints(out)] == [cycles, cycles - 1]
+
+
+def test_the_eta_leaves_out_the_first_cycle(monkeypatch, tmp_path):
+    """The first cycle may compile the kernels (10 s here): the ETA comes from the cycles
+    after it, (11 - 10) s for t 0.1 -> 0.2, so 8 s for the remaining 0.8, not the 44 s
+    that 11 s for 0.2 extrapolates to.  With no cached kernel the run says it compiles."""
+    import io
+
+    import spsim.progress
+
+    clock = iter([0.0, 10.0, 11.0])
+    monkeypatch.setattr(spsim.progress.time, "perf_counter", lambda: next(clock))
+    stream = io.StringIO()
+    reporter = spsim.progress.RunProgress("auto", 1.0, log_every=0.0, stream=stream)
+    reporter.update(0.1, 1, 0.1)
+    reporter.update(0.2, 2, 0.1)
+    first, second = stream.getvalue().splitlines()
+    assert first.endswith("wall 10.0s eta ?") and second.endswith("wall 11.0s eta 8.0s")
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    reporter.compiling()
+    assert stream.getvalue().splitlines()[-1] == (
+        "spsim: compiling kernels, first run only (numba caches them)"
+    )
+    (tmp_path / "kernel.nbi").touch()
+    reporter.compiling()
+    assert len(stream.getvalue().splitlines()) == 3
