@@ -13,6 +13,8 @@ From Python (docs/python.md)::
 
 from typing import TYPE_CHECKING
 
+from spsim import kernel_cache  # noqa: F401  (whether kernels were cached: before any compiles)
+
 if TYPE_CHECKING:  # what the lazy look-up below gives, for type checkers and editors
     from spsim.api import load_deck, overrides
     from spsim.api import run as run

@@ -1,12 +1,12 @@
 """Progress of a run on stderr: a bar on a terminal, log lines otherwise, or nothing."""
 
-import os
 import sys
 import time
-from pathlib import Path
 
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+from spsim import kernel_cache
 
 
 class RunProgress:
@@ -62,10 +62,9 @@ class RunProgress:
         )
 
     def compiling(self) -> None:
-        """Say so before the first cycle where numba has no cached kernels yet (a fresh
-        install), which then compiles them for a minute or more."""
-        cache = os.environ.get("NUMBA_CACHE_DIR") or Path(__file__).parent
-        if not self.quiet and not any(Path(cache).rglob("*.nbi")):
+        """Say so before the first cycle where numba had no cached kernels when spsim was
+        imported (a fresh install): the run then compiles them, for a minute or more."""
+        if not self.quiet and not kernel_cache.CACHED_AT_IMPORT:
             print("spsim: compiling kernels, first run only (numba caches them)",
                   file=self.stream, flush=True)  # fmt: skip
 

@@ -234,6 +234,7 @@ def test_the_eta_leaves_out_the_first_cycle(monkeypatch, tmp_path):
     that 11 s for 0.2 extrapolates to.  With no cached kernel the run says it compiles."""
     import io
 
+    import spsim.kernel_cache
     import spsim.progress
 
     clock = iter([0.0, 10.0, 11.0])
@@ -244,11 +245,15 @@ def test_the_eta_leaves_out_the_first_cycle(monkeypatch, tmp_path):
     reporter.update(0.2, 2, 0.1)
     first, second = stream.getvalue().splitlines()
     assert first.endswith("wall 10.0s eta ?") and second.endswith("wall 11.0s eta 8.0s")
-    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(spsim.kernel_cache, "CACHED_AT_IMPORT", False)
     reporter.compiling()
     assert stream.getvalue().splitlines()[-1] == (
         "spsim: compiling kernels, first run only (numba caches them)"
     )
-    (tmp_path / "kernel.nbi").touch()
+    monkeypatch.setattr(spsim.kernel_cache, "CACHED_AT_IMPORT", True)
     reporter.compiling()
     assert len(stream.getvalue().splitlines()) == 3
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    assert not spsim.kernel_cache.kernels_cached()
+    (tmp_path / "kernel.nbi").touch()
+    assert spsim.kernel_cache.kernels_cached()
