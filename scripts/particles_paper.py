@@ -102,7 +102,7 @@ def test4_figures(label: str, overrides) -> None:
 
 
 def test4() -> None:
-    for method in ("egak", "sp"):
+    for method in METHODS:
         test4_figures(f"{method:4s}", [f"run.method={method}"])
 
 

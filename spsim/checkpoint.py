@@ -137,6 +137,7 @@ class CheckpointWriter:
                 "dt": state.dt,
                 "dt_unclipped": solver.dt_unclipped,
                 "limiting_cell": [int(k) for k in solver.limiting_cell],
+                "floor_energy": getattr(solver, "floor_energy", 0.0),
             },
             "output": asdict(output),
         }
@@ -293,6 +294,8 @@ def restore(sim, checkpoint: Checkpoint) -> None:
     state.dt = checkpoint.counters["dt"]
     solver.dt_unclipped = checkpoint.counters["dt_unclipped"]
     solver.limiting_cell = tuple(checkpoint.counters["limiting_cell"])
+    if hasattr(solver, "floor_energy"):
+        solver.floor_energy = checkpoint.counters["floor_energy"]
     if set(checkpoint.solver) != set(_solver_arrays(solver)):
         raise ValueError("its solver arrays are not this method's")
     for key, saved in checkpoint.solver.items():

@@ -48,6 +48,13 @@ def mie_gruneisen_cold(rho, rho0, c0, n, tension):
 
 
 @numba.njit(cache=True)
+def mie_gruneisen_cold_energy(density, rho0, c0, n, tension, cold):
+    """The cold-curve energy e_c of each density, element by element."""
+    for k in range(density.size):
+        cold[k] = mie_gruneisen_cold(density[k], rho0, c0, n, tension)[1]
+
+
+@numba.njit(cache=True)
 def mie_gruneisen(density, energy, rho0, c0, n, gamma, tension, pressure, soundspeed):
     """Pressure and sound speed of the Mie-Grueneisen EOS, element by element."""
     flat_rho = density.ravel()
@@ -81,6 +88,10 @@ class IdealGas:
         """Specific internal energy of the state (rho, p)."""
         return p / ((self.gamma - 1.0) * rho)
 
+    def cold_energy(self, density):
+        """The cold curve's energy at each density: zero for a gas."""
+        return np.zeros_like(density)
+
 
 class MieGruneisen:
     """Mie-Grueneisen EOS with constants rho0, c0, n, gamma (module docstring)."""
@@ -100,6 +111,12 @@ class MieGruneisen:
         """Specific internal energy of the state (rho, p): e = e_c + (P - P_c) / ((gamma-1) rho)."""
         p_cold, e_cold, _ = mie_gruneisen_cold(rho, self.rho0, self.c0, self.n, self.tension)
         return e_cold + (p - p_cold) / ((self.gamma - 1.0) * rho)
+
+    def cold_energy(self, density):
+        """The cold curve's energy e_c at each density (module docstring)."""
+        cold = np.empty_like(density)
+        mie_gruneisen_cold_energy(density, self.rho0, self.c0, self.n, self.tension, cold)
+        return cold
 
 
 class Vacuum:

@@ -22,6 +22,7 @@ from spsim.particles.lagrange import move_particles
 from spsim.particles.remap import (
     gain_energy,
     particles_to_cells,
+    raise_to_cold_curve,
     scale_particle_volumes,
     share_material_state,
 )
@@ -75,6 +76,7 @@ class GridHydro:
         self.dt_unclipped = 0.0
         # The largest |sum(beta) - 1| the fragment cleanups renormalised away this cycle.
         self.fraction_sum_error = 0.0
+        self.fills_cells = True  # the materials fill every cell (not pic's: fill_cell)
         self.update_thermodynamics()
 
     def _fill(self, *pairs) -> None:
@@ -248,8 +250,8 @@ class GridHydro:
             sum_error = clean_fragments(  # cells hold post_vol, not V, after the first sweep;
                 # the carried materials' fragments are cleaned once a cycle, with their particles
                 g, nx, ny, self.fraction_cutoff, w.post_vol, s.fraction, s.mat_density1,
-                s.mat_energy1, ~self.carried, w.received_mass, w.received_energy, w.gone,
-                w.fragment_scale,
+                s.mat_energy1, ~self.carried, self.fills_cells, w.received_mass,
+                w.received_energy, w.gone, w.fragment_scale,
             )  # fmt: skip
             self.fraction_sum_error = max(self.fraction_sum_error, sum_error)
             self.fragments_cleaned()
@@ -284,6 +286,7 @@ class ParticleHydro(GridHydro):
     ):
         super().__init__(mesh, state, eos_list, boundaries, hydro, run)
         self.split = split
+        self.fills_cells = split
         options = [material.particles for material in materials]
         self.carried = np.array([o is not None for o in options], dtype=np.bool_)
         # Combination balances splitting (section 8); PIC splits nothing, so its particles
@@ -294,11 +297,11 @@ class ParticleHydro(GridHydro):
         self.near_interface = np.array([o is not None and o.band == "interface" for o in options])
         self.per_cell = {m: o.per_cell for m, o in enumerate(options) if o is not None}
         self.store = ParticleStore()
+        self.floor_energy = 0.0  # added by pic's cold-curve floor (_floor_energies)
         nmat = len(eos_list)
         self.holds = np.zeros((nmat, *mesh.shape), dtype=np.bool_)
         self.in_band = np.zeros((nmat, *mesh.shape), dtype=np.bool_)
         self.moved = np.zeros(0, dtype=np.bool_)
-        self.volume_scale = np.ones(mesh.shape)
         self.sums = [np.zeros((nmat, *mesh.shape)) for _ in range(3)]
         self._mark_bands(state.fraction)
         self._seed(
@@ -389,6 +392,8 @@ class ParticleHydro(GridHydro):
             p.mother, p.daughter, p.ident, p.x0, p.y0, p.peak_pressure,
         )  # fmt: skip
         p.remove(p.cell_i == REMOVED)
+        if not self.split:
+            self._floor_energies()
         nmat = len(self.eos_list)
         sum_volume, sum_mass, sum_energy = self.sums
         cell_sums(
@@ -398,10 +403,7 @@ class ParticleHydro(GridHydro):
         particles_to_cells(
             GHOSTS, m.nx, m.ny, not self.split, self.carried, self.near_interface, m.volume,
             sum_volume, sum_mass, sum_energy, s.fraction, s.mat_density1, s.mat_energy1,
-            self.volume_scale,
         )  # fmt: skip
-        if not self.split:
-            scale_particle_volumes(p.cell_i, p.cell_j, self.volume_scale, p.density, p.volume)
         if len(self.eos_list) > 1:
             self._clean_fragments()
         if self.near_interface.any():
@@ -413,6 +415,17 @@ class ParticleHydro(GridHydro):
             )  # fmt: skip
         # The ghosts are filled by update_thermodynamics at the end of the step.
 
+    def _floor_energies(self) -> None:
+        """PIC: every particle's energy at or above its material's cold curve
+        (``raise_to_cold_curve``) before the cells take their state from the particles
+        (eq. 19); the energy added is counted in ``floor_energy``."""
+        p = self.store
+        cold = np.zeros(len(p))
+        for k in np.flatnonzero(self.carried):
+            mine = p.material == k
+            cold[mine] = self.eos_list[k].cold_energy(p.density[mine])
+        self.floor_energy += raise_to_cold_curve(cold, p.density, p.volume, p.energy)
+
     def _clean_fragments(self) -> None:
         """The carried materials' fragments (beta below ``hydro.fraction_cutoff``, such as
         the round-off slivers a split leaves) join the neighbour holding most of their
@@ -421,12 +434,12 @@ class ParticleHydro(GridHydro):
         m, s, w, p = self.mesh, self.state, self.work, self.store
         # The cleanup renormalises the fractions to sum to one; split particles follow, or
         # their round-off would build up in the cells' volumes (eq. 16) cycle after cycle
-        # (pic's particles were just rescaled to fill their cells, particles_to_cells).
+        # (pic's cells need not be full: fill_cell).
         fill = s.fraction.sum(axis=0)
         sum_error = clean_fragments(
             GHOSTS, m.nx, m.ny, self.fraction_cutoff, m.volume, s.fraction, s.mat_density1,
-            s.mat_energy1, self.carried, w.received_mass, w.received_energy, w.gone,
-            w.fragment_scale,
+            s.mat_energy1, self.carried, self.fills_cells, w.received_mass,
+            w.received_energy, w.gone, w.fragment_scale,
         )  # fmt: skip
         self.fraction_sum_error = max(self.fraction_sum_error, sum_error)
         absorb_fragments(

@@ -105,9 +105,10 @@ def carries_particles(deck: Deck) -> bool:
 
 
 def history_columns(deck: Deck) -> list[str]:
-    """Columns of history.csv: totals, the particle count (pic, sp), each material's
-    totals, then the deck's diagnostics."""
+    """Columns of history.csv: totals, the particle count (pic, sp), the energy pic's
+    cold-curve floor added, each material's totals, then the deck's diagnostics."""
     columns = list(HISTORY_COLUMNS) + (["particles"] if carries_particles(deck) else [])
+    columns += ["floor_energy"] if deck.run.method == "pic" else []
     for material in deck.material:
         columns += [f"mass_{material.name}", f"internal_energy_{material.name}"]
     return columns + [d.name for d in deck.diagnostic]
@@ -128,6 +129,8 @@ def history_row(sim: Simulation) -> dict[str, float]:
     }  # fmt: skip
     if carries_particles(deck):
         row["particles"] = len(sim.solver.store)
+    if deck.run.method == "pic":
+        row["floor_energy"] = sim.solver.floor_energy
     for k, material in enumerate(deck.material):
         row[f"mass_{material.name}"] = per_material[k, 0]
         row[f"internal_energy_{material.name}"] = per_material[k, 1]

@@ -72,3 +72,19 @@ def test_mie_gruneisen_reference_state():
     """At rho0 with e = 0 the shell is at zero pressure with sound speed c0."""
     p, c = evaluate(MieGruneisen(**SHELL, tension=False), 10.0, 0.0)
     assert p[0] == 0.0 and c[0] == pytest.approx(4.0, rel=1e-15)
+
+
+def test_cold_energy_is_the_isentrope_through_rho0():
+    """MieGruneisen.cold_energy is e_c: zero at rho0, de_c/drho = P_c / rho^2 (the cold
+    curve's pressure, the EOS's pressure at e = e_c), zero below rho0 without tension;
+    a gas's cold curve is e = 0."""
+    eos = MieGruneisen(rho0=10.0, c0=4.0, n=5.0, gamma=2.0, tension=False)
+    rho = np.array([10.0, 12.0, 15.0, 20.0, 8.0])
+    cold = eos.cold_energy(rho)
+    p, c = np.empty(5), np.empty(5)
+    eos.update(rho, cold, p, c)
+    assert cold[0] == 0.0 and cold[4] == 0.0
+    h = 1e-6
+    slope = (eos.cold_energy(rho[1:4] + h) - eos.cold_energy(rho[1:4] - h)) / (2 * h)
+    assert slope == pytest.approx(p[1:4] / rho[1:4] ** 2, rel=1e-7)
+    assert (IdealGas(1.4).cold_energy(rho) == 0.0).all()

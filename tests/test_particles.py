@@ -21,7 +21,7 @@ from typer.testing import CliRunner
 from spsim.cli import app
 from spsim.compare.exact.translation import translated_fractions
 from spsim.invariants import particle_invariants
-from spsim.particles.remap import fill_cell, share_material_state
+from spsim.particles.remap import fill_cell, raise_to_cold_curve, share_material_state
 from spsim.run import OutputSchedule, history_row, prepare, time_steps
 from spsim.setup import material_boxes
 
@@ -51,10 +51,6 @@ def stray_fragments(sim):
     ],
 )
 def test_particles_match_their_cells_every_cycle(method, deck, overrides):
-    if method == "pic" and "test4" in deck:
-        # Classical PIC empties cells of the converging gas and its time step collapses
-        # soon after t = 0.1 (docs/sp-method.md); the bookkeeping is checked up to there.
-        overrides = [*overrides, "run.t_end=0.1"]
     deck = load(CONFIGS / deck, [*overrides, f"run.method={method}"])
     sim = prepare(deck, CONFIGS / "deck.toml")
     assert particle_invariants(sim.solver)[0] < 1e-14
@@ -151,29 +147,63 @@ def test_pic_runs_sods_tube():
     assert end["total_energy"] == pytest.approx(start["total_energy"], rel=1e-12)
 
 
+def test_pic_runs_the_converging_shell():
+    """Test 4 (30^2, one particle per cell) under pic to t = 0.5, its invariants checked
+    every cycle: mass to round-off, no particle below its material's cold curve, and the
+    floor's energy a small part of the total.  Scaling the matter of a cell that two
+    shell particles overfill to fill it (P_c at twice rho0) stopped it at t = 0.22 with
+    e down to -1e120."""
+    deck = CONFIGS / "paper/test4_converging_shell.toml"
+    overrides = ["mesh.cells=[30,30]", "run.method=pic"]
+    start = history_row(run(deck, overrides, cycles=1))
+    sim = run(deck, [*overrides, "run.check=true"])
+    end = history_row(sim)
+    assert end["time"] == pytest.approx(0.5)
+    assert end["mass"] == pytest.approx(start["mass"], rel=1e-12)
+    assert 0.0 <= end["floor_energy"] < 0.01 * start["total_energy"]
+    store = sim.solver.store
+    for k in np.flatnonzero(sim.solver.carried):
+        mine = store.material == k
+        cold = sim.solver.eos_list[k].cold_energy(store.density[mine])
+        assert (store.energy[mine] >= cold).all()
+
+
+def test_pic_floor_raises_only_the_particles_below_the_cold_curve():
+    """raise_to_cold_curve: a particle below its cold energy goes onto it, one above
+    keeps its energy; the energy returned is the particles' mass times what they
+    gained."""
+    cold = np.array([1.0, 2.0, 0.0])
+    density = np.array([2.0, 3.0, 1.0])
+    volume = np.array([0.5, 2.0, 1.0])
+    energy = np.array([0.25, 5.0, -0.5])
+    added = raise_to_cold_curve(cold, density, volume, energy)
+    assert energy.tolist() == [1.0, 5.0, 0.0]
+    assert added == pytest.approx(1.0 * 0.75 + 1.0 * 0.5, rel=1e-15)
+
+
 @pytest.mark.parametrize(
-    ("carried", "beta", "rho", "filled", "scale"),
+    ("carried", "beta", "rho", "filled"),
     [
         # particles 0.7 and a grid material 0.5: the grid material yields, to 0.3
-        ((True, False), (0.7, 0.5), (1.0, 1.0), (0.7, 0.3), 1.0),
+        ((True, False), (0.7, 0.5), (1.0, 1.0), (0.7, 0.3)),
         # particles 0.4 and 0.3 of grid material: it takes the room left, 0.6
-        ((True, False), (0.4, 0.3), (1.0, 1.0), (0.4, 0.6), 1.0),
-        # particles alone overfill, 1.5: every material is halved
-        ((True, False), (1.5, 0.5), (1.0, 1.0), (0.75, 0.25), 2.0),
-        # no grid material: the particles fill the cell (PIC's density, mass / V)
-        ((True, True), (0.5, 0.3), (1.0, 2.0), (0.625, 0.375), 0.8),
+        ((True, False), (0.4, 0.3), (1.0, 1.0), (0.4, 0.6)),
+        # particles alone overfill, 1.5: nothing is squeezed, the cell holds their mass
+        ((True, False), (1.5, 0.5), (1.0, 1.0), (1.5, 0.5)),
+        # no grid material: the particles keep their volumes, the cell is part empty
+        ((True, True), (0.5, 0.3), (1.0, 2.0), (0.5, 0.3)),
         # a void cell stays void
-        ((True, False), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), 1.0),
+        ((True, False), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0)),
     ],
 )
-def test_pic_closure_fits_grid_materials_around_particles(carried, beta, rho, filled, scale):
-    """PIC's closure of a cell (fill_cell): the particles keep their volumes unless they
-    alone overfill the cell or are alone in it; each material's mass beta rho is kept."""
+def test_pic_closure_fits_grid_materials_around_particles(carried, beta, rho, filled):
+    """PIC's closure of a cell (fill_cell): the particles keep their volumes and
+    densities; grid materials fit in the room they leave; each material's mass beta rho
+    is kept."""
     fraction = np.array(beta, dtype=float).reshape(2, 1, 1)
     density = np.array(rho, dtype=float).reshape(2, 1, 1)
     mass = fraction * density
-    got = fill_cell(0, 0, np.array(carried), fraction, density)
-    assert got == pytest.approx(scale, rel=1e-15)
+    fill_cell(0, 0, np.array(carried), fraction, density)
     assert fraction.ravel() == pytest.approx(filled, rel=1e-15)
     assert (fraction * density).ravel() == pytest.approx(mass.ravel(), rel=1e-15)
 

@@ -773,7 +773,8 @@ class Deck(_Model):
                     reason = "give e (specific internal energy) or p (pressure)"
                     problems.append((("region", i), reason))
         taken = {"time", "dt", "cycle", "mass", "momentum_x", "momentum_y", "internal_energy",
-                 "kinetic_energy", "total_energy", "fraction_sum_error"}  # fmt: skip
+                 "kinetic_energy", "total_energy", "fraction_sum_error", "particles",
+                 "floor_energy"}  # fmt: skip
         taken |= {f"{q}_{name}" for name in eos_of for q in ("mass", "internal_energy")}
         for i, diagnostic in enumerate(self.diagnostic):
             if diagnostic.material not in eos_of:

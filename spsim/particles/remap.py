@@ -9,7 +9,7 @@ from spsim.remap.advection import set_material_state
 @numba.njit(cache=True)
 def particles_to_cells(
     g, nx, ny, pic, carried, near_interface, volume, sum_volume, sum_mass, sum_energy,
-    fraction, mat_density, mat_energy, volume_scale,
+    fraction, mat_density, mat_energy,
 ):  # fmt: skip
     """Set the carried materials' cell state from their particles (eq. 19); a
     near-interface material (section 7) only where it has particles, its grid state
@@ -18,9 +18,8 @@ def particles_to_cells(
     ``sum_*`` hold, per material and cell, the particles' volume, mass and
     mass * energy.  Split particles already fill each cell's volume exactly
     (eq. 16), so the fractions are the particles' volumes over the cell's.
-    Whole-particle (PIC) transport does not: there the materials' volumes are
-    scaled to fill the cell (`fill_cell`) and ``volume_scale`` receives, per
-    cell, the factor by which its particles' volumes must be divided.
+    Whole-particle (PIC) transport does not: there the grid materials fill what
+    the particles leave (`fill_cell`).
     """
     nmat = fraction.shape[0]
     for i in range(g, g + nx):
@@ -31,19 +30,23 @@ def particles_to_cells(
                         m, i, j, sum_volume[m, i, j], sum_mass[m, i, j], sum_energy[m, i, j],
                         volume[i, j], fraction, mat_density, mat_energy,
                     )  # fmt: skip
-            volume_scale[i, j] = fill_cell(i, j, carried, fraction, mat_density) if pic else 1.0
+            if pic:
+                fill_cell(i, j, carried, fraction, mat_density)
 
 
 @numba.njit(cache=True)
 def fill_cell(i, j, carried, fraction, mat_density):
     """PIC's closure of cell (i, j): whole particles leave its fractions summing to more
-    or less than one.  The particles keep their volumes, and the grid materials fit in
-    what they leave, squeezed or expanded (a particle squeezed to make room for the grid
-    materials, cycle after cycle, reached 565 times its density in test 4); where the
-    particles alone overfill the cell, or there is no grid material, every material is
-    scaled to fill it (the classical PIC density: the particles' mass over the cell's
-    volume).  Masses are kept: a fraction scaled by s has its density scaled by 1 / s.
-    A cell without matter stays void.  Returns the particles' scale."""
+    or less than one.  The particles keep their volumes and densities: their matter is
+    compressed only by the flow (eqs. 5-7), as a material point's is.  The grid materials
+    fit in what the particles leave, squeezed or expanded (masses kept: a fraction
+    scaled by s has its density scaled by 1 / s).  Where the particles alone overfill
+    the cell, or leave room and there is no grid material, the fractions keep their sum:
+    the cell holds its particles' mass, and its pressure is the sum of their
+    materials' beta P (``mix_state``).  For a gas (P linear in rho) that is the
+    classical PIC pressure of the particles' mass over the cell's volume; scaling the
+    matter to fill the cell instead gave test 4's stiff shell, two particles in one
+    cell, 30 times that (P_c at twice rho0, n = 5) and drove its collapse."""
     nmat = fraction.shape[0]
     particles = 0.0
     grid = 0.0
@@ -58,14 +61,6 @@ def fill_cell(i, j, carried, fraction, mat_density):
             if not carried[m]:
                 fraction[m, i, j] *= scale
                 mat_density[m, i, j] /= scale
-        return 1.0
-    total = particles + grid
-    if total <= 0.0:
-        return 1.0
-    for m in range(nmat):
-        fraction[m, i, j] /= total
-        mat_density[m, i, j] *= total
-    return total
 
 
 @numba.njit(cache=True)
@@ -103,3 +98,20 @@ def share_material_state(cell_i, cell_j, material, mat_density, mat_energy, dens
         m, i, j = material[p], cell_i[p], cell_j[p]
         density[p] = mat_density[m, i, j]
         energy[p] = mat_energy[m, i, j]
+
+
+@numba.njit(cache=True)
+def raise_to_cold_curve(cold_energy, density, volume, energy):
+    """PIC's energy floor: a particle whose specific energy is below its material's cold
+    curve at its density (``cold_energy``) is raised onto it.  A particle's density
+    follows its cell's material (eqs. 5-7), so a particle denser than the cell's mean
+    loses more cold energy than the mean as the cell expands, and can fall below the
+    curve, into tension and a negative squared sound speed.  Returns the energy added
+    (``history.csv``'s ``floor_energy``)."""
+    added = 0.0
+    for p in range(energy.size):
+        gap = cold_energy[p] - energy[p]
+        if gap > 0.0:
+            energy[p] = cold_energy[p]
+            added += density[p] * volume[p] * gap
+    return added

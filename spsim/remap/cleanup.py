@@ -5,7 +5,7 @@ import numba
 
 @numba.njit(cache=True)
 def clean_fragments(
-    g, nx, ny, cutoff, volume, fraction, mat_density, mat_energy, clean,
+    g, nx, ny, cutoff, volume, fraction, mat_density, mat_energy, clean, renormalise,
     received_mass, received_energy, gone, volume_scale,
 ):  # fmt: skip
     """Move fragments (0 < beta < cutoff) of the materials ``clean[m]`` into the face
@@ -19,9 +19,11 @@ def clean_fragments(
     material must follow is recorded: ``received_mass`` / ``received_energy``
     per (material, cell) taken in, ``gone`` per (material, cell) emptied, and
     ``volume_scale`` per cell, the factor the other materials' volumes were
-    divided by (``absorb_fragments``).  Fractions are also renormalised to sum to
-    one (round-off of the sweep), masses kept; returns the largest |sum(beta) - 1|
-    so absorbed, the sweep's departure from the materials filling the cell.
+    divided by (``absorb_fragments``).  With ``renormalise`` (every method but pic,
+    whose particles need not fill their cells: ``fill_cell``) fractions are also
+    renormalised to sum to one (round-off of the sweep), masses kept; returns the
+    largest |sum(beta) - 1| so absorbed, the sweep's departure from the materials
+    filling the cell.
     """
     nmat = fraction.shape[0]
     received_mass[...] = 0.0
@@ -34,7 +36,7 @@ def clean_fragments(
             total = 0.0
             for m in range(nmat):
                 total += fraction[m, i, j]
-            if total > 0.0 and total != 1.0:
+            if renormalise and total > 0.0 and total != 1.0:
                 sum_error = max(sum_error, abs(total - 1.0))
                 for m in range(nmat):
                     fraction[m, i, j] /= total
