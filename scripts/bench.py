@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""Benchmark: cell-updates per second of the grid hydro (single-threaded).
+"""Benchmark: cell-updates (and particle-updates) per second of the solver.
 
 The problem is CloverLeaf's benchmark (DESIGN.md, "Benchmarks"): a 10 x 10
 planar box with walls, ideal gas gamma = 1.4, background rho = 0.2, e = 1.0,
@@ -12,20 +12,23 @@ excluded by a short warm-up run first.
     python scripts/bench.py --materials 2      # the block as a second material
     python scripts/bench.py --method sp        # split particles, 4 per cell in every material
     python scripts/bench.py --repeat 5         # five runs per size: the range of their rates
+    python scripts/bench.py --threads 2        # numba threads (default 1)
+    python scripts/bench.py --json             # one JSON object per size on stdout
 
 With two materials the block is its own material (same EOS), so its edge is
 a moving interface of mixed cells remapped by PLIC.
 """
 
 import argparse
-import os
+import json
+import platform
 import time
 from pathlib import Path
 
-os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+import numba
 
-from spsim.deck import Deck  # noqa: E402
-from spsim.run import history_row, prepare  # noqa: E402
+from spsim.deck import Deck
+from spsim.run import history_row, prepare
 
 
 def clover_deck(cells: int, materials: int, method: str) -> Deck:
@@ -79,15 +82,27 @@ def main() -> None:
     parser.add_argument("--materials", type=int, choices=(1, 2), default=1)
     parser.add_argument("--method", choices=("egak", "pic", "sp"), default="egak")
     parser.add_argument("--repeat", type=int, default=1, help="runs per size (a noisy machine)")
+    parser.add_argument("--threads", type=int, default=1, help="numba threads")
+    parser.add_argument("--json", action="store_true", help="JSON lines instead of text")
     args = parser.parse_args()
+    numba.set_num_threads(args.threads)
     measure(16, 3, args.materials, args.method)  # compile / load the numba cache first
     for cells in args.cells:
         case = (cells, args.cycles, args.materials, args.method)
         runs = [measure(*case) for _ in range(args.repeat)]
         rates, particle_rates, row = [r[0] for r in runs], [r[1] for r in runs], runs[-1][2]
+        if args.json:
+            print(json.dumps({
+                "method": args.method, "materials": args.materials, "cells": cells,
+                "cycles": args.cycles, "threads": args.threads,
+                "cell_updates_per_s": rates, "particle_updates_per_s": particle_rates,
+                "machine": platform.processor() or platform.machine(),
+            }))  # fmt: skip
+            continue
         particles = f", {span(particle_rates)} M particle-updates/s" if any(particle_rates) else ""
         print(
-            f"{args.method}, {args.materials} material(s), grid {cells}x{cells}: "
+            f"{args.method}, {args.materials} material(s), {args.threads} thread(s), "
+            f"grid {cells}x{cells}: "
             f"{args.cycles} cycles, {span(rates)} M cell-updates/s{particles} "
             f"(t = {row['time']:.4f}, kinetic energy {row['kinetic_energy']:.4f})"
         )

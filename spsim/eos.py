@@ -22,14 +22,14 @@ import numba
 import numpy as np
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True)
 def ideal_gas(density, energy, gamma, pressure, soundspeed):
     """Pressure and sound speed of an ideal gas, element by element."""
     flat_rho = density.ravel()
     flat_e = energy.ravel()
     flat_p = pressure.ravel()
     flat_c = soundspeed.ravel()
-    for k in range(flat_rho.size):
+    for k in numba.prange(flat_rho.size):
         p = (gamma - 1.0) * flat_rho[k] * flat_e[k]
         flat_p[k] = p
         flat_c[k] = np.sqrt(gamma * p / flat_rho[k]) if flat_rho[k] > 0.0 and p > 0.0 else 0.0
@@ -47,21 +47,21 @@ def mie_gruneisen_cold(rho, rho0, c0, n, tension):
     return p_cold, e_cold, eta_n1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True)
 def mie_gruneisen_cold_energy(density, rho0, c0, n, tension, cold):
     """The cold-curve energy e_c of each density, element by element."""
-    for k in range(density.size):
+    for k in numba.prange(density.size):
         cold[k] = mie_gruneisen_cold(density[k], rho0, c0, n, tension)[1]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True)
 def mie_gruneisen(density, energy, rho0, c0, n, gamma, tension, pressure, soundspeed):
     """Pressure and sound speed of the Mie-Grueneisen EOS, element by element."""
     flat_rho = density.ravel()
     flat_e = energy.ravel()
     flat_p = pressure.ravel()
     flat_c = soundspeed.ravel()
-    for k in range(flat_rho.size):
+    for k in numba.prange(flat_rho.size):
         rho = flat_rho[k]
         if rho <= 0.0:  # the material is absent from this cell
             flat_p[k] = 0.0

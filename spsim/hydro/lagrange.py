@@ -7,9 +7,10 @@ cells: the step conserves total energy to round-off.
 """
 
 import numba
+import numpy as np
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True)
 def pdv(
     g, nx, ny, dt, xarea, yarea, volume, density0, viscosity, xvel0, yvel0, xvel_end, yvel_end,
     fraction, mat_density0, mat_energy0, mat_pressure, mat_density1, mat_energy1,
@@ -24,8 +25,8 @@ def pdv(
     Returns the smallest ratio of new to old cell volume (<= 0: a tangled cell).
     """
     nmat = fraction.shape[0]
-    min_ratio = 1.0e300
-    for i in range(g, g + nx):
+    row_min_ratio = np.full(g + nx, 1.0e300)  # per row, then in order: thread-independent
+    for i in numba.prange(g, g + nx):
         for j in range(g, g + ny):
             left = xarea[i, j] * (
                 xvel0[i, j] + xvel0[i, j + 1] + xvel_end[i, j] + xvel_end[i, j + 1]
@@ -41,7 +42,7 @@ def pdv(
             )
             volume_change = 0.25 * dt * (right - left + top - bottom)
             ratio = (volume[i, j] + volume_change) / volume[i, j]
-            min_ratio = min(min_ratio, ratio)
+            row_min_ratio[i] = min(row_min_ratio[i], ratio)
             cell_mass = density0[i, j] * volume[i, j]
             viscous = viscosity[i, j] * volume_change / cell_mass if cell_mass > 0.0 else 0.0
             for m in range(nmat):
@@ -52,10 +53,10 @@ def pdv(
                     mat_energy1[m, i, j] = mat_energy0[m, i, j] - work - viscous
                 else:
                     mat_energy1[m, i, j] = mat_energy0[m, i, j]
-    return min_ratio
+    return row_min_ratio.min()
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True)
 def accelerate(
     g, nx, ny, dt, xarea, yarea, volume, density0, pressure, viscosity,
     xvel0, yvel0, xvel1, yvel1,
@@ -65,7 +66,7 @@ def accelerate(
     The nodal mass is a quarter of each surrounding cell's mass; each face
     pushes its two nodes with half of A (p_left - p_right).
     """
-    for i in range(g, g + nx + 1):
+    for i in numba.prange(g, g + nx + 1):
         for j in range(g, g + ny + 1):
             nodal_mass = 0.25 * (
                 density0[i - 1, j - 1] * volume[i - 1, j - 1]
@@ -99,7 +100,7 @@ def _has_mass(density, i, j):
     )
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True)
 def extend_velocity_into_void(g, nx, ny, density, xvel, yvel):
     """Give every massless node next to matter the mean velocity of its massive neighbours.
 
@@ -108,7 +109,7 @@ def extend_velocity_into_void(g, nx, ny, density, xvel, yvel):
     stretch its cells.  One layer of them follows the matter instead (they
     carry no mass, so momentum and energy are untouched).
     """
-    for i in range(g, g + nx + 1):
+    for i in numba.prange(g, g + nx + 1):
         for j in range(g, g + ny + 1):
             if _has_mass(density, i, j):
                 continue

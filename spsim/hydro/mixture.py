@@ -14,12 +14,12 @@ import numba
 NEGLIGIBLE = 1e-13
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True)
 def fraction_weighted_sum(fraction, mat_field, cell_field):
     """sum_m beta_m q_m in every cell (materials under ``NEGLIGIBLE`` of it left out): the
     cell density from the materials' densities, or the cell pressure from their pressures."""
     nmat, ni, nj = fraction.shape
-    for i in range(ni):
+    for i in numba.prange(ni):
         for j in range(nj):
             total = 0.0
             for m in range(nmat):
@@ -28,7 +28,7 @@ def fraction_weighted_sum(fraction, mat_field, cell_field):
             cell_field[i, j] = total
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True)
 def mix_state(
     fraction, mat_density, mat_energy, mat_pressure, mat_soundspeed,
     density, energy, pressure, soundspeed,
@@ -36,7 +36,7 @@ def mix_state(
     """All cell quantities of the mixture, every cell; materials under ``NEGLIGIBLE``
     of the cell take no part."""
     nmat, ni, nj = fraction.shape
-    for i in range(ni):
+    for i in numba.prange(ni):
         for j in range(nj):
             mass = 0.0
             internal = 0.0

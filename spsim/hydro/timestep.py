@@ -5,7 +5,7 @@ import numba
 import numpy as np
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True)
 def stable_timestep(
     g, nx, ny, dx, dy, cfl, volume_change_limit, xarea, yarea, volume,
     density, soundspeed, viscosity, xvel, yvel, fraction,
@@ -18,10 +18,12 @@ def stable_timestep(
     ``volume_change_limit / |div u|``.  A void cell, which holds no material at all
     (whole particles, pic, left it), has nothing to keep stable and takes no part.
     """
-    dt_min = np.inf
-    where = -1
     width = min(dx, dy)
-    for i in range(g, g + nx):
+    # Each row's smallest dt and its cell, then the rows in order: the first smallest
+    # in row-major order, whatever the thread count.
+    row_dt = np.full(g + nx, np.inf)
+    row_where = np.full(g + nx, -1)
+    for i in numba.prange(g, g + nx):
         for j in range(g, g + ny):
             if fraction[:, i, j].sum() <= 0.0:
                 continue
@@ -39,7 +41,13 @@ def stable_timestep(
             divergence = abs(right - left + top - bottom) / volume[i, j]
             if divergence > 0.0:
                 dt_cell = min(dt_cell, volume_change_limit / divergence)
-            if dt_cell < dt_min:
-                dt_min = dt_cell
-                where = i * xvel.shape[1] + j
+            if dt_cell < row_dt[i]:
+                row_dt[i] = dt_cell
+                row_where[i] = i * xvel.shape[1] + j
+    dt_min = np.inf
+    where = -1
+    for i in range(g, g + nx):
+        if row_dt[i] < dt_min:
+            dt_min = row_dt[i]
+            where = row_where[i]
     return dt_min, where

@@ -29,7 +29,7 @@ def _smoothness(jump_before, jump, jump_after):
     return max(0.0, min(0.5 * (r_before + r_after), 2.0 * r_before, 2.0 * r_after, 1.0))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True)
 def artificial_viscosity(
     g, nx, ny, dx, dy, c_quadratic, c_linear, limited, xarea, yarea, volume,
     xvel, yvel, density, soundspeed, viscosity,
@@ -44,7 +44,7 @@ def artificial_viscosity(
     compression-weighted mean of the x and y limiters, so uniform and
     homologous compression (a velocity linear in position) is not dissipated.
     """
-    for i in range(g, g + nx):
+    for i in numba.prange(g, g + nx):
         for j in range(g, g + ny):
             left = xarea[i, j] * (xvel[i, j] + xvel[i, j + 1])
             right = xarea[i + 1, j] * (xvel[i + 1, j] + xvel[i + 1, j + 1])

@@ -46,7 +46,7 @@ def set_material_state(
     mat_energy[m, i, j] = energy / mass if mass > 0.0 else 0.0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True)
 def advect_materials(
     g, nx, ny, di, dj, order, pre_vol, post_vol, fraction, mat_volume_flux,
     mat_density, mat_energy, mat_mass_flux, mat_energy_flux, mass_flux,
@@ -65,7 +65,7 @@ def advect_materials(
     nmat = fraction.shape[0]
     ni = nx + 2 * g
     nj = ny + 2 * g
-    for i in range(di, ni):
+    for i in numba.prange(di, ni):
         for j in range(dj, nj):
             total_mass = 0.0
             for m in range(nmat):
@@ -110,7 +110,7 @@ def advect_materials(
                 )  # fmt: skip
                 mat_energy_flux[m, i, j] = mass * e_face
             mass_flux[i, j] = total_mass
-    for i in range(g, g + nx):
+    for i in numba.prange(g, g + nx):
         for j in range(g, g + ny):
             for m in range(nmat):
                 pre_volume = fraction[m, i, j] * pre_vol[i, j]
@@ -129,11 +129,11 @@ def advect_materials(
                 )  # fmt: skip
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True)
 def node_mass(density, volume, node_mass_out):
     """Mass of the dual (node) cells: a quarter of each surrounding cell's mass."""
     ni, nj = density.shape
-    for i in range(1, ni - 1):
+    for i in numba.prange(1, ni - 1):
         for j in range(1, nj - 1):
             node_mass_out[i, j] = 0.25 * (
                 density[i - 1, j - 1] * volume[i - 1, j - 1]
@@ -143,7 +143,7 @@ def node_mass(density, volume, node_mass_out):
             )
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True)
 def advect_momentum(
     g, nx, ny, di, dj, order, mass_flux, node_mass_pre, xvel, yvel,
     node_flux, momentum_flux_x, momentum_flux_y, kinetic_flux, kinetic_loss,
@@ -159,7 +159,7 @@ def advect_momentum(
     """
     lo_i, hi_i = (g - 1, g + nx + 1) if di == 1 else (g, g + nx + 1)
     lo_j, hi_j = (g - 1, g + ny + 1) if dj == 1 else (g, g + ny + 1)
-    for i in range(lo_i, hi_i):
+    for i in numba.prange(lo_i, hi_i):
         for j in range(lo_j, hi_j):
             flux = 0.25 * (
                 mass_flux[i, j] + mass_flux[i - dj, j - di]
@@ -185,7 +185,7 @@ def advect_momentum(
             momentum_flux_x[i, j] = flux * u_face
             momentum_flux_y[i, j] = flux * v_face
             kinetic_flux[i, j] = 0.5 * flux * (u_face * u_face + v_face * v_face)
-    for i in range(g, g + nx + 1):
+    for i in numba.prange(g, g + nx + 1):
         for j in range(g, g + ny + 1):
             mass_pre = node_mass_pre[i, j]
             mass_post = mass_pre + node_flux[i - di, j - dj] - node_flux[i, j]
@@ -206,7 +206,7 @@ def advect_momentum(
             kinetic_loss[i, j] = (kinetic_pre + kinetic_in - kinetic_post) / mass_post
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True)
 def deposit_kinetic_loss(g, nx, ny, kinetic_loss, fraction, mat_density, mat_energy, gain):
     """Add the remap's kinetic-energy loss to the cells' internal energy.
 
@@ -217,7 +217,7 @@ def deposit_kinetic_loss(g, nx, ny, kinetic_loss, fraction, mat_density, mat_ene
     energy is conserved.
     """
     nmat = fraction.shape[0]
-    for i in range(g, g + nx):
+    for i in numba.prange(g, g + nx):
         for j in range(g, g + ny):
             gain[i, j] = 0.25 * (
                 kinetic_loss[i, j] + kinetic_loss[i + 1, j]

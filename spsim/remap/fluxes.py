@@ -3,7 +3,7 @@
 import numba
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True)
 def volume_fluxes(dt, xarea, yarea, xvel0, yvel0, xvel1, yvel1, volume_flux_x, volume_flux_y):
     """Volume swept by every face during the step (positive towards +x / +y).
 
@@ -12,13 +12,13 @@ def volume_fluxes(dt, xarea, yarea, xvel0, yvel0, xvel1, yvel1, volume_flux_x, v
     volume change.  Fluxes are computed on ghost faces too.
     """
     ni, nj = xvel0.shape
-    for i in range(ni):
+    for i in numba.prange(ni):
         for j in range(nj - 1):
             volume_flux_x[i, j] = (
                 0.25 * dt * xarea[i, j]
                 * (xvel0[i, j] + xvel0[i, j + 1] + xvel1[i, j] + xvel1[i, j + 1])
             )  # fmt: skip
-    for i in range(ni - 1):
+    for i in numba.prange(ni - 1):
         for j in range(nj):
             volume_flux_y[i, j] = (
                 0.25 * dt * yarea[i, j]
@@ -26,7 +26,7 @@ def volume_fluxes(dt, xarea, yarea, xvel0, yvel0, xvel1, yvel1, volume_flux_x, v
             )  # fmt: skip
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True)
 def sweep_volumes(di, dj, first_sweep, volume, volume_flux_x, volume_flux_y, pre_vol, post_vol):
     """Cell volumes before and after the sweep in direction (di, dj).
 
@@ -34,7 +34,7 @@ def sweep_volumes(di, dj, first_sweep, volume, volume_flux_x, volume_flux_y, pre
     removes its own direction's divergence; the second ends on the grid's V.
     """
     ni, nj = volume.shape
-    for i in range(ni - 1):
+    for i in numba.prange(ni - 1):
         for j in range(nj - 1):
             div_x = volume_flux_x[i + 1, j] - volume_flux_x[i, j]
             div_y = volume_flux_y[i, j + 1] - volume_flux_y[i, j]

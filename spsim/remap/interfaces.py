@@ -38,14 +38,14 @@ def _cell_box(x_all, y_all, i, j, rz):
     return x0, x1, y0, y1, False
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True)
 def reconstruct_interfaces(x_all, y_all, rz, fraction, pure_material, normal_x, normal_y, line_d):
     """Per cell: the material filling it (or -1 if mixed) and, in mixed cells,
     every material's interface normal and line constant."""
     nmat, ni, nj = fraction.shape
     dx = x_all[1] - x_all[0]
     dy = y_all[1] - y_all[0]
-    for i in range(ni - 1):
+    for i in numba.prange(ni - 1):
         for j in range(nj - 1):
             pure_material[i, j] = -1
             for m in range(nmat):
@@ -69,7 +69,7 @@ def reconstruct_interfaces(x_all, y_all, rz, fraction, pure_material, normal_x, 
                 line_d[m, i, j] = line_constant(nx_, ny_, beta, x0, x1, y0, y1, rz)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True)
 def material_volume_fluxes(
     di, dj, rz, x_all, y_all, volume, pre_vol, volume_flux, fraction, pure_material,
     normal_x, normal_y, line_d, mat_volume_flux,
@@ -79,7 +79,7 @@ def material_volume_fluxes(
     ni -= 1
     nj -= 1
     axis = 0 if di == 1 else 1
-    for i in range(di, ni):
+    for i in numba.prange(di, ni):
         for j in range(dj, nj):
             flux = volume_flux[i, j]
             if flux > 0.0:
