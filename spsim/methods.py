@@ -9,6 +9,7 @@ volume flux among the donor's materials.
 
 import numpy as np
 
+from spsim.eos import MieGruneisen
 from spsim.hydro.boundary import Boundaries
 from spsim.hydro.lagrange import accelerate, extend_velocity_into_void, pdv
 from spsim.hydro.mixture import fraction_weighted_sum, mix_state
@@ -296,6 +297,9 @@ class ParticleHydro(GridHydro):
         self.max_per_cell = np.array([o.max_per_cell if o else 0 for o in options], np.int64)
         self.near_interface = np.array([o is not None and o.band == "interface" for o in options])
         self.per_cell = {m: o.per_cell for m, o in enumerate(options) if o is not None}
+        # pic: the solids' particles keep their volumes (fill_cell), the gases' are scaled
+        self.keeps_volume = np.array([isinstance(e, MieGruneisen) for e in eos_list])
+        self.volume_scale = np.ones(mesh.shape)
         self.store = ParticleStore()
         self.floor_energy = 0.0  # added by pic's cold-curve floor (_floor_energies)
         nmat = len(eos_list)
@@ -375,7 +379,10 @@ class ParticleHydro(GridHydro):
     def fragments_cleaned(self) -> None:
         # The carried materials grew into the fragments' volume: so do their particles (eq. 16).
         p = self.store
-        scale_particle_volumes(p.cell_i, p.cell_j, self.work.fragment_scale, p.density, p.volume)
+        scale_particle_volumes(
+            p.cell_i, p.cell_j, p.material, self.carried, self.work.fragment_scale, p.density,
+            p.volume,
+        )  # fmt: skip
 
     def particles_gain_energy(self) -> None:
         p = self.store
@@ -402,8 +409,14 @@ class ParticleHydro(GridHydro):
         )  # fmt: skip
         particles_to_cells(
             GHOSTS, m.nx, m.ny, not self.split, self.carried, self.near_interface, m.volume,
-            sum_volume, sum_mass, sum_energy, s.fraction, s.mat_density1, s.mat_energy1,
+            sum_volume, sum_mass, sum_energy, self.keeps_volume, s.fraction, s.mat_density1,
+            s.mat_energy1, self.volume_scale,
         )  # fmt: skip
+        if not self.split:  # pic's gas particles follow their cells' closure (fill_cell)
+            scale_particle_volumes(
+                p.cell_i, p.cell_j, p.material, ~self.keeps_volume, self.volume_scale,
+                p.density, p.volume,
+            )  # fmt: skip
         if len(self.eos_list) > 1:
             self._clean_fragments()
         if self.near_interface.any():
@@ -449,7 +462,9 @@ class ParticleHydro(GridHydro):
         p.remove(p.cell_i == REMOVED)
         if self.split:
             w.fragment_scale *= np.where(fill > 0.0, fill, 1.0)
-        scale_particle_volumes(p.cell_i, p.cell_j, w.fragment_scale, p.density, p.volume)
+        scale_particle_volumes(
+            p.cell_i, p.cell_j, p.material, self.carried, w.fragment_scale, p.density, p.volume
+        )
 
     def _follow_interface(self) -> None:
         """Section 7: the near-interface materials' particles leave the cells that left

@@ -182,28 +182,35 @@ def test_pic_floor_raises_only_the_particles_below_the_cold_curve():
 
 
 @pytest.mark.parametrize(
-    ("carried", "beta", "rho", "filled"),
+    ("carried", "solid", "beta", "rho", "filled", "scale"),
     [
         # particles 0.7 and a grid material 0.5: the grid material yields, to 0.3
-        ((True, False), (0.7, 0.5), (1.0, 1.0), (0.7, 0.3)),
+        ((True, False), (False, False), (0.7, 0.5), (1.0, 1.0), (0.7, 0.3), 1.0),
         # particles 0.4 and 0.3 of grid material: it takes the room left, 0.6
-        ((True, False), (0.4, 0.3), (1.0, 1.0), (0.4, 0.6)),
-        # particles alone overfill, 1.5: nothing is squeezed, the cell holds their mass
-        ((True, False), (1.5, 0.5), (1.0, 1.0), (1.5, 0.5)),
-        # no grid material: the particles keep their volumes, the cell is part empty
-        ((True, True), (0.5, 0.3), (1.0, 2.0), (0.5, 0.3)),
+        ((True, False), (False, False), (0.4, 0.3), (1.0, 1.0), (0.4, 0.6), 1.0),
+        # gas particles alone overfill, 1.5 beside 0.5 of grid material: both halved
+        # (the classical PIC density)
+        ((True, False), (False, False), (1.5, 0.5), (1.0, 1.0), (0.75, 0.25), 2.0),
+        # two gases' particles, 0.8: they fill the cell, mass / V
+        ((True, True), (False, False), (0.5, 0.3), (1.0, 2.0), (0.625, 0.375), 0.8),
+        # a solid's particles 0.7 and a gas's 0.5: the gas fills the 0.3 left
+        ((True, True), (True, False), (0.7, 0.5), (10.0, 1.0), (0.7, 0.3), 5.0 / 3.0),
+        # a solid's particles alone overfill, 1.5: nothing is squeezed
+        ((True, False), (True, False), (1.5, 0.0), (10.0, 0.0), (1.5, 0.0), 1.0),
         # a void cell stays void
-        ((True, False), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0)),
+        ((True, False), (False, False), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), 1.0),
     ],
 )
-def test_pic_closure_fits_grid_materials_around_particles(carried, beta, rho, filled):
-    """PIC's closure of a cell (fill_cell): the particles keep their volumes and
-    densities; grid materials fit in the room they leave; each material's mass beta rho
-    is kept."""
+def test_pic_closure_fits_the_gases_around_the_solids(carried, solid, beta, rho, filled, scale):
+    """PIC's closure of a cell (fill_cell): grid materials fit in the room the particles
+    leave; where there is none, the gases' particles fill what the solids' (which keep
+    their volumes) and the grid materials leave; each material's mass beta rho is kept
+    and the factor for the gases' particle volumes is returned."""
     fraction = np.array(beta, dtype=float).reshape(2, 1, 1)
     density = np.array(rho, dtype=float).reshape(2, 1, 1)
     mass = fraction * density
-    fill_cell(0, 0, np.array(carried), fraction, density)
+    got = fill_cell(0, 0, np.array(carried), np.array(solid), fraction, density)
+    assert got == pytest.approx(scale, rel=1e-15)
     assert fraction.ravel() == pytest.approx(filled, rel=1e-15)
     assert (fraction * density).ravel() == pytest.approx(mass.ravel(), rel=1e-15)
 

@@ -9,7 +9,7 @@ from spsim.remap.advection import set_material_state
 @numba.njit(cache=True)
 def particles_to_cells(
     g, nx, ny, pic, carried, near_interface, volume, sum_volume, sum_mass, sum_energy,
-    fraction, mat_density, mat_energy,
+    keeps_volume, fraction, mat_density, mat_energy, volume_scale,
 ):  # fmt: skip
     """Set the carried materials' cell state from their particles (eq. 19); a
     near-interface material (section 7) only where it has particles, its grid state
@@ -18,8 +18,9 @@ def particles_to_cells(
     ``sum_*`` hold, per material and cell, the particles' volume, mass and
     mass * energy.  Split particles already fill each cell's volume exactly
     (eq. 16), so the fractions are the particles' volumes over the cell's.
-    Whole-particle (PIC) transport does not: there the grid materials fill what
-    the particles leave (`fill_cell`).
+    Whole-particle (PIC) transport does not: there `fill_cell` closes the cell and
+    ``volume_scale`` receives, per cell, the factor its gas particles' volumes must be
+    divided by.
     """
     nmat = fraction.shape[0]
     for i in range(g, g + nx):
@@ -31,46 +32,68 @@ def particles_to_cells(
                         volume[i, j], fraction, mat_density, mat_energy,
                     )  # fmt: skip
             if pic:
-                fill_cell(i, j, carried, fraction, mat_density)
+                volume_scale[i, j] = fill_cell(i, j, carried, keeps_volume, fraction, mat_density)
 
 
 @numba.njit(cache=True)
-def fill_cell(i, j, carried, fraction, mat_density):
+def fill_cell(i, j, carried, keeps_volume, fraction, mat_density):
     """PIC's closure of cell (i, j): whole particles leave its fractions summing to more
-    or less than one.  The particles keep their volumes and densities: their matter is
-    compressed only by the flow (eqs. 5-7), as a material point's is.  The grid materials
-    fit in what the particles leave, squeezed or expanded (masses kept: a fraction
-    scaled by s has its density scaled by 1 / s).  Where the particles alone overfill
-    the cell, or leave room and there is no grid material, the fractions keep their sum:
-    the cell holds its particles' mass, and its pressure is the sum of their
-    materials' beta P (``mix_state``).  For a gas (P linear in rho) that is the
-    classical PIC pressure of the particles' mass over the cell's volume; scaling the
-    matter to fill the cell instead gave test 4's stiff shell, two particles in one
-    cell, 30 times that (P_c at twice rho0, n = 5) and drove its collapse."""
+    or less than one.  Returns the factor the cell's gas particles' volumes are to be
+    divided by (``scale_particle_volumes``).
+
+    The grid materials fit in the room the particles leave.  Where there is none (or no
+    grid material), the materials that do not keep their volume (gases, whose P is
+    linear in rho: scaled, the cell's pressure sum(beta P) is unchanged, and the grid
+    materials) are scaled together to fill the room the others (``keeps_volume``: a
+    Mie-Grueneisen solid's particles) leave: the classical PIC density, the particles'
+    mass over the cell's volume.  A
+    solid's particles keep their volumes and densities, which change only with the
+    flow (eqs. 5-7), as a material point's do: scaled to fill, test 4's shell with two
+    particles in one cell had P_c at twice rho0 (992, thirty times its stagnation
+    pressure), and its expansion drove e to -1e120.  Where solids alone overfill the
+    cell, or leave room with nothing to fill it, the fractions keep their sum; the cell
+    holds its particles' mass and its pressure is their sum(beta P) (``mix_state``).
+    Masses are kept: a fraction scaled by s has its density scaled by 1 / s."""
     nmat = fraction.shape[0]
     particles = 0.0
     grid = 0.0
+    solid = 0.0
     for m in range(nmat):
-        if carried[m]:
-            particles += fraction[m, i, j]
-        else:
+        if not carried[m]:
             grid += fraction[m, i, j]
+        else:
+            particles += fraction[m, i, j]
+            if keeps_volume[m]:
+                solid += fraction[m, i, j]
     if grid > 0.0 and particles < 1.0:
         scale = (1.0 - particles) / grid
         for m in range(nmat):
             if not carried[m]:
                 fraction[m, i, j] *= scale
                 mat_density[m, i, j] /= scale
+        return 1.0
+    soft = particles - solid + grid
+    room = 1.0 - solid
+    if soft <= 0.0 or room <= 0.0:
+        return 1.0
+    scale = soft / room
+    for m in range(nmat):
+        if not keeps_volume[m]:
+            fraction[m, i, j] /= scale
+            mat_density[m, i, j] *= scale
+    return scale
 
 
 @numba.njit(cache=True)
-def scale_particle_volumes(cell_i, cell_j, volume_scale, density, volume):
-    """PIC: divide each particle's volume by its cell's factor and multiply its
-    density by it (masses kept), so the particles fill their material's volume (eq. 16)."""
+def scale_particle_volumes(cell_i, cell_j, material, scaled, volume_scale, density, volume):
+    """Divide the volume of each particle of the ``scaled`` materials by its cell's factor
+    and multiply its density by it (masses kept), so the particles fill their material's
+    volume (eq. 16)."""
     for p in range(cell_i.size):
-        s = volume_scale[cell_i[p], cell_j[p]]
-        volume[p] /= s
-        density[p] *= s
+        if scaled[material[p]]:
+            s = volume_scale[cell_i[p], cell_j[p]]
+            volume[p] /= s
+            density[p] *= s
 
 
 @numba.njit(cache=True)
