@@ -22,7 +22,7 @@ import numba
 import numpy as np
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def ideal_gas(density, energy, gamma, pressure, soundspeed):
     """Pressure and sound speed of an ideal gas, element by element."""
     flat_rho = density.ravel()
@@ -47,14 +47,14 @@ def mie_gruneisen_cold(rho, rho0, c0, n, tension):
     return p_cold, e_cold, eta_n1
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def mie_gruneisen_cold_energy(density, rho0, c0, n, tension, cold):
     """The cold-curve energy e_c of each density, element by element."""
     for k in numba.prange(density.size):
         cold[k] = mie_gruneisen_cold(density[k], rho0, c0, n, tension)[1]
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def mie_gruneisen(density, energy, rho0, c0, n, gamma, tension, pressure, soundspeed):
     """Pressure and sound speed of the Mie-Grueneisen EOS, element by element."""
     flat_rho = density.ravel()

@@ -10,7 +10,7 @@ import numba
 import numpy as np
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def pdv(
     g, nx, ny, dt, xarea, yarea, volume, density0, viscosity, xvel0, yvel0, xvel_end, yvel_end,
     fraction, mat_density0, mat_energy0, mat_pressure, mat_density1, mat_energy1,
@@ -56,7 +56,7 @@ def pdv(
     return row_min_ratio.min()
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def accelerate(
     g, nx, ny, dt, xarea, yarea, volume, density0, pressure, viscosity,
     xvel0, yvel0, xvel1, yvel1,
@@ -100,7 +100,7 @@ def _has_mass(density, i, j):
     )
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def extend_velocity_into_void(g, nx, ny, density, xvel, yvel):
     """Give every massless node next to matter the mean velocity of its massive neighbours.
 

@@ -14,7 +14,7 @@ import numba
 NEGLIGIBLE = 1e-13
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def fraction_weighted_sum(fraction, mat_field, cell_field):
     """sum_m beta_m q_m in every cell (materials under ``NEGLIGIBLE`` of it left out): the
     cell density from the materials' densities, or the cell pressure from their pressures."""
@@ -28,7 +28,7 @@ def fraction_weighted_sum(fraction, mat_field, cell_field):
             cell_field[i, j] = total
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def mix_state(
     fraction, mat_density, mat_energy, mat_pressure, mat_soundspeed,
     density, energy, pressure, soundspeed,

@@ -5,7 +5,7 @@ import numba
 import numpy as np
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def stable_timestep(
     g, nx, ny, dx, dy, cfl, volume_change_limit, xarea, yarea, volume,
     density, soundspeed, viscosity, xvel, yvel, fraction,

@@ -29,7 +29,7 @@ def _smoothness(jump_before, jump, jump_after):
     return max(0.0, min(0.5 * (r_before + r_after), 2.0 * r_before, 2.0 * r_after, 1.0))
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def artificial_viscosity(
     g, nx, ny, dx, dy, c_quadratic, c_linear, limited, xarea, yarea, volume,
     xvel, yvel, density, soundspeed, viscosity,

@@ -46,7 +46,7 @@ def set_material_state(
     mat_energy[m, i, j] = energy / mass if mass > 0.0 else 0.0
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def advect_materials(
     g, nx, ny, di, dj, order, pre_vol, post_vol, fraction, mat_volume_flux,
     mat_density, mat_energy, mat_mass_flux, mat_energy_flux, mass_flux,
@@ -129,7 +129,7 @@ def advect_materials(
                 )  # fmt: skip
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def node_mass(density, volume, node_mass_out):
     """Mass of the dual (node) cells: a quarter of each surrounding cell's mass."""
     ni, nj = density.shape
@@ -143,7 +143,7 @@ def node_mass(density, volume, node_mass_out):
             )
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def advect_momentum(
     g, nx, ny, di, dj, order, mass_flux, node_mass_pre, xvel, yvel,
     node_flux, momentum_flux_x, momentum_flux_y, kinetic_flux, kinetic_loss,
@@ -206,7 +206,7 @@ def advect_momentum(
             kinetic_loss[i, j] = (kinetic_pre + kinetic_in - kinetic_post) / mass_post
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def deposit_kinetic_loss(g, nx, ny, kinetic_loss, fraction, mat_density, mat_energy, gain):
     """Add the remap's kinetic-energy loss to the cells' internal energy.
 

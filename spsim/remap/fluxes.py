@@ -3,7 +3,7 @@
 import numba
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def volume_fluxes(dt, xarea, yarea, xvel0, yvel0, xvel1, yvel1, volume_flux_x, volume_flux_y):
     """Volume swept by every face during the step (positive towards +x / +y).
 
@@ -26,7 +26,7 @@ def volume_fluxes(dt, xarea, yarea, xvel0, yvel0, xvel1, yvel1, volume_flux_x, v
             )  # fmt: skip
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def sweep_volumes(di, dj, first_sweep, volume, volume_flux_x, volume_flux_y, pre_vol, post_vol):
     """Cell volumes before and after the sweep in direction (di, dj).
 

@@ -38,7 +38,7 @@ def _cell_box(x_all, y_all, i, j, rz):
     return x0, x1, y0, y1, False
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def reconstruct_interfaces(x_all, y_all, rz, fraction, pure_material, normal_x, normal_y, line_d):
     """Per cell: the material filling it (or -1 if mixed) and, in mixed cells,
     every material's interface normal and line constant."""
@@ -69,7 +69,7 @@ def reconstruct_interfaces(x_all, y_all, rz, fraction, pure_material, normal_x, 
                 line_d[m, i, j] = line_constant(nx_, ny_, beta, x0, x1, y0, y1, rz)
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def material_volume_fluxes(
     di, dj, rz, x_all, y_all, volume, pre_vol, volume_flux, fraction, pure_material,
     normal_x, normal_y, line_d, mat_volume_flux,
