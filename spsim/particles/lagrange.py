@@ -52,7 +52,7 @@ def _momentum_scale(cell_momentum, particle_momentum, particle_speed_sum):
     return cell_momentum / particle_momentum
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def move_particles(
     dt, x_all, y_all, offsets, nj, xvel0, yvel0, xvel1, yvel1,
     fraction, mat_density0, mat_density1, mat_energy0, mat_energy1, mat_pressure,
@@ -66,7 +66,7 @@ def move_particles(
     dx = x_all[1] - x_all[0]
     dy = y_all[1] - y_all[0]
     ncells = offsets.size - 1
-    for cell in range(ncells):
+    for cell in numba.prange(ncells):
         start, stop = offsets[cell], offsets[cell + 1]
         if start == stop:
             continue

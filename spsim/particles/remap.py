@@ -6,7 +6,7 @@ import numba
 from spsim.remap.advection import set_material_state
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def particles_to_cells(
     g, nx, ny, pic, carried, near_interface, volume, sum_volume, sum_mass, sum_energy,
     keeps_volume, fraction, mat_density, mat_energy, volume_scale,
@@ -23,7 +23,7 @@ def particles_to_cells(
     divided by.
     """
     nmat = fraction.shape[0]
-    for i in range(g, g + nx):
+    for i in numba.prange(g, g + nx):
         for j in range(g, g + ny):
             for m in range(nmat):
                 if carried[m] and (not near_interface[m] or sum_volume[m, i, j] > 0.0):
@@ -84,28 +84,28 @@ def fill_cell(i, j, carried, keeps_volume, fraction, mat_density):
     return scale
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def scale_particle_volumes(cell_i, cell_j, material, scaled, volume_scale, density, volume):
     """Divide the volume of each particle of the ``scaled`` materials by its cell's factor
     and multiply its density by it (masses kept), so the particles fill their material's
     volume (eq. 16)."""
-    for p in range(cell_i.size):
+    for p in numba.prange(cell_i.size):
         if scaled[material[p]]:
             s = volume_scale[cell_i[p], cell_j[p]]
             volume[p] /= s
             density[p] *= s
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def gain_energy(cell_i, cell_j, gain, energy):
     """Each particle gains its cell's specific energy ``gain``: the kinetic energy the
     momentum remap dissipates, returned to every material with mass in the cell
     (``deposit_kinetic_loss``), is its particles' too."""
-    for p in range(cell_i.size):
+    for p in numba.prange(cell_i.size):
         energy[p] += gain[cell_i[p], cell_j[p]]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def share_material_state(cell_i, cell_j, material, mat_density, mat_energy, density, energy):
     """Each particle takes its material's state in its cell: eq. 18's density and
     energy for all the material's particles of the cell together, their pieces kept.
@@ -117,7 +117,7 @@ def share_material_state(cell_i, cell_j, material, mat_density, mat_energy, dens
     state, never compress particles of unequal states alike (a shock cell's already
     shocked particles past the post-shock density).
     """
-    for p in range(cell_i.size):
+    for p in numba.prange(cell_i.size):
         m, i, j = material[p], cell_i[p], cell_j[p]
         density[p] = mat_density[m, i, j]
         energy[p] = mat_energy[m, i, j]
