@@ -12,8 +12,8 @@ python=${PYTHON:-python}
 out=${1:-out/paper}
 started=$(date +%s)
 status=0
-# Test 4: pic's time step collapses (dt ~ 1e-7 by t = 0.02), which would take hours;
-# sp needs about 900 cycles and egak 700, so this cap stops only pic, reported as failed.
+# Test 4: a cap on the cycles, so a method whose time step collapses is reported as failed
+# instead of running for hours (pic needs about 1600 cycles, sp 900, egak 700).
 cap_test4="run.max_cycles=3000"
 for deck in test1_cruciform test2_steady_shock test3_point_explosion test4_converging_shell; do
   echo "== $deck" >&2

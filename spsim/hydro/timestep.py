@@ -25,7 +25,10 @@ def stable_timestep(
     row_where = np.full(g + nx, -1)
     for i in numba.prange(g, g + nx):
         for j in range(g, g + ny):
-            if fraction[:, i, j].sum() <= 0.0:
+            held = 0.0
+            for m in range(fraction.shape[0]):
+                held += fraction[m, i, j]
+            if held <= 0.0:
                 continue
             signal2 = soundspeed[i, j] ** 2
             if density[i, j] > 0.0:

@@ -171,19 +171,41 @@ def slab_line(box_low, box_high, cut_s, cut_t, cut_d, low, high, along_x, whole)
 def fit_line(normal_s, normal_t, fill, low_y, height, radial):
     """The level cut_d of the line normal_s s + normal_t t <= cut_d in a box's unit
     coordinates (its lower y side ``low_y``, its height ``height``) whose piece holds
-    ``fill`` (in [0, 1]) of the box's volume: bisection on the monotone measure."""
+    ``fill`` (in [0, 1]) of the box's volume: the Illinois variant of regula falsi on
+    the monotone measure, bracketed, to the bracket's round-off (10-20 measures where
+    bisection took 64; the moment-of-fluid fits call this thousands of times)."""
     low = min(normal_s, 0.0) + min(normal_t, 0.0)
     high = max(normal_s, 0.0) + max(normal_t, 0.0)
     whole = piece_measure(0.0, 1.0, low_y, low_y + height, 0.0, 0.0, 0.0, radial)
     target = fill * whole
+    miss_low, miss_high = -target, whole - target
+    if miss_low >= 0.0:
+        return low
+    if miss_high <= 0.0:
+        return high
+    kept = 0  # which end stayed last time: its miss is halved if it stays again
     for _ in range(64):
-        middle = 0.5 * (low + high)
-        if piece_measure(0.0, 1.0, low_y, low_y + height, normal_s, normal_t, middle, radial) < (
-            target
-        ):
-            low = middle
+        level = (low * miss_high - high * miss_low) / (miss_high - miss_low)
+        if not low < level < high:
+            level = 0.5 * (low + high)
+            if not low < level < high:
+                break  # the bracket is two adjacent doubles
+        miss = piece_measure(0.0, 1.0, low_y, low_y + height, normal_s, normal_t, level,
+                             radial) - target  # fmt: skip
+        if miss == 0.0:
+            return level
+        if miss < 0.0:
+            low, miss_low = level, miss
+            if kept == 1:
+                miss_high *= 0.5
+            kept = 1
         else:
-            high = middle
+            high, miss_high = level, miss
+            if kept == -1:
+                miss_low *= 0.5
+            kept = -1
+        if high - low <= 4e-16 * max(abs(low), abs(high), 1.0):
+            break
     return 0.5 * (low + high)
 
 
