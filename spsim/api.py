@@ -114,7 +114,8 @@ def run(
         deck_path = Path(deck)
         loaded = load_deck(deck_path, set)
     if threads is not None:
-        _set_threads(threads)
+        run_table = loaded.run.model_copy(update={"threads": threads})
+        loaded = loaded.model_copy(update={"run": run_table})
     return run_deck(loaded, deck_path, out, progress=progress, overwrite=overwrite,
                     restart=restart)  # fmt: skip
 
@@ -130,6 +131,8 @@ def run_deck(
 ) -> Result:
     """``run`` of a validated deck read from ``deck_path`` (named in messages, run.json
     and the default output folder)."""
+    if deck.run.threads is not None:
+        _set_threads(deck.run.threads)
     out_dir = Path(out) if out is not None else default_out_dir(deck, deck_path)
     if restart and overwrite:
         raise FolderError(f"restart {out_dir}: continues its output; it cannot also overwrite it")
@@ -140,11 +143,13 @@ def run_deck(
 
 
 def _set_threads(threads: int) -> None:
+    """numba's thread count for the kernels (``run.threads``)."""
     import numba
 
     most = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]
     if not 1 <= threads <= most:
-        raise ValueError(f"threads = {threads}: must be between 1 and {most} (NUMBA_NUM_THREADS)")
+        raise DeckError([f"run.threads = {threads}: must be between 1 and {most} here "
+                         "(NUMBA_NUM_THREADS, by default the machine's cores)"])  # fmt: skip
     numba.set_num_threads(threads)
 
 

@@ -313,7 +313,9 @@ def restore(sim, checkpoint: Checkpoint) -> None:
 
 
 # What a restart may change: the run's length and the output.
-RESTART_MAY_CHANGE = (("run", "t_end"), ("run", "max_cycles"), ("output",), ("compare",))
+RESTART_MAY_CHANGE = (
+    ("run", "t_end"), ("run", "max_cycles"), ("run", "threads"), ("output",), ("compare",)
+)  # fmt: skip
 
 
 def deck_changes(before, after, keys: tuple = ()) -> list[str]:
@@ -375,7 +377,7 @@ def resume_checkpoint(out_dir: Path, sim) -> Checkpoint | None:
     if changes:
         raise DeckError([
             f"{where}: the deck differs from the checkpoint's at {', '.join(changes)}; "
-            "a restart may change only run.t_end, run.max_cycles and output"
+            "a restart may change only run.t_end, run.max_cycles, run.threads and output"
         ])  # fmt: skip
     if sim.deck.run.t_end < checkpoint.time:
         raise DeckError([

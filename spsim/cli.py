@@ -171,8 +171,20 @@ def run(
             show_default=False,
         ),
     ] = None,
+    threads: Annotated[
+        int | None,
+        typer.Option(
+            "--threads",
+            metavar="N",
+            help="Threads the kernels run in (run.threads; default: all cores, or "
+            "NUMBA_NUM_THREADS). Results do not depend on it.",
+            show_default=False,
+        ),
+    ] = None,
 ) -> None:
     """Run one simulation."""
+    if threads is not None:
+        overrides = [*(overrides or []), f"run.threads={threads}"]
     loaded = _load(deck, overrides)
     if restart is not None and (overwrite or (out is not None and out != restart)):
         _fail([f"--restart {restart}: continues the output in {restart}; give no --overwrite "

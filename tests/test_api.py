@@ -209,7 +209,7 @@ def test_overrides_write_any_value_as_toml(tmp_path):
 
 
 def test_threads_are_checked(tmp_path):
-    with pytest.raises(ValueError, match="threads = 0: must be between 1 and"):
+    with pytest.raises(spsim.DeckError, match="run.threads = 0: must be between 1 and"):
         spsim.run(write_deck(tmp_path), out=tmp_path / "o", threads=0)
     assert not (tmp_path / "o").exists()
     assert spsim.run(write_deck(tmp_path), out=tmp_path / "o", threads=1).status == "ok"

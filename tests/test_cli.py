@@ -167,6 +167,28 @@ def test_run_writes_into_out(tmp_path, fake_run):
     assert (tmp_path / "o" / "run.json").is_file()
 
 
+def test_run_threads_sets_the_kernels_thread_count(tmp_path, fake_run, monkeypatch):
+    """--threads N is run.threads: numba runs the kernels in N threads, and the
+    resolved deck records it; more than NUMBA_NUM_THREADS is refused (exit 2, nothing
+    written)."""
+    import numba
+
+    counts = []
+    monkeypatch.setattr(numba, "set_num_threads", counts.append)
+    path = write_deck(tmp_path)
+    result = invoke("run", path, "--out", tmp_path / "o", "--threads", "1")
+    assert result.exit_code == 0, result.output
+    ((deck, _), _, _) = fake_run.calls[0]
+    assert deck.run.threads == 1 and counts == [1]
+    too_many = numba.config.NUMBA_NUM_THREADS + 1
+    result = invoke("run", path, "--out", tmp_path / "p", "--threads", str(too_many))
+    assert result.exit_code == 2
+    assert f"run.threads = {too_many}: must be between 1 and" in result.output
+    assert not (tmp_path / "p").exists()
+    result = invoke("run", path, "--out", tmp_path / "q", "--threads", "0")
+    assert result.exit_code == 2 and "run.threads" in result.output
+
+
 @pytest.mark.parametrize(
     ("args", "output_dir", "expected"),
     [

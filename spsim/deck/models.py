@@ -121,6 +121,14 @@ class Run(_Model):
             "closed box each material's mass); a violation fails the run (exit 1)."
         ),
     )
+    threads: int | None = Field(
+        None,
+        ge=1,
+        description=(
+            "Threads the kernels run in (>= 1, at most NUMBA_NUM_THREADS, by default the "
+            "machine's cores); absent = all of them. Results do not depend on it."
+        ),
+    )
 
 
 class Mesh(_Model):
