@@ -11,9 +11,38 @@ From Python (docs/python.md)::
     result.times, result.fields(0.2)["density"], result.history["total_energy"]
 """
 
-from typing import TYPE_CHECKING
+# The C module under ``signal``, loaded with the interpreter: ``signal`` itself would
+# first import enum, a while in which a Ctrl-C would still raise KeyboardInterrupt.
+import _signal
+import os
+import sys
 
-from spsim import kernel_cache  # noqa: F401  (whether kernels were cached: before any compiles)
+
+def _stopped_early(signum, frame) -> None:
+    """A Ctrl-C or SIGTERM while the command loads: one word and the usual exit code."""
+    print("terminated" if signum == _signal.SIGTERM else "interrupted", file=sys.stderr)
+    os._exit(128 + signum)  # nothing is written yet: no clean-up to run
+
+
+def _catch_early_stops() -> None:
+    """Until a command installs its own handlers, a stop ends the process quietly."""
+    _signal.signal(_signal.SIGINT, _stopped_early)
+    _signal.signal(_signal.SIGTERM, _stopped_early)
+
+
+def _started_as_command() -> bool:
+    """Whether this process is the ``spsim`` command (or ``python -m spsim``), not a
+    program that imports spsim: only then does importing spsim take over the signals."""
+    command = os.path.basename(sys.argv[0]) in ("spsim", "spsim.exe")
+    return command or sys.orig_argv[1:3] == ["-m", "spsim"]
+
+
+if _started_as_command():  # first: a Ctrl-C while the rest of spsim loads is quiet too
+    _catch_early_stops()
+
+from typing import TYPE_CHECKING  # noqa: E402
+
+from spsim import kernel_cache  # noqa: E402, F401  (whether kernels were cached: before any compiles)
 
 if TYPE_CHECKING:  # what the lazy look-up below gives, for type checkers and editors
     from spsim.api import load_deck, overrides

@@ -2,22 +2,16 @@
 
 Loading spsim takes a moment; a Ctrl-C or SIGTERM in it (before a command installs
 its own handlers) ends the process quietly with the usual exit code, not with a
-traceback.
+traceback.  The handlers for that are installed by ``spsim/__init__.py``'s first
+lines when the process is the command (the package is imported before this module),
+and again here.
 """
 
-import os
-import signal
-import sys
-
-
-def _stopped_early(signum, frame) -> None:
-    print("terminated" if signum == signal.SIGTERM else "interrupted", file=sys.stderr)
-    os._exit(128 + signum)  # nothing is written yet: no clean-up to run
+from spsim import _catch_early_stops
 
 
 def main() -> None:
-    signal.signal(signal.SIGINT, _stopped_early)
-    signal.signal(signal.SIGTERM, _stopped_early)
+    _catch_early_stops()
     from spsim.cli import app
 
     app(prog_name="spsim")

@@ -246,6 +246,45 @@ def test_a_stop_while_spsim_loads_is_quiet(tmp_path, signum, code):
     assert stderr in ("interrupted\n", "terminated\n")
 
 
+# The `spsim` console script as pip writes it, but for a Ctrl-C (SIGINT to itself) the
+# moment the module named in argv[1] starts to load: before `spsim.__main__.main` runs.
+CTRL_C_WHILE_LOADING = """\
+import os, signal, sys
+
+MODULE = sys.argv.pop(1)
+
+class CtrlC:
+    def find_spec(self, name, path=None, target=None):
+        if name == MODULE:
+            os.kill(os.getpid(), signal.SIGINT)
+        return None
+
+sys.meta_path.insert(0, CtrlC())
+from spsim.__main__ import main
+sys.exit(main())
+"""
+
+
+@pytest.mark.parametrize("module", ["spsim.kernel_cache", "spsim.__main__", "spsim.cli"])
+def test_a_ctrl_c_while_the_command_imports_spsim_is_quiet(tmp_path, module):
+    """A Ctrl-C in the command's first moments, while the package itself loads (the
+    first ~0.1 s): "interrupted" and 130, no KeyboardInterrupt traceback."""
+    script = tmp_path / "spsim"
+    script.write_text(CTRL_C_WHILE_LOADING)
+    command = [sys.executable, str(script), module, "validate", str(CONFIGS / "sod.toml")]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=60)
+    assert (done.returncode, done.stderr) == (130, "interrupted\n")
+
+
+def test_importing_spsim_leaves_the_signals_alone():
+    """A program that imports spsim keeps Python's own Ctrl-C (KeyboardInterrupt)."""
+    code = (
+        "import signal, spsim; print(signal.getsignal(signal.SIGINT) is signal.default_int_handler)"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.stdout == "True\n", done.stderr
+
+
 def test_help_shows_flags_as_flags():
     text = invoke("run", "--help").output
     assert "--quiet " in text and "--overwrite " in text and "<bool>" not in text
