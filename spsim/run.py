@@ -22,7 +22,7 @@ import numpy as np
 
 import spsim
 from spsim import stop as stops
-from spsim.checkpoint import Checkpoint, CheckpointWriter, OutputState
+from spsim.checkpoint import Checkpoint, CheckpointWriter, OutputState, read_checkpoint, restore
 from spsim.deck import Deck, DeckError
 from spsim.eos import eos_from_deck
 from spsim.hydro.boundary import Boundaries
@@ -302,6 +302,22 @@ def time_steps(sim: Simulation, schedule: OutputSchedule):
         yield dt, state.time >= run.t_end or schedule.due(state.time, state.cycle)
 
 
+def replay(sim: Simulation, cycle: int, source: Path | None) -> Simulation:
+    """A new simulation of ``sim``'s deck brought to ``cycle`` from the checkpoint at
+    ``source`` (else from t = 0) with the time steps a run takes, writing nothing: a run
+    is deterministic (a restart continues it bit for bit), so this is the run's state at
+    that cycle.  A stop (Ctrl-C, SIGTERM) recorded meanwhile raises as in a run."""
+    again = prepare(sim.deck, sim.deck_path)
+    if source is not None:
+        restore(again, read_checkpoint(source))
+    schedule = OutputSchedule(sim.deck.output, sim.deck.run.t_end)
+    schedule.advance_past(again.state.time)
+    steps = time_steps(again, schedule)
+    while again.state.cycle < cycle:
+        next(steps)
+    return again
+
+
 def run_in_memory(deck: Deck, deck_path: Path, cycles: int | None = None) -> Simulation:
     """Prepare and run a deck to t_end (or for ``cycles`` cycles) without writing anything."""
     sim = prepare(deck, deck_path)
@@ -328,6 +344,10 @@ class RunOutput:
         self.diagnostics = DiagnosticSummary(deck.diagnostic, resume and resume.diagnostics)
         self.last_snapshot = resume.last_snapshot if resume else -math.inf
         self.wall_before = resume.wall_seconds if resume else 0.0
+        # The cycle of the newest state recorded whole (its history row written), and
+        # that row: the last good state, should the next cycle fail.
+        self.good_cycle = sim.state.cycle if resume else None
+        self.good_row: dict[str, float] | None = None
 
     def record(self, snapshot_due: bool) -> None:
         """The history row of the current state, and its snapshot if one is due."""
@@ -336,6 +356,7 @@ class RunOutput:
             raise StepFailure("the state became non-finite (NaN or infinity)")
         self.history.append(row)
         self.diagnostics.add(row)
+        self.good_cycle, self.good_row = self.sim.state.cycle, row
         if snapshot_due:
             self.snapshot()
 
@@ -368,10 +389,11 @@ def execute(
     with ``resume`` (its state already restored into ``sim``), continue that output.
 
     A stop (Ctrl-C, SIGTERM) writes a checkpoint and marks run.json "interrupted". A
-    failed run keeps what it wrote (with a checkpoint if the state is still the last
-    cycle's), adds a last snapshot of the state it failed in, records the failure in
-    run.json and raises ``SimulationError``; an output fault raises ``OutputError``
-    with run.json "failed"; a bug is recorded as "failed" too.
+    failed run keeps what it wrote, with a checkpoint of its last good state (the last
+    cycle's: as it is if the failure left it intact, else recomputed, ``last_good``),
+    adds a last snapshot of the state it failed in, records the failure in run.json and
+    raises ``SimulationError``; an output fault raises ``OutputError`` with run.json
+    "failed"; a bug is recorded as "failed" too.
     """
     deck, state = sim.deck, sim.state
     run_json = out_dir / "run.json"
@@ -410,6 +432,39 @@ def execute(
             writer.wait()
         reached()
 
+    def last_good() -> str:
+        """After a failure that changed the state: a checkpoint of the state before the
+        failing cycle, recomputed from the newest checkpoint (or from t = 0), so that
+        --restart can continue from there (with other output, to look at the failure).
+        Returns what to add to the failure's message when there can be none."""
+        nonlocal output_fault
+        cycle, row = output.good_cycle, output.good_row
+        none = "; no checkpoint of the last good state"
+        try:
+            writer.wait()
+            done = writer.completed
+            if cycle is None or (done is not None and done["cycle"] == cycle):
+                return ""  # none recorded (the initial state failed), or already written
+            kept = output.state(output.wall_before + time.perf_counter() - started)
+            source = Path(done["path"]) if done is not None else None
+            if not reporter.quiet:
+                where = f"checkpoint {source.name}" if source else "t = 0"
+                note = f"recomputing cycle {cycle} from {where} for a checkpoint of the last good"
+                print(f"spsim: {note} state (Ctrl-C skips it)", file=sys.stderr, flush=True)
+            again = replay(sim, cycle, source)
+            if row is not None and history_row(again) != row:
+                return f"{none}: recomputing it did not give the run's cycle {cycle}"
+            writer.write(again, kept)
+            writer.wait()
+        except KeyboardInterrupt:
+            return f"{none} (stopped while recomputing it)"
+        except OutputError as error:
+            output_fault = True
+            return f"{none}: {error}"
+        except (MemoryError, StepFailure, ArithmeticError, OSError, ValueError) as error:
+            return f"{none}: recomputing it failed ({type(error).__name__}: {error})"
+        return ""
+
     try:
         write_run_json(run_json, info)
         output = RunOutput(sim, out_dir, resume and resume.output)
@@ -439,6 +494,8 @@ def execute(
         status, message = "failed", f"cycle {state.cycle}, t = {state.time:.6g}: {reason}"
         if isinstance(failure, StateIntact):
             checkpoint(last=True)
+        else:
+            message += last_good()
         if state.time > output.last_snapshot:
             output.snapshot()
     except OutputError as error:

@@ -19,6 +19,8 @@ from typer.testing import CliRunner
 
 from spsim.checkpoint import ALIGN, MAGIC, read_checkpoint
 from spsim.cli import app
+from spsim.mesh import GHOSTS
+from spsim.methods import GridHydro, StepFailure
 
 TINY_SOD = ["--set", "mesh.cells=[50,2]", "--set", "mesh.y=[0.0,0.04]"]
 TINY_BLAST = [  # paper test 3 (rz) on 8 x 8 cells
@@ -190,6 +192,86 @@ def test_sigterm_then_restart(tmp_path):
     seen += [status(out)] if status(out) != seen[-1] else []
     assert seen == ["interrupted", "running", "ok"]
     assert_same_output(reference, out)
+
+
+FAILING_CYCLE = 9  # the cycle whose step fails: the last good state is cycle 9's
+
+
+def fail_a_step(monkeypatch, how: str) -> None:
+    """Make the step from cycle ``FAILING_CYCLE`` fail after changing the state: with a
+    NaN in it that the history row finds (``non-finite``), or raising in mid-step as a
+    tangled cell does (``mid-step``)."""
+    step = GridHydro.step
+
+    def failing(self, dt_limit):
+        if self.state.cycle != FAILING_CYCLE:
+            return step(self, dt_limit)
+        if how == "non-finite":
+            dt = step(self, dt_limit)
+            self.state.mat_density0[0, GHOSTS + 7, GHOSTS] = np.nan
+            return dt
+        self.state.xvel1[...] = 1e30  # half a step taken
+        raise StepFailure("a cell's volume became non-positive (ratio -3)")
+
+    monkeypatch.setattr(GridHydro, "step", failing)
+
+
+@pytest.mark.parametrize(
+    ("method", "how", "every"),
+    [
+        ("egak", "non-finite", ["--set", "output.checkpoint_every={cycles=4}"]),
+        ("egak", "mid-step", ["--set", "output.checkpoint_every={cycles=4}"]),
+        ("egak", "mid-step", []),
+        ("sp", "non-finite", ["--set", "output.checkpoint_every={cycles=4}"]),
+        ("pic", "mid-step", []),
+    ],
+    ids=["egak-non-finite", "egak-mid-step", "egak-mid-step-from-t0", "sp-non-finite",
+         "pic-mid-step-from-t0"],
+)  # fmt: skip
+def test_a_failed_step_leaves_a_checkpoint_of_the_last_good_state(
+    tmp_path, monkeypatch, method, how, every
+):
+    """A step that fails after changing the state: the run exits 1 with a checkpoint of
+    the cycle before (recomputed from the newest checkpoint, or from t = 0 without one),
+    and --restart from it (the step no longer failing) ends as the uninterrupted run."""
+    args = [CONFIGS / "sod.toml", *TINY_SOD, "--set", f"run.method={method}", "--quiet",
+            "--set", "output.every_cycles=2", *every]  # fmt: skip
+    reference = tmp_path / "reference"
+    run_here(*args, "--out", reference)
+    out = tmp_path / "o"
+    fail_a_step(monkeypatch, how)
+    failed = CliRunner().invoke(app, [str(arg) for arg in ("run", *args, "--out", out)])
+    monkeypatch.undo()
+    assert failed.exit_code == 1, failed.output
+    assert failed.output.startswith(f"error: cycle {FAILING_CYCLE + (how == 'non-finite')}, ")
+    assert "no checkpoint" not in failed.output
+    info = json.loads((out / "run.json").read_text())
+    assert info["status"] == "failed" and info["last_checkpoint"]["cycle"] == FAILING_CYCLE
+    newest = max((out / "checkpoints").iterdir())
+    assert read_checkpoint(newest).cycle == FAILING_CYCLE
+    restarted = CliRunner().invoke(app, [str(arg) for arg in ("run", *args, "--restart", out)])
+    assert restarted.exit_code == 0 and "warning" not in restarted.output, restarted.output
+    assert json.loads((out / "run.json").read_text())["restarted_from"] == str(newest)
+    assert_same_output(reference, out)
+
+
+def test_a_stop_while_the_last_good_state_is_recomputed_skips_it(tmp_path, monkeypatch):
+    """Ctrl-C (or SIGTERM) while the last good state is recomputed: the run still ends
+    as failed, exit 1, its newest periodic checkpoint kept, and says it has no other."""
+    import spsim.run
+
+    def stopped(*args):
+        raise KeyboardInterrupt
+
+    every = ["--set", "output.checkpoint_every={cycles=4}"]
+    args = [CONFIGS / "sod.toml", *TINY_SOD, "--quiet", *every, "--out", tmp_path / "o"]
+    fail_a_step(monkeypatch, "mid-step")
+    monkeypatch.setattr(spsim.run, "replay", stopped)
+    failed = CliRunner().invoke(app, [str(arg) for arg in ("run", *args)])
+    assert failed.exit_code == 1, failed.output
+    assert "no checkpoint of the last good state (stopped while recomputing it)" in failed.output
+    info = json.loads((tmp_path / "o" / "run.json").read_text())
+    assert info["status"] == "failed" and info["last_checkpoint"]["cycle"] == 8
 
 
 def test_restart_refuses_a_changed_deck(tmp_path):
