@@ -247,6 +247,10 @@ def status(
     except (OSError, ValueError) as error:
         _fail([f"{folder}: no readable run.json ({error})"])
     holder = live_holder(folder)
+    if holder is None:
+        from spsim.io.h5file import recover_abandoned
+
+        recover_abandoned(folder)  # an HDF5 change a run killed in mid-write left
     state = info.get("status", "?")
     if state == "running":
         alive = holder is not None

@@ -20,6 +20,8 @@ from typing import TYPE_CHECKING, Any, TypeVar
 import h5py
 import numpy as np
 
+from spsim.io.h5file import recover_abandoned
+
 if TYPE_CHECKING:
     from spsim.deck import Deck
 
@@ -62,6 +64,8 @@ class _Series:
             return np.array([h5[step].attrs["time"] for step in self.steps], dtype=float)
 
     def _file(self) -> h5py.File:
+        if self.path.with_name(self.path.name + ".journal").exists():
+            recover_abandoned(self.path.parent)  # what a run killed in a write left
         try:
             return h5py.File(self.path, "r")
         except OSError as error:

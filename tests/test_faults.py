@@ -3,9 +3,12 @@ regular file; bugs recorded as "failed"."""
 
 import contextlib
 import json
+import os
 import re
 import shutil
+import signal
 import subprocess
+import sys
 from pathlib import Path
 
 import h5py
@@ -14,7 +17,9 @@ from simulate import CONFIGS
 from test_restart import TINY_SOD, assert_same_output
 from typer.testing import CliRunner
 
+import spsim
 import spsim.checkpoint
+import spsim.io.h5file
 import spsim.io.history
 import spsim.io.xdmf
 import spsim.run
@@ -169,3 +174,135 @@ def test_a_bug_is_recorded_as_failed(tmp_path, monkeypatch):
     assert info["status"] == "failed"
     assert info["message"] == "internal error (TypeError: a bug)"
     assert "TypeError" in (out / "crash.txt").read_text()
+
+
+# Writes ``count`` snapshots of the fields or particles series into a folder (after
+# those series.json says it holds): cell field f0 and the particles' x are the
+# snapshot's index.  (The particle writer is given the store's arrays as a plain
+# object: importing the store would load numba, a second per process.)
+SERIES_WRITER = """\
+import json, sys, types
+from pathlib import Path
+import numpy as np
+
+sys.modules["spsim.particles"] = types.ModuleType("spsim.particles")
+sys.modules["spsim.particles.store"] = types.SimpleNamespace(ParticleStore=object)
+from spsim.io.fields import FieldWriter
+from spsim.io.particles import POINT_ARRAYS, ParticleWriter
+from spsim.io.xdmf import SeriesState
+
+
+class Store(types.SimpleNamespace):
+    def __len__(self):
+        return self.x.size
+
+
+series, out, count = sys.argv[1], Path(sys.argv[2]), int(sys.argv[3])
+saved = out / "series.json"
+resume = SeriesState(**json.loads(saved.read_text())) if saved.exists() else None
+if series == "fields":
+    writer = FieldWriter(out, np.linspace(0, 1, 21), np.linspace(0, 1, 11), resume=resume)
+else:
+    writer = ParticleWriter(out, resume=resume)
+start = len(resume.times) if resume else 0
+for k in range(start, start + count):
+    if series == "fields":
+        cells = {f"f{j}": np.full((20, 10), k + j, float) for j in range(3)}
+        writer.write(0.1 * (k + 1), k, cells, {"vx": np.full((21, 11), k, float)})
+    else:
+        names = ["x", "y", "energy", "u", "v", "mother", "ident"] + [
+            name for name in POINT_ARRAYS if name.isidentifier()
+        ]
+        store = Store(**{name: np.full(5 + k, float(k)) for name in names})
+        store.density = store.volume = np.ones(5 + k)
+        writer.write(0.1 * (k + 1), k, store)
+    saved.write_text(json.dumps(writer.state().__dict__))
+"""
+
+
+def write_series(*args, strace: list[str] = ()) -> subprocess.CompletedProcess:
+    command = [*strace, sys.executable, "-c", SERIES_WRITER, *map(str, args)]
+    return subprocess.run(command, capture_output=True, text=True, check=False)
+
+
+def strace_kills(when: int) -> list[str]:
+    """strace, killing its command (SIGKILL) before its ``when``-th pwrite64: a write of
+    HDF5's (numpy, h5py and Python's start-up make none)."""
+    inject = f"inject=pwrite64:signal=KILL:when={when}"
+    return ["strace", "-f", "-qq", "-o", os.devnull, "-e", inject]
+
+
+def strace_cannot_kill() -> str:
+    """Why this machine cannot run ``strace_kills`` (empty if it can)."""
+    if shutil.which("strace") is None:
+        return "strace is not installed"
+    command = [*strace_kills(1), sys.executable, "-c", "import os; os.pwrite(1, b'', 0)"]
+    if subprocess.run(command, capture_output=True, check=False).returncode != -signal.SIGKILL:
+        return "strace cannot inject a signal here (ptrace not permitted)"
+    return ""
+
+
+def pwrites(*args) -> int:
+    """How many pwrite64 calls ``write_series(*args)`` makes."""
+    with_strace = ["strace", "-f", "-qq", "-e", "trace=pwrite64", "-o", "/dev/stderr"]
+    done = write_series(*args, strace=with_strace)
+    assert done.returncode == 0, done.stderr
+    return done.stderr.count("pwrite64(")
+
+
+def listed_snapshots_read(out: Path, series: str) -> str:
+    """What is wrong with the snapshots ``series.xdmf`` lists, read with h5py as any
+    reader would (every dataset named, the values written): empty if nothing."""
+    named = re.findall(rf"{series}\.h5:(/\S+?)<", (out / f"{series}.xdmf").read_text())
+    steps = sorted({path.split("/")[1] for path in named if path.startswith("/step_")})
+    try:
+        with h5py.File(out / f"{series}.h5", "r") as h5:
+            for path in named:
+                h5[path][()]
+            for k, step in enumerate(steps):
+                values = h5[step]["f0" if series == "fields" else "geometry"][()]
+                assert values.flat[0] == k and values.size == (
+                    200 if series == "fields" else 10 + 2 * k
+                )
+    except (OSError, KeyError, RuntimeError, ValueError, AssertionError) as error:
+        return f"{type(error).__name__}: {error}"
+    return ""
+
+
+KILLS = 16  # before each of a write's last 16 writes: its data's last, HDF5's own records
+
+
+@pytest.mark.skipif(bool(strace_cannot_kill()), reason=strace_cannot_kill() or "-")
+@pytest.mark.parametrize("series", ["fields", "particles"])
+def test_a_kill_inside_an_hdf5_write_leaves_the_snapshots_readable(tmp_path, series):
+    """A writer of 6 snapshots adds a 7th and is killed (SIGKILL) before each of the
+    last ``KILLS`` writes it makes (the last of the data and all of HDF5's rewrites of
+    its own records) in turn: every time, the snapshots the .xdmf lists read back whole
+    with h5py; only a kill while the journalled records were being written in place
+    needs their journal (``spsim status`` or ``spsim.open`` finishes the change)."""
+    base = tmp_path / "base"
+    base.mkdir()
+    (base / "run.json").write_text(json.dumps({"status": "running"}))
+    assert write_series(series, base, 6).returncode == 0
+    shutil.copytree(base, tmp_path / "counted")
+    total = pwrites(series, tmp_path / "counted", 1)
+    journalled = 0
+    for when in range(max(1, total - KILLS + 1), total + 1):
+        out = tmp_path / f"killed-before-write-{when}"
+        shutil.copytree(base, out)
+        written = write_series(series, out, 1, strace=strace_kills(when))
+        assert written.returncode == -signal.SIGKILL, written.stderr
+        journal = (out / f"{series}.h5.journal").exists()
+        if not journal:
+            assert listed_snapshots_read(out, series) == "", f"killed before write {when}"
+        journalled += journal
+        if series == "fields":  # what finishes the change: a reader, or spsim status
+            assert len(spsim.open(out).times) in (6, 7)
+        else:
+            assert invoke("status", out).exit_code == 0
+        assert not (out / f"{series}.h5.journal").exists()
+        assert listed_snapshots_read(out, series) == "", f"killed before write {when}"
+        shutil.rmtree(out)
+    assert 0 < journalled < KILLS / 2  # a few writes of HDF5's are in place
+    assert listed_snapshots_read(tmp_path / "counted", series) == ""
+    assert (tmp_path / "counted" / f"{series}.xdmf").read_text().count("<Time ") == 7

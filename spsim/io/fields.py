@@ -22,10 +22,10 @@ import xml.etree.ElementTree as ET
 from collections.abc import Mapping
 from pathlib import Path
 
-import h5py
 import numpy as np
 
 from spsim.io.errors import check_room, writing
+from spsim.io.h5file import changing
 from spsim.io.xdmf import SeriesState, TemporalSeries
 
 
@@ -74,7 +74,7 @@ class FieldWriter:
         self.h5_path, self.xdmf_path = self._series.h5_path, self._series.xdmf_path
         if resume is None:
             check_room(self.h5_path, self._x.nbytes + self._y.nbytes)
-            with writing(self.h5_path), h5py.File(self.h5_path, "a") as h5:
+            with writing(self.h5_path), changing(self.h5_path) as h5:
                 h5["x"] = self._x
                 h5["y"] = self._y
 

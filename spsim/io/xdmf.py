@@ -17,6 +17,7 @@ import h5py
 import numpy as np
 
 from spsim.io.errors import check_room, writing
+from spsim.io.h5file import changing, create_empty
 from spsim.io.runinfo import write_text_atomic
 
 
@@ -43,7 +44,7 @@ class TemporalSeries:
             return
         with writing(self.h5_path):
             self.h5_path.parent.mkdir(parents=True, exist_ok=True)
-            h5py.File(self.h5_path, "w").close()
+            create_empty(self.h5_path)
         self._xdmf = ET.Element("Xdmf", Version="3.0")
         self.series = ET.SubElement(
             ET.SubElement(self._xdmf, "Domain"),
@@ -81,7 +82,7 @@ class TemporalSeries:
 
     def _drop_later_groups(self) -> None:
         check_room(self.h5_path, 0)
-        with h5py.File(self.h5_path, "a") as h5:
+        with changing(self.h5_path) as h5:
             for name in [name for name in h5 if self._later(name)]:
                 del h5[name]
 
@@ -109,7 +110,7 @@ class TemporalSeries:
             raise ValueError(f"snapshot times must increase: {time!r} after {self.times[-1]!r}")
         step = f"step_{len(self.times):05d}"
         check_room(self.h5_path, sum(np.asarray(data).nbytes for data in datasets.values()))
-        with writing(self.h5_path), h5py.File(self.h5_path, "a") as h5:
+        with writing(self.h5_path), changing(self.h5_path) as h5:
             group = h5.create_group(step)
             group.attrs["time"] = time
             group.attrs["cycle"] = int(cycle)
