@@ -19,6 +19,7 @@ from typer.testing import CliRunner
 
 from spsim.checkpoint import ALIGN, MAGIC, read_checkpoint
 from spsim.cli import app
+from spsim.io.h5file import recover_abandoned
 from spsim.mesh import GHOSTS
 from spsim.methods import GridHydro, StepFailure
 
@@ -88,7 +89,10 @@ def assert_same_output(reference: Path, restarted: Path) -> None:
 
 
 def assert_xdmf_names_only_h5_datasets(out: Path) -> None:
-    """What a killed run leaves: every dataset its .xdmf files name is in the .h5."""
+    """What a killed run leaves: every dataset its .xdmf files name is in the .h5 (as
+    spsim's readers see it: after a kill in the microseconds an HDF5 write's journal
+    was being applied, they finish it first)."""
+    recover_abandoned(out)
     for series in ("fields", "particles"):
         if (out / f"{series}.xdmf").exists():
             named = re.findall(rf"{series}\.h5:(/\S+?)<", (out / f"{series}.xdmf").read_text())
@@ -166,17 +170,25 @@ def test_killed_runs_restart_bit_identically(tmp_path, name, deck, overrides, ki
     assert_same_output(reference, out)
 
 
-def test_sigterm_then_restart(tmp_path):
+@pytest.mark.parametrize(
+    ("deck", "overrides"),
+    [
+        ("sod.toml", TINY_SOD),
+        ("paper/test3_point_explosion.toml", [*TINY_BLAST, "--set", "run.method=sp"]),
+        ("sod.toml", [*TINY_SOD, "--set", "run.method=pic"]),
+    ],
+    ids=["egak-planar", "sp-rz", "pic-planar"],
+)
+def test_sigterm_then_restart(tmp_path, deck, overrides):
     """SIGTERM writes a checkpoint and marks the run interrupted; --restart goes on
     (run.json: interrupted -> running -> ok) to the uninterrupted run's output."""
-    args = [CONFIGS / "sod.toml", *TINY_SOD, "--quiet", "--set", "output.every_cycles=1"]
+    args = [CONFIGS / deck, *overrides, "--quiet", "--set", "output.every_cycles=1"]
     reference = tmp_path / "reference"
     run_here(*args, "--out", reference)
     out = tmp_path / "o"
     command = spsim_command("run", *args, "--out", out)
     with subprocess.Popen(command, stderr=subprocess.PIPE) as proc:
-        assert wait_for_loop(out, proc)
-        time.sleep(0.2)
+        assert wait_for_loop(out, proc) and wait_for_cycle(out, proc, 3)
         proc.send_signal(signal.SIGTERM)
         stderr = proc.communicate()[1].decode()
     assert proc.returncode == 143, stderr
