@@ -346,20 +346,21 @@ def compare(
     started = time.perf_counter()
     workers = jobs or min(len(chosen), os.cpu_count() or 1)
     _catch_stops(now=True)
-    try:
-        results = run_methods(deck, chosen, overrides or [], out_dir, workers, finished)
-    except KeyboardInterrupt as stopped:
-        _stopped(stopped)
-    rows = [method_row(decks[method], results[method]) for method in chosen]
-    finished_runs = {m: RunOutput(results[m].folder) for m in chosen if results[m].ok}
-    plots = draw_plots(base, finished_runs, out_dir)
     command = shlex.join(
         ["spsim", "compare", str(deck), "--methods", ",".join(chosen)]
         + [arg for override in overrides or [] for arg in ("--set", override)]
         + ["--out", str(out_dir)]
     )
-    write_csv(out_dir / "compare.csv", base, rows)
-    write_markdown(out_dir / "compare.md", base, rows, command, plots)
+    try:  # a stop while the report is drawn, too: no tables
+        results = run_methods(deck, chosen, overrides or [], out_dir, workers, finished)
+        rows = [method_row(decks[method], results[method]) for method in chosen]
+        finished_runs = {m: RunOutput(results[m].folder) for m in chosen if results[m].ok}
+        plots = draw_plots(base, finished_runs, out_dir)
+        write_csv(out_dir / "compare.csv", base, rows)
+        write_markdown(out_dir / "compare.md", base, rows, command, plots)
+    except KeyboardInterrupt as stopped:
+        (out_dir / "compare.csv").unlink(missing_ok=True)
+        _stopped(stopped)
     failed = [method for method in chosen if not results[method].ok]
     if not quiet:
         typer.echo(

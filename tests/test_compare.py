@@ -275,6 +275,26 @@ def test_terminated_compare_stops_its_runs(tmp_path):
     assert not (out / "compare.csv").exists()
 
 
+def test_a_ctrl_c_while_compare_draws_its_report_is_quiet(tmp_path, monkeypatch):
+    """Ctrl-C after the runs, while the plots are drawn: exit 130 and "interrupted", no
+    KeyboardInterrupt traceback and no tables."""
+    import spsim.compare.plots
+
+    def interrupted(*args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(spsim.compare.plots, "draw_plots", interrupted)
+    out = tmp_path / "cmp"
+    try:
+        result = invoke(
+            "compare", write_deck(tmp_path, TUBE), "--methods", "egak", "--out", out, "--quiet"
+        )
+    except KeyboardInterrupt:
+        pytest.fail("compare let the KeyboardInterrupt through (a traceback)")
+    assert (result.exit_code, result.stderr) == (130, "interrupted\n")
+    assert (out / "egak" / "run.json").is_file() and not (out / "compare.csv").exists()
+
+
 @pytest.mark.parametrize(
     ("edit", "args", "message"),
     [
