@@ -306,3 +306,13 @@ def test_a_kill_inside_an_hdf5_write_leaves_the_snapshots_readable(tmp_path, ser
     assert 0 < journalled < KILLS / 2  # a few writes of HDF5's are in place
     assert listed_snapshots_read(tmp_path / "counted", series) == ""
     assert (tmp_path / "counted" / f"{series}.xdmf").read_text().count("<Time ") == 7
+
+
+def test_a_damaged_journal_is_dropped(tmp_path):
+    """A journal that does not read back (a disk that damaged it; a killed writer leaves
+    only complete ones) is dropped, and the file written on."""
+    assert write_series("fields", tmp_path, 2).returncode == 0
+    journal = tmp_path / "fields.h5.journal"
+    journal.write_bytes(spsim.io.h5file.JOURNAL_MAGIC + bytes(40))
+    assert write_series("fields", tmp_path, 1).returncode == 0
+    assert not journal.exists() and listed_snapshots_read(tmp_path, "fields") == ""

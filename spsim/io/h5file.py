@@ -210,7 +210,11 @@ def recover(path: Path) -> bool:
     journal.with_name(journal.name + ".tmp").unlink(missing_ok=True)  # never applied
     if not journal.exists():
         return False
-    held, cut = _read_journal(journal)
+    try:
+        held, cut = _read_journal(journal)
+    except ValueError:  # named only when complete: damaged since, by the disk
+        journal.unlink()
+        return False
     fd = os.open(path, os.O_RDWR)
     try:
         _apply(fd, held, cut)
