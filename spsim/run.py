@@ -448,6 +448,7 @@ def execute(
             kept = output.state(output.wall_before + time.perf_counter() - started)
             source = Path(done["path"]) if done is not None else None
             if not reporter.quiet:
+                reporter.close()  # the bar first
                 where = f"checkpoint {source.name}" if source else "t = 0"
                 note = f"recomputing cycle {cycle} from {where} for a checkpoint of the last good"
                 print(f"spsim: {note} state (Ctrl-C skips it)", file=sys.stderr, flush=True)

@@ -276,11 +276,13 @@ def test_a_stop_while_the_last_good_state_is_recomputed_skips_it(tmp_path, monke
         raise KeyboardInterrupt
 
     every = ["--set", "output.checkpoint_every={cycles=4}"]
-    args = [CONFIGS / "sod.toml", *TINY_SOD, "--quiet", *every, "--out", tmp_path / "o"]
+    args = [CONFIGS / "sod.toml", *TINY_SOD, *every, "--out", tmp_path / "o"]
     fail_a_step(monkeypatch, "mid-step")
     monkeypatch.setattr(spsim.run, "replay", stopped)
     failed = CliRunner().invoke(app, [str(arg) for arg in ("run", *args)])
     assert failed.exit_code == 1, failed.output
+    note = "spsim: recomputing cycle 9 from checkpoint cycle_000000008.ckpt for a checkpoint"
+    assert note in failed.output
     assert "no checkpoint of the last good state (stopped while recomputing it)" in failed.output
     info = json.loads((tmp_path / "o" / "run.json").read_text())
     assert info["status"] == "failed" and info["last_checkpoint"]["cycle"] == 8
