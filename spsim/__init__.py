@@ -33,8 +33,9 @@ def _catch_early_stops() -> None:
 def _started_as_command() -> bool:
     """Whether this process is the ``spsim`` command (or ``python -m spsim``), not a
     program that imports spsim: only then does importing spsim take over the signals."""
-    command = os.path.basename(sys.argv[0]) in ("spsim", "spsim.exe")
-    return command or sys.orig_argv[1:3] == ["-m", "spsim"]
+    argv = getattr(sys, "argv", None) or [""]  # none in an embedded interpreter
+    command = os.path.basename(argv[0]) in ("spsim", "spsim.exe")
+    return command or getattr(sys, "orig_argv", [])[1:3] == ["-m", "spsim"]
 
 
 if _started_as_command():  # first: a Ctrl-C while the rest of spsim loads is quiet too

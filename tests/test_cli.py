@@ -276,10 +276,12 @@ def test_a_ctrl_c_while_the_command_imports_spsim_is_quiet(tmp_path, module):
     assert (done.returncode, done.stderr) == (130, "interrupted\n")
 
 
-def test_importing_spsim_leaves_the_signals_alone():
+@pytest.mark.parametrize("argv", ["", "sys.argv = []; "])  # none: an embedded interpreter
+def test_importing_spsim_leaves_the_signals_alone(argv):
     """A program that imports spsim keeps Python's own Ctrl-C (KeyboardInterrupt)."""
     code = (
-        "import signal, spsim; print(signal.getsignal(signal.SIGINT) is signal.default_int_handler)"
+        f"import signal, sys; {argv}import spsim; "
+        "print(signal.getsignal(signal.SIGINT) is signal.default_int_handler)"
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert done.stdout == "True\n", done.stderr
