@@ -40,6 +40,9 @@ class Mesh:
     volume: np.ndarray  # cell volumes, full index space
     xarea: np.ndarray  # areas of x-faces (normal along x)
     yarea: np.ndarray  # areas of y-faces
+    # x_all[1] - x_all[0], y_all[1] - y_all[0] of the whole grid, the spacing the kernels
+    # derive from the coordinates (so that every block of the grid has the same)
+    spacing: tuple[float, float]
 
     @property
     def rz(self) -> bool:
@@ -67,8 +70,11 @@ class Mesh:
         return np.meshgrid(xc, yc, indexing="ij")
 
 
-def build_mesh(geometry: str, x, y, cells) -> Mesh:
-    """The uniform grid of a deck's ``[mesh]`` table."""
+def build_mesh(geometry: str, x, y, cells, block=None) -> Mesh:
+    """The uniform grid of a deck's ``[mesh]`` table; with ``block = (i0, j0, nx, ny)``
+    the part of it holding the ``nx x ny`` interior cells from cell ``(i0, j0)`` on, with
+    its ghost layers: the whole grid's cells there, mirrored only where the block's
+    side is the grid's (``spsim.parallel``)."""
     nx, ny = cells
     g = GHOSTS
     dx = (x[1] - x[0]) / nx
@@ -88,6 +94,12 @@ def build_mesh(geometry: str, x, y, cells) -> Mesh:
         radius = np.ones(shape[1])
     ring = np.append(_mirror_ghosts(ring, g, ny, about_entry=False), ring[-1])
     radius = _mirror_ghosts(radius, g, ny + 1, about_entry=True)
+    spacing = (float(x_all[1] - x_all[0]), float(y_all[1] - y_all[0]))
+    if block is not None:
+        i0, j0, nx, ny = block
+        shape = (nx + 2 * g + 1, ny + 2 * g + 1)
+        x_all = x_all[i0 : i0 + shape[0]]
+        y_all, ring, radius = (a[j0 : j0 + shape[1]] for a in (y_all, ring, radius))
     volume = np.broadcast_to(dx * ring, shape).copy()
     xarea = np.broadcast_to(ring, shape).copy()
     yarea = np.broadcast_to(dx * radius, shape).copy()
@@ -104,6 +116,7 @@ def build_mesh(geometry: str, x, y, cells) -> Mesh:
         volume=volume,
         xarea=xarea,
         yarea=yarea,
+        spacing=spacing,
     )
 
 

@@ -105,7 +105,8 @@ class GridHydro:
         )  # fmt: skip
         self._fill(("pressure", s.pressure), ("soundspeed", s.soundspeed))
 
-    def _choose_dt(self, dt_limit: float) -> float:
+    def _stable_dt(self) -> float:
+        """The largest dt every cell allows; ``limiting_cell`` the first cell allowing no more."""
         m, s = self.mesh, self.state
         dt, where = stable_timestep(
             GHOSTS, m.nx, m.ny, m.dx, m.dy, self.cfl, self.volume_change_limit,
@@ -114,6 +115,16 @@ class GridHydro:
         )  # fmt: skip
         if where >= 0:
             self.limiting_cell = divmod(where, m.shape[1])
+        return dt
+
+    def _limiting_position(self) -> tuple[float, float]:
+        """The centre of ``limiting_cell``."""
+        m, (i, j) = self.mesh, self.limiting_cell
+        return 0.5 * (m.x_all[i] + m.x_all[i + 1]), 0.5 * (m.y_all[j] + m.y_all[j + 1])
+
+    def _choose_dt(self, dt_limit: float) -> float:
+        s = self.state
+        dt = self._stable_dt()
         if s.cycle == 0:
             dt = min(dt, self.dt_initial) if self.dt_initial is not None else 0.1 * dt
         else:
@@ -125,11 +136,10 @@ class GridHydro:
         if dt_limit <= dt * (1.0 + 1e-6):
             dt = dt_limit
         if not (dt >= self.dt_min or dt == dt_limit):
-            i, j = self.limiting_cell
+            x, y = self._limiting_position()
             raise StateIntact(
                 f"time step collapsed to {dt:.3g} (limit {self.dt_min:.3g}), set by the cell at "
-                f"x = {0.5 * (m.x_all[i] + m.x_all[i + 1]):.6g}, "
-                f"y = {0.5 * (m.y_all[j] + m.y_all[j + 1]):.6g}"
+                f"x = {x:.6g}, y = {y:.6g}"
             )
         self.dt_unclipped = unclipped
         return dt
@@ -177,7 +187,7 @@ class GridHydro:
             g, nx, ny, dt, m.xarea, m.yarea, m.volume, s.density0, s.pressure, s.viscosity,
             s.xvel0, s.yvel0, s.xvel1, s.yvel1,
         )  # fmt: skip
-        extend_velocity_into_void(g, nx, ny, s.density0, s.xvel1, s.yvel1)
+        self._extend_into_void(s.xvel1, s.yvel1)
         self._fill(("xvel", s.xvel1), ("yvel", s.yvel1))
         # Lagrangian corrector: full step with the time-centred face velocities.
         min_ratio = self._pdv(dt, s.xvel1, s.yvel1)
@@ -216,7 +226,7 @@ class GridHydro:
         multi_material = len(self.eos_list) > 1
         if multi_material:
             reconstruct_interfaces(
-                m.x_all, m.y_all, m.rz, s.fraction, w.pure_material,
+                m.x_all, m.y_all, *m.spacing, m.rz, s.fraction, w.pure_material,
                 w.normal_x, w.normal_y, w.line_d,
             )  # fmt: skip
             material_volume_fluxes(
@@ -235,7 +245,7 @@ class GridHydro:
         # The momentum sweep needs the mass fluxes outside the domain too; as images of the
         # interior's they match the ghost cells' masses the boundaries fill (with particles
         # the interior fluxes are the particles', not the grid formula the ghosts get).
-        self.boundaries.fill_flux(w.mass_flux, nx, ny, di)
+        self._fill_flux(w.mass_flux, di)
         advect_momentum(
             g, nx, ny, di, dj, self.order, w.mass_flux, w.node_mass_pre, s.xvel1, s.yvel1,
             w.node_flux, w.momentum_flux_x, w.momentum_flux_y, w.kinetic_flux, w.kinetic_loss,
@@ -248,16 +258,29 @@ class GridHydro:
             )  # fmt: skip
             self.particles_gain_energy()
         if multi_material:
-            sum_error = clean_fragments(  # cells hold post_vol, not V, after the first sweep;
-                # the carried materials' fragments are cleaned once a cycle, with their particles
-                g, nx, ny, self.fraction_cutoff, w.post_vol, s.fraction, s.mat_density1,
-                s.mat_energy1, ~self.carried, self.fills_cells, w.received_mass,
-                w.received_energy, w.gone, w.fragment_scale,
-            )  # fmt: skip
+            # cells hold post_vol, not V, after the first sweep; the carried materials'
+            # fragments are cleaned once a cycle, with their particles
+            sum_error = self._clean_fragments_of(w.post_vol, ~self.carried)
             self.fraction_sum_error = max(self.fraction_sum_error, sum_error)
             self.fragments_cleaned()
         self._fill(("fraction", s.fraction), ("mat_density", s.mat_density1))
         self._fill(("mat_energy", s.mat_energy1))
+
+    def _extend_into_void(self, xvel, yvel) -> None:
+        m = self.mesh
+        extend_velocity_into_void(GHOSTS, m.nx, m.ny, self.state.density0, xvel, yvel)
+
+    def _fill_flux(self, flux, di: int) -> None:
+        self.boundaries.fill_flux(flux, self.mesh.nx, self.mesh.ny, di)
+
+    def _clean_fragments_of(self, volume, clean) -> float:
+        """``clean_fragments`` of the materials ``clean`` in cells of ``volume``."""
+        m, s, w = self.mesh, self.state, self.work
+        return clean_fragments(
+            GHOSTS, m.nx, m.ny, self.fraction_cutoff, volume, s.fraction, s.mat_density1,
+            s.mat_energy1, clean, self.fills_cells, w.received_mass, w.received_energy, w.gone,
+            w.fragment_scale,
+        )  # fmt: skip
 
     # Hooks of the particle pipelines; the grid-only pipeline has no particles.
     def after_lagrange(self, dt: float) -> None:

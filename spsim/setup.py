@@ -233,19 +233,24 @@ class UncoveredCells(ValueError):
     """Some cells are not (fully) covered by any region."""
 
 
-def initial_state(mesh: Mesh, regions, material_names, eos_list) -> State:
-    """State at t = 0: per-material fractions, densities and energies, node velocities."""
+def initial_state(mesh: Mesh, regions, material_names, eos_list, first_cell=(0, 0)) -> State:
+    """State at t = 0: per-material fractions, densities and energies, node velocities.
+    ``first_cell``: the index of the mesh's first cell in the whole grid (a block's, for
+    the messages); ``UncoveredCells.cell`` is the first uncovered one in that index."""
     shapes = [shape_from_deck(region.shape) for region in regions]
     fractions = region_fractions(mesh, shapes)
     covered = fractions.sum(axis=0)
     if np.any(covered < 1.0 - 1e-12):
         i, j = np.argwhere(covered < 1.0 - 1e-12)[0]
         xc, yc = mesh.cell_centres()
-        raise UncoveredCells(
-            f"region: cell ({i}, {j}) at ({xc[i, j]:.6g}, {yc[i, j]:.6g}) is "
+        cell = (int(i) + first_cell[0], int(j) + first_cell[1])
+        error = UncoveredCells(
+            f"region: cell ({cell[0]}, {cell[1]}) at ({xc[i, j]:.6g}, {yc[i, j]:.6g}) is "
             f"{100 * (1 - covered[i, j]):.3g}% outside every region; add an "
             '"everywhere" region first'
         )
+        error.cell = cell
+        raise error
     state = State.zeros(len(material_names), mesh.shape)
     cells = mesh.interior
     for m, name in enumerate(material_names):

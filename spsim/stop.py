@@ -29,3 +29,8 @@ def raise_if_requested() -> None:
 def clear() -> None:
     """Forget recorded stops (a new run in the same process)."""
     _requested.clear()
+
+
+def pending() -> type[KeyboardInterrupt] | None:
+    """The first stop recorded, if any (without raising it)."""
+    return _requested[0] if _requested else None

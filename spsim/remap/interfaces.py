@@ -39,12 +39,13 @@ def _cell_box(x_all, y_all, i, j, rz):
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
-def reconstruct_interfaces(x_all, y_all, rz, fraction, pure_material, normal_x, normal_y, line_d):
+def reconstruct_interfaces(
+    x_all, y_all, dx, dy, rz, fraction, pure_material, normal_x, normal_y, line_d
+):  # fmt: skip
     """Per cell: the material filling it (or -1 if mixed) and, in mixed cells,
-    every material's interface normal and line constant."""
+    every material's interface normal and line constant.  ``dx``, ``dy``: the spacing
+    of the normals' stencil (``Mesh.spacing``, the same in every block of the grid)."""
     nmat, ni, nj = fraction.shape
-    dx = x_all[1] - x_all[0]
-    dy = y_all[1] - y_all[0]
     for i in numba.prange(ni - 1):
         for j in range(nj - 1):
             pure_material[i, j] = -1
