@@ -154,7 +154,14 @@ def simulate(
     """Lock the output folder, prepare, make the folder ready (empty it, or restore its
     checkpoint), execute.  Bad input found before the run starts leaves the folder as
     it was.  A bug (an exception that is none of the documented ones) leaves its
-    traceback in ``out_dir/crash.txt``, named by the exception's ``crash_report``."""
+    traceback in ``out_dir/crash.txt``, named by the exception's ``crash_report``.
+    Started by mpiexec on several ranks, each runs a block of the grid (``spsim.mpi``)."""
+    from spsim.mpi import communicator, launched_ranks
+
+    if launched_ranks() > 1 and (comm := communicator()) is not None:
+        from spsim.mpi.launch import simulate as simulate_blocks
+
+        return simulate_blocks(comm, deck, deck_path, out_dir, progress, overwrite, restart)
     lock = FolderLock.acquired(out_dir)  # first: a second run fails at once
     started = False
     try:

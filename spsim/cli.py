@@ -23,6 +23,7 @@ from spsim.io.folder import (
     claim_folder,
     live_holder,
 )
+from spsim.mpi import launched_rank
 
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
@@ -87,8 +88,9 @@ QuietOption = Annotated[bool, typer.Option("--quiet", help="No progress output."
 
 
 def _fail(problems: list[str], code: int = EXIT_BAD_INPUT) -> NoReturn:
-    for problem in problems:
-        typer.echo(f"error: {problem}", err=True)
+    if launched_rank() == 0:  # of an MPI run's ranks, which all fail alike, rank 0 tells
+        for problem in problems:
+            typer.echo(f"error: {problem}", err=True)
     raise typer.Exit(code)
 
 

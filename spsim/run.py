@@ -17,6 +17,7 @@ import time
 import types
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -39,6 +40,9 @@ from spsim.progress import RunProgress
 from spsim.setup import UncoveredCells, initial_state, material_boxes
 from spsim.totals import conserved_totals, material_volumes
 
+if TYPE_CHECKING:
+    from spsim.mpi.block import Block
+
 HISTORY_COLUMNS = [
     "time", "dt", "cycle", "mass", "momentum_x", "momentum_y",
     "internal_energy", "kinetic_energy", "total_energy", "fraction_sum_error",
@@ -56,17 +60,22 @@ class Simulation:
     mesh: Mesh
     solver: GridHydro
     checks: RunChecks | None = None  # run.check
+    block: "Block | None" = None  # of an MPI run's grid (spsim.mpi), None in serial
 
     @property
     def state(self):
         return self.solver.state
 
 
-def prepare(deck: Deck, deck_path: Path) -> Simulation:
-    """Build mesh, EOS, boundaries, initial state and solver of a deck (no I/O)."""
+def prepare(deck: Deck, deck_path: Path, block: "Block | None" = None) -> Simulation:
+    """Build mesh, EOS, boundaries, initial state and solver of a deck (no I/O); with
+    ``block``, those of this MPI rank's block of the grid (``spsim.mpi``)."""
     names = [material.name for material in deck.material]
     eos_list = [eos_from_deck(material.eos) for material in deck.material]
-    mesh = build_mesh(deck.mesh.geometry, deck.mesh.x, deck.mesh.y, deck.mesh.cells)
+    mesh = build_mesh(
+        deck.mesh.geometry, deck.mesh.x, deck.mesh.y, deck.mesh.cells,
+        block=block.cells if block is not None else None,
+    )  # fmt: skip
 
     def inflow_state(side):
         index = names.index(side.material)
@@ -79,10 +88,15 @@ def prepare(deck: Deck, deck_path: Path) -> Simulation:
 
     boundaries = Boundaries(deck.boundary, len(names), inflow_state)
     try:
-        state = initial_state(mesh, deck.region, names, eos_list)
+        if block is not None:
+            state = block.initial_state(deck, mesh, names, eos_list)
+        else:
+            state = initial_state(mesh, deck.region, names, eos_list)
     except UncoveredCells as error:
         raise DeckError([f"{deck_path.name}: {error}"]) from None
-    if deck.run.method == "egak":
+    if block is not None:
+        solver = block.solver(mesh, state, eos_list, boundaries, deck.hydro, deck.run)
+    elif deck.run.method == "egak":
         solver = GridHydro(mesh, state, eos_list, boundaries, deck.hydro, deck.run)
     else:
         solver = ParticleHydro(
@@ -96,7 +110,9 @@ def prepare(deck: Deck, deck_path: Path) -> Simulation:
         reason = f"the first cycle cannot be taken: {failure}; the limit is 1e-12 run.t_end"
         raise DeckError([f"{deck_path.name}: run.t_end = {deck.run.t_end}: {reason}"]) from None
     checks = RunChecks(deck, solver) if deck.run.check else None
-    return Simulation(deck=deck, deck_path=deck_path, mesh=mesh, solver=solver, checks=checks)
+    return Simulation(
+        deck=deck, deck_path=deck_path, mesh=mesh, solver=solver, checks=checks, block=block
+    )
 
 
 def carries_particles(deck: Deck) -> bool:
@@ -120,6 +136,8 @@ def history_row(sim: Simulation) -> dict[str, float]:
     px, py, kinetic, per_material = conserved_totals(
         GHOSTS, m.nx, m.ny, m.volume, s.fraction, s.mat_density0, s.mat_energy0, s.xvel0, s.yvel0
     )
+    if sim.block is not None:  # the blocks' sums, added in rank order
+        px, py, kinetic, per_material = sim.block.sum_in_rank_order(px, py, kinetic, per_material)
     mass, internal = per_material.sum(axis=0)
     row = {
         "time": s.time, "dt": s.dt, "cycle": s.cycle, "mass": mass,
@@ -136,6 +154,8 @@ def history_row(sim: Simulation) -> dict[str, float]:
         row[f"internal_energy_{material.name}"] = per_material[k, 1]
     if deck.diagnostic:
         volumes = material_volumes(GHOSTS, m.nx, m.ny, m.volume, s.fraction)
+        if sim.block is not None:
+            (volumes,) = sim.block.sum_in_rank_order(volumes)
         names = [material.name for material in deck.material]
         for diagnostic in deck.diagnostic:
             k = names.index(diagnostic.material)
@@ -293,7 +313,11 @@ def time_steps(sim: Simulation, schedule: OutputSchedule):
     """
     state, run = sim.state, sim.deck.run
     while state.time < run.t_end:
-        stops.raise_if_requested()  # a Ctrl-C or SIGTERM the run's handler recorded
+        # a Ctrl-C or SIGTERM the run's handler recorded (of an MPI run: on any rank)
+        if sim.block is not None:
+            sim.block.raise_if_stop_requested()
+        else:
+            stops.raise_if_requested()
         if run.max_cycles is not None and state.cycle >= run.max_cycles:
             raise StateIntact(f"run.max_cycles = {run.max_cycles} reached before t_end")
         stop = schedule.next_time()
@@ -322,10 +346,16 @@ class RunOutput:
     def __init__(self, sim: Simulation, out_dir: Path, resume: OutputState | None):
         deck = sim.deck
         self.sim = sim
-        self.snapshots = Snapshots(sim, out_dir, resume)
-        self.history = HistoryWriter(
-            out_dir / "history.csv", history_columns(deck), resume and resume.history_size
-        )
+        if sim.block is None:
+            self.snapshots = Snapshots(sim, out_dir, resume)
+        else:  # each rank its block's fields, rank 0 the fields.xdmf of them all
+            self.snapshots = sim.block.snapshots(sim, out_dir)
+        if sim.block is None or sim.block.rank == 0:
+            self.history = HistoryWriter(
+                out_dir / "history.csv", history_columns(deck), resume and resume.history_size
+            )
+        else:
+            self.history = _NoHistory()
         self.schedule = OutputSchedule(deck.output, deck.run.t_end)
         self.schedule.advance_past(sim.state.time)
         self.diagnostics = DiagnosticSummary(deck.diagnostic, resume and resume.diagnostics)
@@ -363,6 +393,18 @@ class RunOutput:
         self.history.close()
 
 
+class _NoHistory:
+    """The history.csv of an MPI run's ranks but rank 0, which writes it."""
+
+    size = 0
+
+    def append(self, row) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
 def execute(
     sim: Simulation, out_dir: Path, progress: str = "auto", resume: Checkpoint | None = None
 ) -> dict:
@@ -387,6 +429,15 @@ def execute(
         "host": socket.gethostname(),
         "restarted_from": str(resume.path) if resume else None,
     }
+    block = sim.block
+    if block is not None:
+        info["ranks"] = list(block.layout)
+    shared = block is None or block.rank == 0  # writes run.json
+
+    def save_info() -> None:
+        if shared:
+            write_run_json(run_json, info)
+
     output = None
     checkpoints = CheckpointSchedule(deck.output.checkpoint_every, state.time)
     reporter = RunProgress(progress, deck.run.t_end, deck.output.progress_every)
@@ -402,10 +453,13 @@ def execute(
     def reached() -> None:
         info.update(t_reached=state.time, cycles=state.cycle, last_snapshot=output.last_snapshot)
         info["last_checkpoint"] = writer.completed
-        write_run_json(run_json, info)
+        save_info()
 
     def checkpoint(last: bool = False) -> None:
         """A checkpoint of now; the ``last`` of the run is waited for."""
+        if block is not None:  # MPI runs write no checkpoint yet (spsim.mpi)
+            reached()
+            return
         wall = output.wall_before + time.perf_counter() - started
         writer.write(sim, output.state(wall))
         checkpoints.written()
@@ -414,7 +468,7 @@ def execute(
         reached()
 
     try:
-        write_run_json(run_json, info)
+        save_info()
         output = RunOutput(sim, out_dir, resume and resume.output)
         if resume is None:
             output.record(snapshot_due=True)
@@ -431,6 +485,8 @@ def execute(
     except KeyboardInterrupt as stopped:
         terminated = isinstance(stopped, stops.Terminated)
         status, message = "interrupted", "terminated (SIGTERM)" if terminated else "interrupted"
+        if block is not None:
+            message += "; no checkpoint: MPI runs write none yet"
         if output is not None:
             try:
                 checkpoint(last=True)
@@ -457,7 +513,8 @@ def execute(
         if output is not None:
             output.close()
         wall = time.perf_counter() - started
-        updates = sim.mesh.nx * sim.mesh.ny * (state.cycle - first_cycle)
+        cells = block.global_cells if block is not None else sim.mesh.nx * sim.mesh.ny
+        updates = cells * (state.cycle - first_cycle)
         info.update(
             status=status,
             message=message,
@@ -475,7 +532,7 @@ def execute(
         # After an output fault run.json may be as unwritable as the rest: that fault is
         # the one to report.
         with contextlib.suppress(OutputError) if output_fault else contextlib.nullcontext():
-            write_run_json(run_json, info)
+            save_info()
     if status != "ok":
         raise SimulationError(message)
     reporter.finish(

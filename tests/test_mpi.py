@@ -1,7 +1,146 @@
-"""Pieces of the MPI decomposition (spsim.mpi) that run in one process."""
+"""MPI runs (``mpiexec -n N spsim run``, spsim.mpi): every field bit-identical to the serial
+run's, one fields.xdmf stitching the ranks' blocks, bad input told once.
 
+Skipped without mpi4py or an ``mpiexec`` (``pip install -e ".[mpi]"`` installs both).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import shutil
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import h5py
 import numpy as np
 import pytest
+
+from spsim.mpi.layout import choose_layout, layout_problem, split
+
+ROOT = Path(__file__).resolve().parents[1]
+SOD = ROOT / "configs" / "sod.toml"
+CRUCIFORM = ROOT / "configs" / "paper" / "test1_cruciform.toml"
+EXPLOSION = ROOT / "configs" / "paper" / "test3_point_explosion.toml"
+
+SOD_SET = ["mesh.cells=[40,6]", "run.t_end=0.05", "output.every=0.01"]
+CRUCIFORM_SET = ["mesh.cells=[30,30]", "run.t_end=2.0", "output.every=0.5"]
+EXPLOSION_SET = ["mesh.cells=[24,24]", "mesh.x=[0.0,3.0]", "mesh.y=[0.0,3.0]", "run.t_end=5.0",
+                 "output.every=2.5"]  # fmt: skip
+
+
+def _mpiexec() -> str | None:
+    beside = Path(sys.executable).with_name("mpiexec")  # the mpich wheel's, in the venv
+    return str(beside) if beside.exists() else shutil.which("mpiexec")
+
+
+MPIEXEC = _mpiexec()
+needs_mpi = pytest.mark.skipif(
+    importlib.util.find_spec("mpi4py") is None or MPIEXEC is None,
+    reason='needs mpi4py and mpiexec: pip install -e ".[mpi]"',
+)
+
+
+def _env() -> dict:
+    return {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "OMPI_", "MPI_"))}
+
+
+def spsim_run(deck: Path, sets, out: Path, ranks: int = 1) -> subprocess.CompletedProcess:
+    command = [sys.executable, "-m", "spsim", "run", str(deck), "--out", str(out), "--quiet"]
+    for value in sets:
+        command += ["--set", value]
+    if ranks > 1:
+        command = [MPIEXEC, "-n", str(ranks), *command]
+    return subprocess.run(command, capture_output=True, text=True, env=_env(), timeout=600)
+
+
+@pytest.fixture(scope="module")
+def serial(tmp_path_factory):
+    """The serial runs of the three decks (one each for the whole module)."""
+    base = tmp_path_factory.mktemp("serial")
+    runs = {}
+    for name, deck, sets in (
+        ("sod", SOD, SOD_SET), ("cruciform", CRUCIFORM, CRUCIFORM_SET),
+        ("explosion", EXPLOSION, EXPLOSION_SET),
+    ):  # fmt: skip
+        done = spsim_run(deck, sets, base / name)
+        assert done.returncode == 0, done.stderr
+        runs[name] = base / name
+    return runs
+
+
+def stitched(folder: Path):
+    """Every snapshot of an MPI run's fields.xdmf, its blocks joined into whole-grid
+    arrays in the serial fields.h5 layout ((ny, nx), x fastest): [(time, {name: array})].
+    Checks that the blocks tile the grid (every cell once; nodes on block sides equal)."""
+    root = ET.parse(folder / "fields.xdmf").getroot()
+    snapshots = []
+    for step in root.find("Domain/Grid").findall("Grid"):
+        assert step.get("CollectionType") == "Spatial"
+        blocks = []
+        for grid in step.findall("Grid"):
+            (fx, x), (fy, y) = (d.text.split(":") for d in grid.find("Geometry"))
+            with h5py.File(folder / fx) as h5:
+                xs, ys = h5[x][()], h5[y][()]
+            arrays = {}
+            for attribute in grid.findall("Attribute"):
+                name, (file, path) = attribute.get("Name"), attribute[0].text.split(":")
+                with h5py.File(folder / file) as h5:
+                    arrays[name] = (attribute.get("Center"), h5[path][()])
+            blocks.append((xs, ys, arrays))
+        x_all = np.unique(np.concatenate([b[0] for b in blocks]))
+        y_all = np.unique(np.concatenate([b[1] for b in blocks]))
+        whole = {}
+        for xs, ys, arrays in blocks:
+            i0, j0 = np.searchsorted(x_all, xs[0]), np.searchsorted(y_all, ys[0])
+            for name, (center, data) in arrays.items():
+                if center == "Grid":
+                    whole[name] = data
+                    continue
+                node = center == "Node"
+                shape = (len(y_all) - 1 + node, len(x_all) - 1 + node)
+                target = whole.setdefault(name, np.full(shape, np.nan))
+                part = target[j0 : j0 + data.shape[0], i0 : i0 + data.shape[1]]
+                if center == "Cell":
+                    assert np.isnan(part).all(), f"{name}: blocks overlap"
+                else:
+                    assert (np.isnan(part) | (part == data)).all(), f"{name}: side nodes differ"
+                part[...] = data
+        for name, array in whole.items():
+            assert not np.isnan(array).any(), f"{name}: the blocks leave cells out"
+        snapshots.append((float(step.find("Time").get("Value")), whole, len(blocks)))
+    return snapshots
+
+
+def assert_bit_identical(serial_dir: Path, mpi_dir: Path, blocks: int) -> None:
+    with h5py.File(serial_dir / "fields.h5") as h5:
+        steps = sorted(name for name in h5 if name.startswith("step_"))
+        snapshots = stitched(mpi_dir)
+        assert len(snapshots) == len(steps) > 1
+        for name, (time, whole, count) in zip(steps, snapshots, strict=True):
+            assert count == blocks
+            assert time == h5[name].attrs["time"]
+            assert sorted(whole) == sorted(h5[name])
+            for field, array in whole.items():
+                expected = h5[name][field][()]
+                assert array.shape == expected.shape
+                # bit-identical: the same float64 values (NaN-free, so array_equal is exact)
+                assert np.array_equal(array, expected), f"{name}/{field} differs"
+
+
+def test_layout_minimises_the_halo():
+    assert choose_layout(1, (10, 10)) == (1, 1)
+    assert choose_layout(4, (40, 6)) == (4, 1)  # 6 rows: split along x only
+    assert choose_layout(4, (30, 30)) == (2, 2)
+    assert choose_layout(2, (30, 60)) == (1, 2)
+    assert choose_layout(2, (4, 4)) is None  # blocks of 2 cells: fewer than the ghosts
+    assert layout_problem(4, (30, 30), (2, 2)) is None
+    assert "4 blocks for 2 MPI ranks" in layout_problem(2, (30, 30), (2, 2))
+    assert "at least 3 x 3" in layout_problem(2, (5, 30), (2, 1))
+    assert split(10, 3) == [(0, 4), (4, 3), (7, 3)]
 
 
 @pytest.mark.parametrize("geometry", ["planar", "rz"])
@@ -25,3 +164,133 @@ def test_a_block_mesh_is_the_whole_grid_there(geometry):
         == whole.spacing
         == (whole.x_all[1] - whole.x_all[0], whole.y_all[1] - whole.y_all[0])
     )
+
+
+def test_a_serial_run_does_not_import_mpi(tmp_path):
+    code = (
+        "import sys, spsim\n"
+        f"spsim.run({str(SOD)!r}, out={str(tmp_path / 'run')!r}, "
+        "set={'mesh.cells': [20, 4], 'run.t_end': 0.01})\n"
+        "assert 'mpi4py' not in sys.modules and 'spsim.mpi.block' not in sys.modules\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env=_env(), timeout=600)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+
+
+@needs_mpi
+@pytest.mark.parametrize("ranks", [2, 4])
+def test_sod_bit_identical(serial, tmp_path, ranks):
+    done = spsim_run(SOD, SOD_SET, tmp_path / "run", ranks)
+    assert done.returncode == 0, done.stderr
+    assert_bit_identical(serial["sod"], tmp_path / "run", ranks)
+    info = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert info["status"] == "ok" and info["ranks"] == [ranks, 1]
+    assert sorted(p.name for p in (tmp_path / "run").glob("fields.r*.h5")) == [
+        f"fields.r{r:04d}.h5" for r in range(ranks)
+    ]
+    # history.csv once, as many rows as the serial run's (its totals: the blocks' sums in
+    # rank order, not bit-identical to the serial sums)
+    rows = (tmp_path / "run" / "history.csv").read_text().splitlines()
+    serial_rows = (serial["sod"] / "history.csv").read_text().splitlines()
+    assert len(rows) == len(serial_rows) and rows[0] == serial_rows[0]
+    mass = [float(r.split(",")[3]) for r in rows[1:]]
+    serial_mass = [float(r.split(",")[3]) for r in serial_rows[1:]]
+    assert np.allclose(mass, serial_mass, rtol=1e-13, atol=0)
+
+
+@needs_mpi
+@pytest.mark.parametrize("ranks", [2, 4])
+def test_cruciform_bit_identical(serial, tmp_path, ranks):
+    """Paper test 1: two materials, PLIC remap and fragment cleanups across block sides."""
+    done = spsim_run(CRUCIFORM, CRUCIFORM_SET, tmp_path / "run", ranks)
+    assert done.returncode == 0, done.stderr
+    assert_bit_identical(serial["cruciform"], tmp_path / "run", ranks)
+
+
+@needs_mpi
+def test_point_explosion_rz_bit_identical(serial, tmp_path):
+    """Paper test 3 in rz: the axis a wall on the bottom blocks only, 2 x 2 blocks."""
+    done = spsim_run(EXPLOSION, [*EXPLOSION_SET, "run.ranks=[2,2]"], tmp_path / "run", 4)
+    assert done.returncode == 0, done.stderr
+    assert_bit_identical(serial["explosion"], tmp_path / "run", 4)
+
+
+@needs_mpi
+def test_stitched_xdmf_opens_in_paraview_as_the_serial_grid(serial, tmp_path):
+    """Both ParaView readers read the 2 x 2 blocks as one dataset: the serial cell count
+    and, cell by cell (by their centres), the serial densities."""
+    pvpython = shutil.which("pvpython")
+    if pvpython is None:
+        pytest.skip("pvpython (ParaView) is not on PATH")
+    out = tmp_path / "run"
+    done = spsim_run(CRUCIFORM, [*CRUCIFORM_SET, "run.ranks=[2,2]"], out, 4)
+    assert done.returncode == 0, done.stderr
+    script = tmp_path / "read.py"
+    script.write_text(
+        "import json, sys\n"
+        "from paraview import simple\n"
+        "from paraview.vtk.util.numpy_support import vtk_to_numpy\n"
+        "result = {}\n"
+        "for name in ('XDMFReader', 'Xdmf3ReaderS'):\n"
+        "    key = 'FileNames' if name == 'XDMFReader' else 'FileName'\n"
+        "    reader = getattr(simple, name)(**{key: [sys.argv[1]]})\n"
+        "    times = list(reader.TimestepValues)\n"
+        "    merged = simple.CellCenters(Input=simple.MergeBlocks(Input=reader))\n"
+        "    merged.UpdatePipeline(times[-1])\n"
+        "    data = merged.GetClientSideObject().GetOutputDataObject(0)\n"
+        "    points = vtk_to_numpy(data.GetPoints().GetData())\n"
+        "    density = vtk_to_numpy(data.GetPointData().GetArray('density'))\n"
+        "    result[name] = {'times': times, 'x': points[:, 0].tolist(),\n"
+        "                    'y': points[:, 1].tolist(), 'density': density.tolist()}\n"
+        "json.dump(result, open(sys.argv[2], 'w'))\n"
+    )
+    got = tmp_path / "got.json"
+    done = subprocess.run([pvpython, str(script), str(out / "fields.xdmf"), str(got)],
+                          capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    with h5py.File(serial["cruciform"] / "fields.h5") as h5:
+        steps = sorted(name for name in h5 if name.startswith("step_"))
+        times = [float(h5[name].attrs["time"]) for name in steps]
+        density = h5[steps[-1]]["density"][()]  # (ny, nx)
+        x, y = h5["x"][()], h5["y"][()]
+    for reader, result in json.loads(got.read_text()).items():
+        assert result["times"] == pytest.approx(times, rel=1e-12), reader
+        assert len(result["density"]) == density.size == 900, reader
+        i = np.searchsorted(x, result["x"]) - 1
+        j = np.searchsorted(y, result["y"]) - 1
+        assert sorted(zip(i.tolist(), j.tolist(), strict=True)) == sorted(
+            (a, b) for a in range(30) for b in range(30)
+        ), reader  # every cell once
+        # ParaView's arrays are float64 here: the values read back exactly
+        assert np.array_equal(np.array(result["density"]), density[j, i]), reader
+
+
+@needs_mpi
+def test_particle_methods_on_several_ranks_are_bad_input(tmp_path):
+    done = spsim_run(SOD, [*SOD_SET, "run.method=sp"], tmp_path / "run", 2)
+    assert done.returncode == 2
+    assert done.stderr.count("error:") == 1  # told once, by rank 0
+    assert "only 'egak' runs on several MPI ranks" in done.stderr
+    assert not (tmp_path / "run").exists()
+
+
+@needs_mpi
+def test_a_layout_that_does_not_fit_is_bad_input(tmp_path):
+    done = spsim_run(SOD, [*SOD_SET, "run.ranks=[2,2]"], tmp_path / "run", 2)
+    assert done.returncode == 2
+    assert "run.ranks = [2, 2]: 4 blocks for 2 MPI ranks" in done.stderr
+    assert not (tmp_path / "run").exists()
+
+
+@needs_mpi
+def test_a_failed_step_stops_every_rank_with_exit_1(tmp_path):
+    """run.max_cycles reached: every rank fails alike; run.json and the output kept."""
+    out = tmp_path / "run"
+    done = spsim_run(SOD, [*SOD_SET, "run.max_cycles=3"], out, 2)
+    assert done.returncode == 1, done.stderr
+    assert done.stderr.count("error:") == 1
+    assert "run.max_cycles = 3 reached" in done.stderr
+    info = json.loads((out / "run.json").read_text())
+    assert info["status"] == "failed" and info["cycles"] == 3
+    assert len(stitched(out)) >= 1

@@ -112,6 +112,14 @@ class Run(_Model):
             "Absent = no limit."
         ),
     )
+    ranks: tuple[CellCount, CellCount] | None = Field(
+        None,
+        description=(
+            "MPI runs (mpiexec -n N spsim run): the grid's split into [px, py] blocks, one per "
+            "rank (px * py = N, every block at least 3 x 3 cells); absent = the split with "
+            "the shortest block sides. A run on one rank ignores it."
+        ),
+    )
     check: bool = Field(
         False,
         description=(

@@ -1,0 +1,373 @@
+"""One MPI rank's block of the grid: the decomposition, the halo exchange, the reductions.
+
+The interior cells split into ``px x py`` blocks (``spsim.mpi.layout``), rank
+``r`` holding block ``(r % px, r // px)`` with the ``GHOSTS`` ghost layers the kernels
+read, in the serial code's index space (``spsim.mesh``; its mesh arrays are the whole
+grid's there, ``build_mesh(block=...)``).  The serial code fills ghosts at one place,
+``GridHydro._fill`` (and ``Boundaries.fill_flux`` for the sweep's mass fluxes);
+``BlockHydro`` fills the same fields there: the physical boundaries on the block's sides
+that are the grid's, then the neighbours' cells on the others (as CloverLeaf's
+``update_halo``: the x sides, then the y sides over the whole width, so the corners
+come from the diagonal neighbours through the x neighbours' ghosts, and the corners
+beside a physical side are the boundary's image, both as in the serial fill).  Every
+kernel then reads what it reads in serial, so every field is bit-identical to the
+serial run's, as long as each block is at least ``GHOSTS`` cells each way.
+
+Reductions: the time step is the smallest of the blocks' with the serial tie-break
+(the first cell in the whole grid's row order); the smallest volume ratio and the
+largest fraction-sum error are exact (min and max); the fragment cleanup, a
+sequential sweep whose moves cross block sides, is exact too (``_clean_fragments_of``).
+History totals are the blocks' sums added in rank order: the same on every rank, but
+not the serial sums' round-off (``sum_in_rank_order``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from spsim import stop as stops
+from spsim.hydro.boundary import (
+    COPY,
+    FIXED,
+    MIRROR,
+    NODE_FIELDS,
+    ODD,
+    XMAX,
+    XMIN,
+    YMAX,
+    YMIN,
+    _fill_side,
+)
+from spsim.mesh import GHOSTS, build_mesh
+from spsim.methods import GridHydro
+from spsim.mpi.layout import choose_layout, layout_problem, split
+from spsim.remap.cleanup import clean_fragments
+from spsim.setup import UncoveredCells, initial_state
+from spsim.state import State
+
+
+def run_problems(deck, ranks: int, restart: bool) -> list[str]:
+    """What keeps ``deck`` from running on ``ranks`` MPI ranks (every rank finds the same)."""
+    problems = []
+    if deck.run.method != "egak":
+        problems.append(
+            f"run.method = {deck.run.method!r}: only 'egak' runs on several MPI ranks yet "
+            f"({ranks} started); run it with one"
+        )
+    if deck.run.check:
+        problems.append("run.check: not available on several MPI ranks yet")
+    if deck.output.checkpoint_every is not None:
+        problems.append("output.checkpoint_every: MPI runs write no checkpoints yet")
+    if restart:
+        problems.append("--restart: MPI runs write no checkpoints to restart from yet")
+    if deck.run.ranks is not None:
+        problem = layout_problem(ranks, deck.mesh.cells, deck.run.ranks)
+        if problem:
+            problems.append(problem)
+    elif choose_layout(ranks, deck.mesh.cells) is None:
+        nx, ny = deck.mesh.cells
+        problems.append(
+            f"mesh.cells = [{nx}, {ny}]: cannot split into {ranks} blocks of at least "
+            f"{GHOSTS} x {GHOSTS} cells"
+        )
+    return problems
+
+
+class Block:
+    """This rank's block: where it lies, its neighbours, its halo exchange."""
+
+    def __init__(self, comm, deck):
+        self.comm = comm
+        self.rank, self.size = comm.rank, comm.size
+        cells = tuple(deck.mesh.cells)
+        self.layout = tuple(deck.run.ranks or choose_layout(self.size, cells))
+        px, py = self.layout
+        self.global_shape = cells
+        self.global_cells = cells[0] * cells[1]
+        self.x_ranges, self.y_ranges = split(cells[0], px), split(cells[1], py)
+        self.cx, self.cy = self.rank % px, self.rank // px
+        self.i0, self.nx = self.x_ranges[self.cx]
+        self.j0, self.ny = self.y_ranges[self.cy]
+        self.cells = (self.i0, self.j0, self.nx, self.ny)
+        self.left = self.rank - 1 if self.cx > 0 else None
+        self.right = self.rank + 1 if self.cx < px - 1 else None
+        self.bottom = self.rank - px if self.cy > 0 else None
+        self.top = self.rank + px if self.cy < py - 1 else None
+        # by side XMIN, XMAX, YMIN, YMAX: whether it is the grid's (a physical boundary)
+        self.physical = [n is None for n in (self.left, self.right, self.bottom, self.top)]
+        self.exchanges = 0  # halo exchanges (messages to up to four neighbours each)
+        self.gathered_cleanups = 0  # cleanups done on rank 0 (fragments on a block side)
+
+    def block_of(self, rank: int) -> tuple[int, int, int, int]:
+        """(i0, j0, nx, ny) of ``rank``'s block."""
+        px = self.layout[0]
+        (i0, nx), (j0, ny) = self.x_ranges[rank % px], self.y_ranges[rank // px]
+        return i0, j0, nx, ny
+
+    # -- setup -------------------------------------------------------------------------
+
+    def initial_state(self, deck, mesh, names, eos_list) -> State:
+        """The block's part of the serial initial state: painted on the block grown by a
+        cell on each side that is another block's (the node velocities on the block's
+        sides weigh the cells on both), then cut to the block.  Uncovered cells are
+        reported as in serial, the first in the whole grid's order, on every rank."""
+        g, (nx_all, ny_all) = GHOSTS, self.global_shape
+        i0, j0, nx, ny = self.cells
+        gi0, gj0 = max(i0 - 1, 0), max(j0 - 1, 0)
+        gi1, gj1 = min(i0 + nx + 1, nx_all), min(j0 + ny + 1, ny_all)
+        grown = build_mesh(
+            deck.mesh.geometry, deck.mesh.x, deck.mesh.y, deck.mesh.cells,
+            block=(gi0, gj0, gi1 - gi0, gj1 - gj0),
+        )  # fmt: skip
+        try:
+            painted, found = initial_state(grown, deck.region, names, eos_list, (gi0, gj0)), None
+        except UncoveredCells as error:
+            painted, found = None, (error.cell, str(error))
+        uncovered = [f for f in self.comm.allgather(found) if f is not None]
+        if uncovered:
+            raise UncoveredCells(min(uncovered)[1])
+        state = State.zeros(len(names), mesh.shape)
+        a, b = i0 - gi0 + g, j0 - gj0 + g
+        cells = (slice(None), slice(a, a + nx), slice(b, b + ny))
+        nodes = (slice(a, a + nx + 1), slice(b, b + ny + 1))
+        for name in ("fraction", "mat_density0", "mat_energy0"):
+            getattr(state, name)[(slice(None), *mesh.interior)] = getattr(painted, name)[cells]
+        state.xvel0[mesh.nodes] = painted.xvel0[nodes]
+        state.yvel0[mesh.nodes] = painted.yvel0[nodes]
+        return state
+
+    def solver(self, mesh, state, eos_list, boundaries, hydro, run) -> BlockHydro:
+        return BlockHydro(self, mesh, state, eos_list, boundaries, hydro, run)
+
+    def snapshots(self, sim, out_dir):
+        from spsim.mpi.output import BlockSnapshots
+
+        return BlockSnapshots(self, sim, out_dir)
+
+    # -- ghosts ------------------------------------------------------------------------
+
+    def fill(self, boundaries, pairs, physical: bool = True) -> None:
+        """The ghosts of the named fields, as ``Boundaries.fill`` fills them in serial:
+        physical sides from the boundary conditions, the others from the neighbours
+        (``physical=False``: the neighbours' only)."""
+        fields = []
+        for name, field in pairs:
+            stack = field.reshape(-1, *field.shape[-2:])  # material fields: one per material
+            fields.append((stack, name in NODE_FIELDS, name))
+        for sides, axis in (((XMIN, XMAX), 1), ((YMIN, YMAX), 2)):
+            if physical:
+                for stack, node, name in fields:
+                    modes, values = boundaries.modes[name], boundaries.values[name]
+                    for m, field in enumerate(stack):
+                        self._fill_physical(field, node, modes, values[m], sides)
+            self._exchange(fields, axis)
+
+    def _fill_physical(self, field, node, modes, values, sides) -> None:
+        g = GHOSTS
+        x_last, y_last = g + self.nx - 1 + node, g + self.ny - 1 + node
+        where = {
+            XMIN: (g, x_last, -1, True), XMAX: (x_last, g, 1, True),
+            YMIN: (g, y_last, -1, False), YMAX: (y_last, g, 1, False),
+        }  # fmt: skip
+        for side in sides:
+            if self.physical[side]:
+                start, far, step, along_x = where[side]
+                _fill_side(field, start, far, step, modes[side], values[side], along_x, node)
+
+    def fill_flux(self, boundaries, flux, di: int) -> None:
+        """``fill_flux_ghosts`` on the physical sides; on the others the ghost faces'
+        fluxes are the block's own, computed from the neighbours' cells as in serial."""
+        g, nx, ny = GHOSTS, self.nx, self.ny
+        modes = boundaries.modes["density"]
+        if di == 1:
+            along = ((XMIN, g, g + nx, -1), (XMAX, g + nx, g, 1))
+            beside = ((YMIN, g, g + ny - 1, -1), (YMAX, g + ny - 1, g, 1))
+        else:
+            along = ((YMIN, g, g + ny, -1), (YMAX, g + ny, g, 1))
+            beside = ((XMIN, g, g + nx - 1, -1), (XMAX, g + nx - 1, g, 1))
+        for side, start, far, step in along:
+            if self.physical[side] and modes[side] != FIXED:
+                mode = ODD if modes[side] == MIRROR else COPY
+                _fill_side(flux, start, far, step, mode, 0.0, di == 1, True)
+        for side, start, far, step in beside:
+            if self.physical[side] and modes[side] != FIXED:
+                _fill_side(flux, start, far, step, modes[side], 0.0, di == 0, False)
+
+    def _exchange(self, fields, axis: int) -> None:
+        """Swap the ``GHOSTS`` layers next to the block's sides along ``axis`` (1: x,
+        2: y, over the whole other axis) with the neighbours there, every field in one
+        message each way.  Node fields skip the node on the side, which both blocks hold
+        and compute alike."""
+        from mpi4py import MPI
+
+        low, high = (self.left, self.right) if axis == 1 else (self.bottom, self.top)
+        if low is None and high is None:
+            return
+        self.exchanges += 1
+        g, n = GHOSTS, self.nx if axis == 1 else self.ny
+
+        def layers(node: bool):  # what goes down, comes from below, goes up, comes from above
+            shift = 1 if node else 0
+            return (
+                slice(g + shift, 2 * g + shift), slice(0, g),
+                slice(n, n + g), slice(g + n + shift, 2 * g + n + shift),
+            )  # fmt: skip
+
+        def part(stack, where):
+            return stack[:, where, :] if axis == 1 else stack[:, :, where]
+
+        def pack(k):
+            return np.concatenate([part(s, layers(node)[k]).ravel() for s, node, _ in fields])
+
+        requests, received = [], []
+        tag = 2 * axis
+        for neighbour, send, recv, down in ((low, 0, 1, True), (high, 2, 3, False)):
+            if neighbour is None:
+                continue
+            buffer = pack(send)
+            into = np.empty_like(buffer)
+            requests.append(self.comm.Isend(buffer, dest=neighbour, tag=tag + down))
+            requests.append(self.comm.Irecv(into, source=neighbour, tag=tag + (not down)))
+            received.append((recv, into, buffer))
+        MPI.Request.Waitall(requests)
+        for recv, into, _ in received:
+            offset = 0
+            for stack, node, _ in fields:
+                target = part(stack, layers(node)[recv])
+                target[...] = into[offset : offset + target.size].reshape(target.shape)
+                offset += target.size
+
+    # -- reductions --------------------------------------------------------------------
+
+    def sum_in_rank_order(self, *values):
+        """Each value summed over the blocks, rank 0's first: the same on every rank."""
+        parts = self.comm.allgather(values)
+        totals = list(parts[0])
+        for part in parts[1:]:
+            totals = [total + value for total, value in zip(totals, part, strict=True)]
+        return tuple(totals)
+
+    def raise_if_stop_requested(self) -> None:
+        """``stop.raise_if_requested`` of the whole run: a stop recorded on any rank
+        stops every rank before the same cycle (SIGTERM before Ctrl-C)."""
+        pending = stops.pending()
+        kind = 0 if pending is None else 2 if issubclass(pending, stops.Terminated) else 1
+        agreed = max(self.comm.allgather(kind))
+        if agreed == 2:
+            raise stops.Terminated()
+        if agreed == 1:
+            raise KeyboardInterrupt()
+
+
+class BlockHydro(GridHydro):
+    """``GridHydro`` on one block: the serial pipeline with its ghosts, time step and
+    cleanup made whole-grid (``Block``)."""
+
+    def __init__(self, block: Block, mesh, state, eos_list, boundaries, hydro, run):
+        self.block = block
+        self._limit_position = (0.0, 0.0)
+        super().__init__(mesh, state, eos_list, boundaries, hydro, run)
+
+    def _fill(self, *pairs) -> None:
+        self.block.fill(self.boundaries, pairs)
+
+    def _fill_flux(self, flux, di: int) -> None:
+        self.block.fill_flux(self.boundaries, flux, di)
+
+    def _extend_into_void(self, xvel, yvel) -> None:
+        # In serial the nodes beyond a block side are interior ones, just accelerated.
+        self.block.fill(self.boundaries, (("xvel", xvel), ("yvel", yvel)), physical=False)
+        super()._extend_into_void(xvel, yvel)
+
+    def _stable_dt(self) -> float:
+        g, block = GHOSTS, self.block
+        dt = super()._stable_dt()
+        mine = None
+        if dt < np.inf:  # some cell limits it: where in the whole grid
+            i, j = self.limiting_cell
+            x, y = super()._limiting_position()
+            mine = (dt, i - g + block.i0, j - g + block.j0, x, y)
+        limits = [entry for entry in block.comm.allgather(mine) if entry is not None]
+        if not limits:
+            return dt
+        dt, i, j, x, y = min(limits, key=lambda entry: entry[:3])  # serial: first in row order
+        self.limiting_cell = (i + g, j + g)  # in the whole grid's index space
+        self._limit_position = (x, y)
+        return dt
+
+    def _limiting_position(self) -> tuple[float, float]:
+        return self._limit_position
+
+    def _pdv(self, dt, xvel_end, yvel_end) -> float:
+        ratio = super()._pdv(dt, xvel_end, yvel_end)
+        return float(np.min(np.array(self.block.comm.allgather(ratio))))
+
+    def _clean_fragments_of(self, volume, clean) -> float:
+        """The serial cleanup, exactly.  It visits the cells in row order and moves a
+        fragment into a face neighbour, in place, so where a fragment lies in a cell
+        on a block side the whole grid's cleanup is done on rank 0 (gathered and
+        scattered back); elsewhere every move stays inside its block, moves in
+        different blocks touch no common cell, and each block cleans its own."""
+        block = self.block
+        on_side = self._fragment_on_side(clean)
+        if not any(block.comm.allgather(on_side)):
+            error = super()._clean_fragments_of(volume, clean)
+            return max(block.comm.allgather(error))
+        block.gathered_cleanups += 1
+        return self._clean_on_rank_zero(volume, clean)
+
+    def _fragment_on_side(self, clean) -> bool:
+        """Whether a cell next to a side shared with another block may hold a fragment
+        of a ``clean`` material (a volume fraction in (0, cutoff), after the cleanup's
+        renormalisation; generously)."""
+        g, nx, ny, s = GHOSTS, self.block.nx, self.block.ny, self.state
+        strips = []
+        left, right, bottom, top = (not p for p in self.block.physical)
+        if left:
+            strips.append((slice(g, g + 1), slice(g, g + ny)))
+        if right:
+            strips.append((slice(g + nx - 1, g + nx), slice(g, g + ny)))
+        if bottom:
+            strips.append((slice(g, g + nx), slice(g, g + 1)))
+        if top:
+            strips.append((slice(g, g + nx), slice(g + ny - 1, g + ny)))
+        for strip in strips:
+            beta = s.fraction[(slice(None), *strip)]
+            total = beta.sum(axis=0)
+            scaled = beta / np.where(total > 0.0, total, 1.0)
+            fragment = (beta > 0.0) & (scaled < self.fraction_cutoff * 1.001 + 1e-300)
+            if fragment[clean].any():
+                return True
+        return False
+
+    def _clean_on_rank_zero(self, volume, clean) -> float:
+        block, s, g = self.block, self.state, GHOSTS
+        cells = (slice(None), slice(g, g + block.nx), slice(g, g + block.ny))
+        mine = [a[cells].copy() for a in (s.fraction, s.mat_density1, s.mat_energy1)]
+        mine.append(volume[cells[1:]].copy())
+        parts = block.comm.gather(mine, root=0)
+        back, error = None, 0.0
+        if block.rank == 0:
+            nx_all, ny_all = block.global_shape
+            nmat = s.fraction.shape[0]
+            shape = (nx_all + 2 * g + 1, ny_all + 2 * g + 1)
+            arrays = [np.zeros((nmat, *shape)) for _ in range(3)] + [np.ones(shape)]
+            where = []
+            for rank, part in enumerate(parts):
+                i0, j0, nx, ny = block.block_of(rank)
+                at = (slice(g + i0, g + i0 + nx), slice(g + j0, g + j0 + ny))
+                where.append(at)
+                for array, values in zip(arrays, part, strict=True):
+                    array[(Ellipsis, *at)] = values
+            fraction, density, energy, volumes = arrays
+            work = [np.zeros((nmat, *shape)) for _ in range(2)]
+            error = clean_fragments(
+                g, nx_all, ny_all, self.fraction_cutoff, volumes, fraction, density, energy,
+                clean, self.fills_cells, work[0], work[1], np.zeros((nmat, *shape), np.bool_),
+                np.ones(shape),
+            )  # fmt: skip
+            back = [[a[(slice(None), *at)] for a in arrays[:3]] for at in where]
+        mine = block.comm.scatter(back, root=0)
+        for array, values in zip((s.fraction, s.mat_density1, s.mat_energy1), mine, strict=True):
+            array[cells] = values
+        return block.comm.bcast(error, root=0)
