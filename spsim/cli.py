@@ -58,7 +58,8 @@ def _catch_stops(now: bool = False) -> None:
 def _stopped(stopped: KeyboardInterrupt) -> NoReturn:
     """Exit 130 (Ctrl-C) or 143 (SIGTERM), saying which."""
     terminated = isinstance(stopped, stop.Terminated)
-    typer.echo("terminated" if terminated else "interrupted", err=True)
+    if launched_rank() == 0:  # an MPI run's ranks all stop alike: rank 0 tells
+        typer.echo("terminated" if terminated else "interrupted", err=True)
     raise typer.Exit(EXIT_TERMINATED if terminated else EXIT_INTERRUPTED) from None
 
 

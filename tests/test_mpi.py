@@ -10,8 +10,10 @@ import importlib.util
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
+import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -120,9 +122,9 @@ def assert_bit_identical(serial_dir: Path, mpi_dir: Path, blocks: int) -> None:
         steps = sorted(name for name in h5 if name.startswith("step_"))
         snapshots = stitched(mpi_dir)
         assert len(snapshots) == len(steps) > 1
-        for name, (time, whole, count) in zip(steps, snapshots, strict=True):
+        for name, (t, whole, count) in zip(steps, snapshots, strict=True):
             assert count == blocks
-            assert time == h5[name].attrs["time"]
+            assert t == h5[name].attrs["time"]
             assert sorted(whole) == sorted(h5[name])
             for field, array in whole.items():
                 expected = h5[name][field][()]
@@ -293,4 +295,26 @@ def test_a_failed_step_stops_every_rank_with_exit_1(tmp_path):
     assert "run.max_cycles = 3 reached" in done.stderr
     info = json.loads((out / "run.json").read_text())
     assert info["status"] == "failed" and info["cycles"] == 3
+    assert len(stitched(out)) >= 1
+
+
+@needs_mpi
+def test_sigterm_stops_every_rank_with_the_output_readable(tmp_path):
+    """SIGTERM to mpiexec (a batch system's time limit): every rank stops before the
+    same cycle, exit 143, run.json "interrupted", told once, every block readable."""
+    out = tmp_path / "run"
+    command = [MPIEXEC, "-n", "2", sys.executable, "-m", "spsim", "run", str(SOD), "--out",
+               str(out), "--quiet", "--set", "mesh.cells=[400,6]"]  # fmt: skip
+    run = subprocess.Popen(command, stderr=subprocess.PIPE, text=True, env=_env())
+    history = out / "history.csv"
+    deadline = time.monotonic() + 300
+    while not (history.exists() and len(history.read_text().splitlines()) > 5):
+        assert run.poll() is None and time.monotonic() < deadline, "the run ended early"
+        time.sleep(0.2)
+    run.send_signal(signal.SIGTERM)
+    _, stderr = run.communicate(timeout=120)
+    assert run.returncode == 143, stderr
+    assert stderr.count("terminated") == 1
+    info = json.loads((out / "run.json").read_text())
+    assert info["status"] == "interrupted" and "SIGTERM" in info["message"]
     assert len(stitched(out)) >= 1
