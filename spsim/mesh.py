@@ -43,6 +43,7 @@ class Mesh:
     # x_all[1] - x_all[0], y_all[1] - y_all[0] of the whole grid, the spacing the kernels
     # derive from the coordinates (so that every block of the grid has the same)
     spacing: tuple[float, float]
+    y_sides: tuple[float, float]  # the whole grid's y_all[g], y_all[g + ny]: its y sides
 
     @property
     def rz(self) -> bool:
@@ -95,6 +96,7 @@ def build_mesh(geometry: str, x, y, cells, block=None) -> Mesh:
     ring = np.append(_mirror_ghosts(ring, g, ny, about_entry=False), ring[-1])
     radius = _mirror_ghosts(radius, g, ny + 1, about_entry=True)
     spacing = (float(x_all[1] - x_all[0]), float(y_all[1] - y_all[0]))
+    y_sides = (float(y_all[g]), float(y_all[g + ny]))
     if block is not None:
         i0, j0, nx, ny = block
         shape = (nx + 2 * g + 1, ny + 2 * g + 1)
@@ -117,6 +119,7 @@ def build_mesh(geometry: str, x, y, cells, block=None) -> Mesh:
         xarea=xarea,
         yarea=yarea,
         spacing=spacing,
+        y_sides=y_sides,
     )
 
 

@@ -226,12 +226,12 @@ class GridHydro:
         multi_material = len(self.eos_list) > 1
         if multi_material:
             reconstruct_interfaces(
-                m.x_all, m.y_all, *m.spacing, m.rz, s.fraction, w.pure_material,
+                m.x_all, m.y_all, *m.spacing, m.rz, *m.y_sides, s.fraction, w.pure_material,
                 w.normal_x, w.normal_y, w.line_d,
             )  # fmt: skip
             material_volume_fluxes(
-                di, dj, m.rz, m.x_all, m.y_all, m.volume, w.pre_vol, volume_flux, s.fraction,
-                w.pure_material, w.normal_x, w.normal_y, w.line_d, w.mat_volume_flux,
+                di, dj, m.rz, *m.y_sides, m.x_all, m.y_all, m.volume, w.pre_vol, volume_flux,
+                s.fraction, w.pure_material, w.normal_x, w.normal_y, w.line_d, w.mat_volume_flux,
             )  # fmt: skip
             mat_volume_flux = w.mat_volume_flux
         else:

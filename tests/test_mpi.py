@@ -27,11 +27,13 @@ ROOT = Path(__file__).resolve().parents[1]
 SOD = ROOT / "configs" / "sod.toml"
 CRUCIFORM = ROOT / "configs" / "paper" / "test1_cruciform.toml"
 EXPLOSION = ROOT / "configs" / "paper" / "test3_point_explosion.toml"
+SHELL = ROOT / "configs" / "paper" / "test4_converging_shell.toml"
 
 SOD_SET = ["mesh.cells=[40,6]", "run.t_end=0.05", "output.every=0.01"]
 CRUCIFORM_SET = ["mesh.cells=[30,30]", "run.t_end=2.0", "output.every=0.5"]
 EXPLOSION_SET = ["mesh.cells=[24,24]", "mesh.x=[0.0,3.0]", "mesh.y=[0.0,3.0]", "run.t_end=5.0",
                  "output.every=2.5"]  # fmt: skip
+SHELL_SET = ["mesh.cells=[30,30]", "run.t_end=0.1", "output.every=0.05"]
 
 
 def _mpiexec() -> str | None:
@@ -66,7 +68,7 @@ def serial(tmp_path_factory):
     runs = {}
     for name, deck, sets in (
         ("sod", SOD, SOD_SET), ("cruciform", CRUCIFORM, CRUCIFORM_SET),
-        ("explosion", EXPLOSION, EXPLOSION_SET),
+        ("explosion", EXPLOSION, EXPLOSION_SET), ("shell", SHELL, SHELL_SET),
     ):  # fmt: skip
         done = spsim_run(deck, sets, base / name)
         assert done.returncode == 0, done.stderr
@@ -166,6 +168,7 @@ def test_a_block_mesh_is_the_whole_grid_there(geometry):
         == whole.spacing
         == (whole.x_all[1] - whole.x_all[0], whole.y_all[1] - whole.y_all[0])
     )
+    assert block.y_sides == whole.y_sides == (whole.y_nodes[0], whole.y_nodes[-1])
 
 
 def test_a_serial_run_does_not_import_mpi(tmp_path):
@@ -216,6 +219,16 @@ def test_point_explosion_rz_bit_identical(serial, tmp_path):
     done = spsim_run(EXPLOSION, [*EXPLOSION_SET, "run.ranks=[2,2]"], tmp_path / "run", 4)
     assert done.returncode == 0, done.stderr
     assert_bit_identical(serial["explosion"], tmp_path / "run", 4)
+
+
+@needs_mpi
+@pytest.mark.parametrize("ranks", [2, 4])
+def test_converging_shell_rz_bit_identical(serial, tmp_path, ranks):
+    """Paper test 4 in rz: three materials (a Mie-Gruneisen shell, gas, vacuum), PLIC
+    in the ghost rows beside a block side (no mirror there), void nodes following."""
+    done = spsim_run(SHELL, SHELL_SET, tmp_path / "run", ranks)
+    assert done.returncode == 0, done.stderr
+    assert_bit_identical(serial["shell"], tmp_path / "run", ranks)
 
 
 @needs_mpi

@@ -12,25 +12,24 @@ normalised to sum to one and no material gives more volume than it has.
 
 import numba
 
-from spsim.mesh import GHOSTS
 from spsim.remap.plic import line_constant, strip_fraction, youngs_normal
 
 PURE = 1.0 - 1e-12  # a fraction at least this is a pure cell
 
 
 @numba.njit(cache=True)
-def _cell_box(x_all, y_all, i, j, rz):
+def _cell_box(x_all, y_all, i, j, rz, y_min, y_max):
     """Corners of cell (i, j), and whether they were mirrored.
 
     In rz a ghost row is the mirror image of the interior row it copies (its
     fractions mirror them, and volumes are weighted by the radius): it is
     reconstructed as that interior cell, with the normal's y part flipped.
+    ``y_min``, ``y_max``: the grid's y sides (``Mesh.y_sides``; a block's ghost rows
+    beyond a side it shares with another block are that block's cells, not mirrors).
     """
     x0, x1, y0, y1 = x_all[i], x_all[i + 1], y_all[j], y_all[j + 1]
     if not rz:
         return x0, x1, y0, y1, False
-    y_min = y_all[GHOSTS]
-    y_max = y_all[y_all.size - 1 - GHOSTS]
     if y1 <= y_min:
         return x0, x1, 2.0 * y_min - y1, 2.0 * y_min - y0, True
     if y0 >= y_max:
@@ -40,7 +39,7 @@ def _cell_box(x_all, y_all, i, j, rz):
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def reconstruct_interfaces(
-    x_all, y_all, dx, dy, rz, fraction, pure_material, normal_x, normal_y, line_d
+    x_all, y_all, dx, dy, rz, y_min, y_max, fraction, pure_material, normal_x, normal_y, line_d
 ):  # fmt: skip
     """Per cell: the material filling it (or -1 if mixed) and, in mixed cells,
     every material's interface normal and line constant.  ``dx``, ``dy``: the spacing
@@ -54,7 +53,7 @@ def reconstruct_interfaces(
                     pure_material[i, j] = m
             if pure_material[i, j] >= 0:
                 continue
-            x0, x1, y0, y1, mirrored = _cell_box(x_all, y_all, i, j, rz)
+            x0, x1, y0, y1, mirrored = _cell_box(x_all, y_all, i, j, rz, y_min, y_max)
             for m in range(nmat):
                 beta = fraction[m, i, j]
                 if beta <= 0.0:
@@ -72,8 +71,8 @@ def reconstruct_interfaces(
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def material_volume_fluxes(
-    di, dj, rz, x_all, y_all, volume, pre_vol, volume_flux, fraction, pure_material,
-    normal_x, normal_y, line_d, mat_volume_flux,
+    di, dj, rz, y_min, y_max, x_all, y_all, volume, pre_vol, volume_flux, fraction,
+    pure_material, normal_x, normal_y, line_d, mat_volume_flux,
 ):  # fmt: skip
     """Split every face's volume flux among its donor's materials."""
     nmat, ni, nj = fraction.shape
@@ -92,7 +91,7 @@ def material_volume_fluxes(
                 for m in range(nmat):
                     mat_volume_flux[m, i, j] = flux if m == pure else 0.0
                 continue
-            x0, x1, y0, y1, mirrored = _cell_box(x_all, y_all, donor_i, donor_j, rz)
+            x0, x1, y0, y1, mirrored = _cell_box(x_all, y_all, donor_i, donor_j, rz, y_min, y_max)
             if mirrored and axis == 1:
                 side = 1 - side
             strip = min(abs(flux) * volume[donor_i, donor_j] / pre_vol[donor_i, donor_j],
