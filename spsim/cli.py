@@ -23,6 +23,7 @@ from spsim.io.folder import (
     claim_folder,
     live_holder,
 )
+from spsim.mpi import launched_rank
 
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
@@ -57,7 +58,8 @@ def _catch_stops(now: bool = False) -> None:
 def _stopped(stopped: KeyboardInterrupt) -> NoReturn:
     """Exit 130 (Ctrl-C) or 143 (SIGTERM), saying which."""
     terminated = isinstance(stopped, stop.Terminated)
-    typer.echo("terminated" if terminated else "interrupted", err=True)
+    if launched_rank() == 0:  # an MPI run's ranks all stop alike: rank 0 tells
+        typer.echo("terminated" if terminated else "interrupted", err=True)
     raise typer.Exit(EXIT_TERMINATED if terminated else EXIT_INTERRUPTED) from None
 
 
@@ -87,8 +89,9 @@ QuietOption = Annotated[bool, typer.Option("--quiet", help="No progress output."
 
 
 def _fail(problems: list[str], code: int = EXIT_BAD_INPUT) -> NoReturn:
-    for problem in problems:
-        typer.echo(f"error: {problem}", err=True)
+    if launched_rank() == 0:  # of an MPI run's ranks, which all fail alike, rank 0 tells
+        for problem in problems:
+            typer.echo(f"error: {problem}", err=True)
     raise typer.Exit(code)
 
 
