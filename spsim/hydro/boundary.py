@@ -11,6 +11,7 @@ import numpy as np
 from spsim.mesh import GHOSTS
 
 XMIN, XMAX, YMIN, YMAX = 0, 1, 2, 3
+ALL_SIDES = np.ones(4, dtype=np.bool_)  # a serial grid's sides are all physical
 
 # Cell-field fill modes.
 MIRROR, COPY, FIXED = 0, 1, 2
@@ -72,9 +73,10 @@ def fill_ghosts(field, nx, ny, node, modes, values):
 
 
 @numba.njit(cache=True)
-def fill_flux_ghosts(flux, nx, ny, di, modes):
+def fill_flux_ghosts(flux, nx, ny, di, modes, physical):
     """Fill a sweep's face flux outside the domain as the images of the interior's, the
-    way the boundaries fill the cells there (``modes``: the cell modes of the sides).
+    way the boundaries fill the cells there (``modes``: the cell modes of the sides), on
+    the ``physical`` sides (all four in serial; an MPI block's others are exchanged).
 
     Along the sweep the flux is face-centred, so it mirrors about the boundary face,
     odd at a wall (the wall's own flux is zero) and copied at an open side; beside the
@@ -89,11 +91,11 @@ def fill_flux_ghosts(flux, nx, ny, di, modes):
         along = ((YMIN, g, g + ny, -1), (YMAX, g + ny, g, 1))
         beside = ((XMIN, g, g + nx - 1, -1), (XMAX, g + nx - 1, g, 1))
     for side, start, far, step in along:
-        if modes[side] != FIXED:
+        if physical[side] and modes[side] != FIXED:
             mode = ODD if modes[side] == MIRROR else COPY
             _fill_side(flux, start, far, step, mode, 0.0, di == 1, True)
     for side, start, far, step in beside:
-        if modes[side] != FIXED:
+        if physical[side] and modes[side] != FIXED:
             _fill_side(flux, start, far, step, modes[side], 0.0, di == 0, False)
 
 
@@ -151,7 +153,7 @@ class Boundaries:
     def fill_flux(self, flux, nx, ny, di):
         """A sweep's face fluxes outside the domain as the interior's boundary images
         (``fill_flux_ghosts``); (di, 1 - di) is the sweep's direction."""
-        fill_flux_ghosts(flux, nx, ny, di, self.modes["density"])
+        fill_flux_ghosts(flux, nx, ny, di, self.modes["density"], ALL_SIDES)
 
     def fill(self, name, field, nx, ny):
         """Fill the ghosts of the field called ``name`` (material fields: every material)."""

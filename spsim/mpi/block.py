@@ -27,16 +27,13 @@ import numpy as np
 
 from spsim import stop as stops
 from spsim.hydro.boundary import (
-    COPY,
-    FIXED,
-    MIRROR,
     NODE_FIELDS,
-    ODD,
     XMAX,
     XMIN,
     YMAX,
     YMIN,
     _fill_side,
+    fill_flux_ghosts,
 )
 from spsim.mesh import GHOSTS, build_mesh
 from spsim.methods import GridHydro
@@ -177,21 +174,8 @@ class Block:
     def fill_flux(self, boundaries, flux, di: int) -> None:
         """``fill_flux_ghosts`` on the physical sides; on the others the ghost faces'
         fluxes are the block's own, computed from the neighbours' cells as in serial."""
-        g, nx, ny = GHOSTS, self.nx, self.ny
-        modes = boundaries.modes["density"]
-        if di == 1:
-            along = ((XMIN, g, g + nx, -1), (XMAX, g + nx, g, 1))
-            beside = ((YMIN, g, g + ny - 1, -1), (YMAX, g + ny - 1, g, 1))
-        else:
-            along = ((YMIN, g, g + ny, -1), (YMAX, g + ny, g, 1))
-            beside = ((XMIN, g, g + nx - 1, -1), (XMAX, g + nx - 1, g, 1))
-        for side, start, far, step in along:
-            if self.physical[side] and modes[side] != FIXED:
-                mode = ODD if modes[side] == MIRROR else COPY
-                _fill_side(flux, start, far, step, mode, 0.0, di == 1, True)
-        for side, start, far, step in beside:
-            if self.physical[side] and modes[side] != FIXED:
-                _fill_side(flux, start, far, step, modes[side], 0.0, di == 0, False)
+        physical = np.array(self.physical, dtype=np.bool_)
+        fill_flux_ghosts(flux, self.nx, self.ny, di, boundaries.modes["density"], physical)
 
     def _exchange(self, fields, axis: int) -> None:
         """Swap the ``GHOSTS`` layers next to the block's sides along ``axis`` (1: x,
