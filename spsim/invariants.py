@@ -125,8 +125,6 @@ class RunChecks:
     def __init__(self, deck, solver):
         self.names = [material.name for material in deck.material]
         self.solver = solver
-        # Whole particles (pic) leave cells under- or overfull, closed by rescaling.
-        self.fills_cells = deck.run.method != "pic"
         m, s = solver.mesh, solver.state
         cells = (slice(None), *m.interior)
         self.density_bounds = None
@@ -165,7 +163,7 @@ class RunChecks:
     def verify(self) -> None:
         solver = self.solver
         m, s = solver.mesh, solver.state
-        if self.fills_cells and solver.fraction_sum_error > ROUND_OFF:
+        if solver.fills_cells and solver.fraction_sum_error > ROUND_OFF:
             raise InvariantViolation(
                 f"run.check: fractions sum to one violated: the cleanup renormalised "
                 f"|sum(beta) - 1| = {solver.fraction_sum_error:.3g} > {ROUND_OFF:g}"

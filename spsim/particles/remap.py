@@ -46,9 +46,9 @@ def fill_cell(i, j, carried, keeps_volume, fraction, mat_density):
     linear in rho: scaled, the cell's pressure sum(beta P) is unchanged, and the grid
     materials) are scaled together to fill the room the others (``keeps_volume``: a
     Mie-Grueneisen solid's particles) leave: the classical PIC density, the particles'
-    mass over the cell's volume.  A
-    solid's particles keep their volumes and densities, which change only with the
-    flow (eqs. 5-7), as a material point's do: scaled to fill, test 4's shell with two
+    mass over the cell's volume.  A solid's particles keep their volumes and densities,
+    which change only with the flow (eqs. 5-7), as a material point's do: scaled to
+    fill, test 4's shell with two
     particles in one cell had P_c at twice rho0 (992, thirty times its stagnation
     pressure), and its expansion drove e to -1e120.  Where solids alone overfill the
     cell, or leave room with nothing to fill it, the fractions keep their sum; the cell
