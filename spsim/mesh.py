@@ -21,6 +21,11 @@ import numpy as np
 
 # Three layers: the second-order fluxes of the remap on the first ghost face
 # (needed by the boundary nodes' momentum remap) see two cells upwind.
+# The grid kernels read it as a compile-time constant and loop from zero,
+# ``for row in prange(nx): i = GHOSTS + row``: numba then proves every index
+# non-negative and drops its negative-index (wraparound) test, which otherwise
+# keeps the loops from vectorising (1.5-2.4x slower).  Numba's cache does not see
+# a change here: delete the ``*.nbi``/``*.nbc`` files after one.
 GHOSTS = 3
 
 

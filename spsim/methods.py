@@ -109,7 +109,7 @@ class GridHydro:
         """The largest dt every cell allows; ``limiting_cell`` the first cell allowing no more."""
         m, s = self.mesh, self.state
         dt, where = stable_timestep(
-            GHOSTS, m.nx, m.ny, m.dx, m.dy, self.cfl, self.volume_change_limit,
+            m.nx, m.ny, m.dx, m.dy, self.cfl, self.volume_change_limit,
             m.xarea, m.yarea, m.volume, s.density0, s.soundspeed, s.viscosity, s.xvel0, s.yvel0,
             s.fraction,
         )  # fmt: skip
@@ -147,7 +147,7 @@ class GridHydro:
     def _pdv(self, dt, xvel_end, yvel_end) -> float:
         m, s = self.mesh, self.state
         return pdv(
-            GHOSTS, m.nx, m.ny, dt, m.xarea, m.yarea, m.volume, s.density0, s.viscosity,
+            m.nx, m.ny, dt, m.xarea, m.yarea, m.volume, s.density0, s.viscosity,
             s.xvel0, s.yvel0, xvel_end, yvel_end, s.fraction, s.mat_density0, s.mat_energy0,
             s.mat_pressure, s.mat_density1, s.mat_energy1,
         )  # fmt: skip
@@ -157,7 +157,7 @@ class GridHydro:
         m, s = self.mesh, self.state
         self._fill(("xvel", s.xvel0), ("yvel", s.yvel0))
         artificial_viscosity(
-            GHOSTS, m.nx, m.ny, m.dx, m.dy, self.c_quadratic, self.c_linear,
+            m.nx, m.ny, m.dx, m.dy, self.c_quadratic, self.c_linear,
             self.viscosity_limiter, m.xarea, m.yarea, m.volume, s.xvel0, s.yvel0, s.density0,
             s.soundspeed, s.viscosity,
         )  # fmt: skip
@@ -173,7 +173,7 @@ class GridHydro:
     def step(self, dt_limit: float) -> float:
         """Advance one cycle, taking at most ``dt_limit``; returns the dt taken."""
         m, s, w = self.mesh, self.state, self.work
-        g, nx, ny = GHOSTS, m.nx, m.ny
+        nx, ny = m.nx, m.ny
         dt = self._viscosity_and_dt(dt_limit)
         self.fraction_sum_error = 0.0
 
@@ -184,7 +184,7 @@ class GridHydro:
         fraction_weighted_sum(s.fraction, s.mat_pressure, s.pressure)
         self._fill(("pressure", s.pressure))
         accelerate(
-            g, nx, ny, dt, m.xarea, m.yarea, m.volume, s.density0, s.pressure, s.viscosity,
+            nx, ny, dt, m.xarea, m.yarea, m.volume, s.density0, s.pressure, s.viscosity,
             s.xvel0, s.yvel0, s.xvel1, s.yvel1,
         )  # fmt: skip
         self._extend_into_void(s.xvel1, s.yvel1)
@@ -210,13 +210,13 @@ class GridHydro:
         s.dt = dt
         s.cycle += 1
         self.update_thermodynamics()
-        extend_velocity_into_void(g, nx, ny, s.density0, s.xvel0, s.yvel0)
+        extend_velocity_into_void(nx, ny, s.density0, s.xvel0, s.yvel0)
         return dt
 
     def _sweep(self, di: int, dj: int, first_sweep: bool) -> None:
         """Advect materials, then momentum, through the faces normal to (di, dj)."""
         m, s, w = self.mesh, self.state, self.work
-        g, nx, ny = GHOSTS, m.nx, m.ny
+        nx, ny = m.nx, m.ny
         volume_flux = w.volume_flux_x if di == 1 else w.volume_flux_y
         sweep_volumes(
             di, dj, first_sweep, m.volume, w.volume_flux_x, w.volume_flux_y, w.pre_vol, w.post_vol
@@ -238,7 +238,7 @@ class GridHydro:
             mat_volume_flux = volume_flux[np.newaxis]
         mat_volume_flux = self.particle_fluxes(di, dj, volume_flux, mat_volume_flux)
         advect_materials(
-            g, nx, ny, di, dj, self.order, w.pre_vol, w.post_vol, s.fraction, mat_volume_flux,
+            nx, ny, di, dj, self.order, w.pre_vol, w.post_vol, s.fraction, mat_volume_flux,
             s.mat_density1, s.mat_energy1, w.mat_mass_flux, w.mat_energy_flux, w.mass_flux,
             w.particle_face, w.particle_mass_flux, w.particle_energy_flux,
         )  # fmt: skip
@@ -247,13 +247,13 @@ class GridHydro:
         # the interior fluxes are the particles', not the grid formula the ghosts get).
         self._fill_flux(w.mass_flux, di)
         advect_momentum(
-            g, nx, ny, di, dj, self.order, w.mass_flux, w.node_mass_pre, s.xvel1, s.yvel1,
+            nx, ny, di, dj, self.order, w.mass_flux, w.node_mass_pre, s.xvel1, s.yvel1,
             w.node_flux, w.momentum_flux_x, w.momentum_flux_y, w.kinetic_flux, w.kinetic_loss,
         )  # fmt: skip
         self._fill(("xvel", s.xvel1), ("yvel", s.yvel1))
         if self.conserve_total_energy:
             deposit_kinetic_loss(
-                g, nx, ny, w.kinetic_loss, s.fraction, s.mat_density1, s.mat_energy1,
+                nx, ny, w.kinetic_loss, s.fraction, s.mat_density1, s.mat_energy1,
                 w.energy_gain,
             )  # fmt: skip
             self.particles_gain_energy()
@@ -268,7 +268,7 @@ class GridHydro:
 
     def _extend_into_void(self, xvel, yvel) -> None:
         m = self.mesh
-        extend_velocity_into_void(GHOSTS, m.nx, m.ny, self.state.density0, xvel, yvel)
+        extend_velocity_into_void(m.nx, m.ny, self.state.density0, xvel, yvel)
 
     def _fill_flux(self, flux, di: int) -> None:
         self.boundaries.fill_flux(flux, self.mesh.nx, self.mesh.ny, di)

@@ -9,10 +9,12 @@ cells: the step conserves total energy to round-off.
 import numba
 import numpy as np
 
+from spsim.mesh import GHOSTS
+
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def pdv(
-    g, nx, ny, dt, xarea, yarea, volume, density0, viscosity, xvel0, yvel0, xvel_end, yvel_end,
+    nx, ny, dt, xarea, yarea, volume, density0, viscosity, xvel0, yvel0, xvel_end, yvel_end,
     fraction, mat_density0, mat_energy0, mat_pressure, mat_density1, mat_energy1,
 ):  # fmt: skip
     """Material densities and energies after a Lagrangian step of length dt.
@@ -25,9 +27,16 @@ def pdv(
     Returns the smallest ratio of new to old cell volume (<= 0: a tangled cell).
     """
     nmat = fraction.shape[0]
-    row_min_ratio = np.full(g + nx, 1.0e300)  # per row, then in order: thread-independent
-    for i in numba.prange(g, g + nx):
-        for j in range(g, g + ny):
+    row_min_ratio = np.full(nx, 1.0e300)  # per row, then in order: thread-independent
+    for row in numba.prange(nx):
+        i = GHOSTS + row
+        # the row's volume change first, then each material's update: loops without
+        # branches on the data, which the compiler turns into vector instructions
+        change = np.empty(ny)
+        ratio = np.empty(ny)
+        viscous = np.empty(ny)
+        for col in range(ny):
+            j = GHOSTS + col
             left = xarea[i, j] * (
                 xvel0[i, j] + xvel0[i, j + 1] + xvel_end[i, j] + xvel_end[i, j + 1]
             )
@@ -40,25 +49,30 @@ def pdv(
             top = yarea[i, j + 1] * (
                 yvel0[i, j + 1] + yvel0[i + 1, j + 1] + yvel_end[i, j + 1] + yvel_end[i + 1, j + 1]
             )
-            volume_change = 0.25 * dt * (right - left + top - bottom)
-            ratio = (volume[i, j] + volume_change) / volume[i, j]
-            row_min_ratio[i] = min(row_min_ratio[i], ratio)
+            change[col] = 0.25 * dt * (right - left + top - bottom)
+            ratio[col] = (volume[i, j] + change[col]) / volume[i, j]
             cell_mass = density0[i, j] * volume[i, j]
-            viscous = viscosity[i, j] * volume_change / cell_mass if cell_mass > 0.0 else 0.0
-            for m in range(nmat):
+            viscous[col] = viscosity[i, j] * change[col] / cell_mass if cell_mass > 0.0 else 0.0
+        smallest = 1.0e300
+        for col in range(ny):
+            smallest = min(smallest, ratio[col])
+        row_min_ratio[row] = smallest
+        for m in range(nmat):
+            for col in range(ny):
+                j = GHOSTS + col
                 rho = mat_density0[m, i, j]
-                mat_density1[m, i, j] = rho / ratio
-                if fraction[m, i, j] > 0.0 and rho > 0.0:
-                    work = mat_pressure[m, i, j] * volume_change / (rho * volume[i, j])
-                    mat_energy1[m, i, j] = mat_energy0[m, i, j] - work - viscous
-                else:
-                    mat_energy1[m, i, j] = mat_energy0[m, i, j]
+                mat_density1[m, i, j] = rho / ratio[col]
+                work = mat_pressure[m, i, j] * change[col] / (rho * volume[i, j])
+                held = fraction[m, i, j] > 0.0 and rho > 0.0
+                mat_energy1[m, i, j] = (
+                    mat_energy0[m, i, j] - work - viscous[col] if held else mat_energy0[m, i, j]
+                )
     return row_min_ratio.min()
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def accelerate(
-    g, nx, ny, dt, xarea, yarea, volume, density0, pressure, viscosity,
+    nx, ny, dt, xarea, yarea, volume, density0, pressure, viscosity,
     xvel0, yvel0, xvel1, yvel1,
 ):  # fmt: skip
     """Node velocities at the end of the step from the forces of (p + q).
@@ -66,8 +80,10 @@ def accelerate(
     The nodal mass is a quarter of each surrounding cell's mass; each face
     pushes its two nodes with half of A (p_left - p_right).
     """
-    for i in numba.prange(g, g + nx + 1):
-        for j in range(g, g + ny + 1):
+    for row in numba.prange(nx + 1):
+        i = GHOSTS + row
+        for col in range(ny + 1):
+            j = GHOSTS + col
             nodal_mass = 0.25 * (
                 density0[i - 1, j - 1] * volume[i - 1, j - 1]
                 + density0[i, j - 1] * volume[i, j - 1]
@@ -101,7 +117,7 @@ def _has_mass(density, i, j):
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
-def extend_velocity_into_void(g, nx, ny, density, xvel, yvel):
+def extend_velocity_into_void(nx, ny, density, xvel, yvel):
     """Give every massless node next to matter the mean velocity of its massive neighbours.
 
     Nodes with no matter around them (vacuum) have no equation of motion; left
@@ -109,8 +125,10 @@ def extend_velocity_into_void(g, nx, ny, density, xvel, yvel):
     stretch its cells.  One layer of them follows the matter instead (they
     carry no mass, so momentum and energy are untouched).
     """
-    for i in numba.prange(g, g + nx + 1):
-        for j in range(g, g + ny + 1):
+    for row in numba.prange(nx + 1):
+        i = GHOSTS + row
+        for col in range(ny + 1):
+            j = GHOSTS + col
             if _has_mass(density, i, j):
                 continue
             count = 0

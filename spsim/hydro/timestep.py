@@ -4,10 +4,12 @@ viscosity, plus a limit on relative volume change)."""
 import numba
 import numpy as np
 
+from spsim.mesh import GHOSTS
+
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def stable_timestep(
-    g, nx, ny, dx, dy, cfl, volume_change_limit, xarea, yarea, volume,
+    nx, ny, dx, dy, cfl, volume_change_limit, xarea, yarea, volume,
     density, soundspeed, viscosity, xvel, yvel, fraction,
 ):  # fmt: skip
     """The largest dt every interior cell allows, and the flat index of the cell that limits it.
@@ -21,10 +23,12 @@ def stable_timestep(
     width = min(dx, dy)
     # Each row's smallest dt and its cell, then the rows in order: the first smallest
     # in row-major order, whatever the thread count.
-    row_dt = np.full(g + nx, np.inf)
-    row_where = np.full(g + nx, -1)
-    for i in numba.prange(g, g + nx):
-        for j in range(g, g + ny):
+    row_dt = np.full(nx, np.inf)
+    row_where = np.full(nx, -1)
+    for row in numba.prange(nx):
+        i = GHOSTS + row
+        for col in range(ny):
+            j = GHOSTS + col
             held = 0.0
             for m in range(fraction.shape[0]):
                 held += fraction[m, i, j]
@@ -44,13 +48,13 @@ def stable_timestep(
             divergence = abs(right - left + top - bottom) / volume[i, j]
             if divergence > 0.0:
                 dt_cell = min(dt_cell, volume_change_limit / divergence)
-            if dt_cell < row_dt[i]:
-                row_dt[i] = dt_cell
-                row_where[i] = i * xvel.shape[1] + j
+            if dt_cell < row_dt[row]:
+                row_dt[row] = dt_cell
+                row_where[row] = i * xvel.shape[1] + j
     dt_min = np.inf
     where = -1
-    for i in range(g, g + nx):
-        if row_dt[i] < dt_min:
-            dt_min = row_dt[i]
-            where = row_where[i]
+    for row in range(nx):
+        if row_dt[row] < dt_min:
+            dt_min = row_dt[row]
+            where = row_where[row]
     return dt_min, where

@@ -5,6 +5,8 @@ field is smooth (Christensen 1990, "Godunov methods on a staggered mesh")."""
 import numba
 import numpy as np
 
+from spsim.mesh import GHOSTS
+
 
 @numba.njit(cache=True, inline="always")
 def _velocity_jump_x(xvel, i, j):
@@ -31,7 +33,7 @@ def _smoothness(jump_before, jump, jump_after):
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def artificial_viscosity(
-    g, nx, ny, dx, dy, c_quadratic, c_linear, limited, xarea, yarea, volume,
+    nx, ny, dx, dy, c_quadratic, c_linear, limited, xarea, yarea, volume,
     xvel, yvel, density, soundspeed, viscosity,
 ):  # fmt: skip
     """Cell viscous pressure q = (1 - psi) rho (c_q (L div)^2 + c_l c L |div|) where div u < 0.
@@ -44,8 +46,10 @@ def artificial_viscosity(
     compression-weighted mean of the x and y limiters, so uniform and
     homologous compression (a velocity linear in position) is not dissipated.
     """
-    for i in numba.prange(g, g + nx):
-        for j in range(g, g + ny):
+    for row in numba.prange(nx):
+        i = GHOSTS + row
+        for col in range(ny):
+            j = GHOSTS + col
             left = xarea[i, j] * (xvel[i, j] + xvel[i, j + 1])
             right = xarea[i + 1, j] * (xvel[i + 1, j] + xvel[i + 1, j + 1])
             bottom = yarea[i, j] * (yvel[i, j] + yvel[i + 1, j])

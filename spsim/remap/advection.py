@@ -8,6 +8,7 @@ lies between node (i, j) and node (i + di, j + dj).
 
 import numba
 
+from spsim.mesh import GHOSTS
 from spsim.remap.interfaces import PURE
 
 
@@ -48,7 +49,7 @@ def set_material_state(
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def advect_materials(
-    g, nx, ny, di, dj, order, pre_vol, post_vol, fraction, mat_volume_flux,
+    nx, ny, di, dj, order, pre_vol, post_vol, fraction, mat_volume_flux,
     mat_density, mat_energy, mat_mass_flux, mat_energy_flux, mass_flux,
     particle_face, particle_mass_flux, particle_energy_flux,
 ):  # fmt: skip
@@ -62,11 +63,36 @@ def advect_materials(
     too: the momentum sweep needs ``mass_flux``, their sum); interior cells are
     updated conservatively, material by material.
     """
+    # One body, compiled for each direction with (di, dj) constant: no index the compiler
+    # cannot prove in bounds, so no wraparound test in the loops (see spsim.mesh).
+    if di == 1:
+        _advect_materials_along(
+            nx, ny, 1, 0, order, pre_vol, post_vol, fraction, mat_volume_flux, mat_density,
+            mat_energy, mat_mass_flux, mat_energy_flux, mass_flux, particle_face,
+            particle_mass_flux, particle_energy_flux,
+        )  # fmt: skip
+    else:
+        _advect_materials_along(
+            nx, ny, 0, 1, order, pre_vol, post_vol, fraction, mat_volume_flux, mat_density,
+            mat_energy, mat_mass_flux, mat_energy_flux, mass_flux, particle_face,
+            particle_mass_flux, particle_energy_flux,
+        )  # fmt: skip
+
+
+@numba.njit(cache=True, inline="always")
+def _advect_materials_along(
+    nx, ny, di, dj, order, pre_vol, post_vol, fraction, mat_volume_flux,
+    mat_density, mat_energy, mat_mass_flux, mat_energy_flux, mass_flux,
+    particle_face, particle_mass_flux, particle_energy_flux,
+):  # fmt: skip
+    """``advect_materials`` along the constant direction (di, dj)."""
     nmat = fraction.shape[0]
-    ni = nx + 2 * g
-    nj = ny + 2 * g
-    for i in numba.prange(di, ni):
-        for j in range(dj, nj):
+    ni = nx + 2 * GHOSTS
+    nj = ny + 2 * GHOSTS
+    for row in numba.prange(ni - di):
+        i = di + row
+        for col in range(nj - dj):
+            j = dj + col
             total_mass = 0.0
             for m in range(nmat):
                 flux = mat_volume_flux[m, i, j]
@@ -79,39 +105,47 @@ def advect_materials(
                     mat_mass_flux[m, i, j] = 0.0
                     mat_energy_flux[m, i, j] = 0.0
                     continue
-                if flux > 0.0:
-                    d_i, d_j = i - di, j - dj
-                    u_i, u_j = max(i - 2 * di, 0), max(j - 2 * dj, 0)
-                    w_i, w_j = i, j
-                else:
-                    d_i, d_j = i, j
-                    u_i, u_j = min(i + di, ni - 1), min(j + dj, nj - 1)
-                    w_i, w_j = i - di, j - dj
+                # the cells along the sweep two before, before, at and after the face; the
+                # flux's sign picks donor (d), upwind (u) and downwind (w) by value
+                forward = flux > 0.0
+                b_i, b_j = max(i - 2 * di, 0), max(j - 2 * dj, 0)
+                p_i, p_j = i - di, j - dj
+                a_i, a_j = min(i + di, ni - 1), min(j + dj, nj - 1)
+                beta_b, beta_p = fraction[m, b_i, b_j], fraction[m, p_i, p_j]
+                beta_i, beta_a = fraction[m, i, j], fraction[m, a_i, a_j]
+                rho_b, rho_p = mat_density[m, b_i, b_j], mat_density[m, p_i, p_j]
+                rho_i, rho_a = mat_density[m, i, j], mat_density[m, a_i, a_j]
+                e_b, e_p = mat_energy[m, b_i, b_j], mat_energy[m, p_i, p_j]
+                e_i, e_a = mat_energy[m, i, j], mat_energy[m, a_i, a_j]
+                beta_d = beta_p if forward else beta_i
                 pure = (
-                    fraction[m, d_i, d_j] >= PURE
-                    and fraction[m, u_i, u_j] >= PURE
-                    and fraction[m, w_i, w_j] >= PURE
+                    beta_d >= PURE
+                    and (beta_b if forward else beta_a) >= PURE
+                    and (beta_i if forward else beta_p) >= PURE
                 )
                 face_order = order if pure else 1
-                held = fraction[m, d_i, d_j] * pre_vol[d_i, d_j]
+                held = beta_d * (pre_vol[p_i, p_j] if forward else pre_vol[i, j])
                 sigma = min(abs(flux) / held, 1.0) if held > 0.0 else 0.0
+                rho_d = rho_p if forward else rho_i
                 rho_face = limited_face_value(
-                    mat_density[m, u_i, u_j], mat_density[m, d_i, d_j], mat_density[m, w_i, w_j],
+                    rho_b if forward else rho_a, rho_d, rho_i if forward else rho_p,
                     sigma, face_order,
                 )  # fmt: skip
                 mass = flux * rho_face
                 mat_mass_flux[m, i, j] = mass
                 total_mass += mass
-                donor_mass = mat_density[m, d_i, d_j] * held
+                donor_mass = rho_d * held
                 sigma_mass = min(abs(mass) / donor_mass, 1.0) if donor_mass > 0.0 else 0.0
                 e_face = limited_face_value(
-                    mat_energy[m, u_i, u_j], mat_energy[m, d_i, d_j], mat_energy[m, w_i, w_j],
+                    e_b if forward else e_a, e_p if forward else e_i, e_i if forward else e_p,
                     sigma_mass, face_order,
                 )  # fmt: skip
                 mat_energy_flux[m, i, j] = mass * e_face
             mass_flux[i, j] = total_mass
-    for i in numba.prange(g, g + nx):
-        for j in range(g, g + ny):
+    for row in numba.prange(nx):
+        i = GHOSTS + row
+        for col in range(ny):
+            j = GHOSTS + col
             for m in range(nmat):
                 pre_volume = fraction[m, i, j] * pre_vol[i, j]
                 post_volume = (
@@ -133,8 +167,10 @@ def advect_materials(
 def node_mass(density, volume, node_mass_out):
     """Mass of the dual (node) cells: a quarter of each surrounding cell's mass."""
     ni, nj = density.shape
-    for i in numba.prange(1, ni - 1):
-        for j in range(1, nj - 1):
+    for row in numba.prange(ni - 2):
+        i = 1 + row
+        for col in range(nj - 2):
+            j = 1 + col
             node_mass_out[i, j] = 0.25 * (
                 density[i - 1, j - 1] * volume[i - 1, j - 1]
                 + density[i, j - 1] * volume[i, j - 1]
@@ -145,7 +181,7 @@ def node_mass(density, volume, node_mass_out):
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def advect_momentum(
-    g, nx, ny, di, dj, order, mass_flux, node_mass_pre, xvel, yvel,
+    nx, ny, di, dj, order, mass_flux, node_mass_pre, xvel, yvel,
     node_flux, momentum_flux_x, momentum_flux_y, kinetic_flux, kinetic_loss,
 ):  # fmt: skip
     """Remap both velocity components on the dual grid from the cell mass fluxes.
@@ -157,36 +193,58 @@ def advect_momentum(
     (what it holds plus what is carried in minus what leaves, less what it
     keeps); ``deposit_kinetic_loss`` returns it to the cells as heat.
     """
-    lo_i, hi_i = (g - 1, g + nx + 1) if di == 1 else (g, g + nx + 1)
-    lo_j, hi_j = (g - 1, g + ny + 1) if dj == 1 else (g, g + ny + 1)
-    for i in numba.prange(lo_i, hi_i):
-        for j in range(lo_j, hi_j):
+    if di == 1:
+        _advect_momentum_along(
+            nx, ny, 1, 0, order, mass_flux, node_mass_pre, xvel, yvel, node_flux,
+            momentum_flux_x, momentum_flux_y, kinetic_flux, kinetic_loss,
+        )  # fmt: skip
+    else:
+        _advect_momentum_along(
+            nx, ny, 0, 1, order, mass_flux, node_mass_pre, xvel, yvel, node_flux,
+            momentum_flux_x, momentum_flux_y, kinetic_flux, kinetic_loss,
+        )  # fmt: skip
+
+
+@numba.njit(cache=True, inline="always")
+def _advect_momentum_along(
+    nx, ny, di, dj, order, mass_flux, node_mass_pre, xvel, yvel,
+    node_flux, momentum_flux_x, momentum_flux_y, kinetic_flux, kinetic_loss,
+):  # fmt: skip
+    """``advect_momentum`` along the constant direction (di, dj)."""
+    # dual faces from the ghost node before the first to the last boundary node
+    for row in numba.prange(nx + 1 + di):
+        i = GHOSTS - di + row
+        for col in range(ny + 1 + dj):
+            j = GHOSTS - dj + col
             flux = 0.25 * (
                 mass_flux[i, j] + mass_flux[i - dj, j - di]
                 + mass_flux[i + di, j + dj] + mass_flux[i + di - dj, j + dj - di]
             )  # fmt: skip
             node_flux[i, j] = flux
-            if flux < 0.0:
-                di_donor, dj_donor = i + di, j + dj
-                di_up, dj_up = i + 2 * di, j + 2 * dj
-                di_down, dj_down = i, j
-            else:
-                di_donor, dj_donor = i, j
-                di_up, dj_up = i - di, j - dj
-                di_down, dj_down = i + di, j + dj
-            donor_mass = node_mass_pre[di_donor, dj_donor]
+            # the nodes along the sweep before, at, after and after next to the dual face;
+            # the flux's sign picks donor and neighbours by value, not by address
+            backward = flux < 0.0
+            u_before, u_at = xvel[i - di, j - dj], xvel[i, j]
+            u_after, u_next = xvel[i + di, j + dj], xvel[i + 2 * di, j + 2 * dj]
+            v_before, v_at = yvel[i - di, j - dj], yvel[i, j]
+            v_after, v_next = yvel[i + di, j + dj], yvel[i + 2 * di, j + 2 * dj]
+            donor_mass = node_mass_pre[i + di, j + dj] if backward else node_mass_pre[i, j]
             sigma = min(abs(flux) / donor_mass, 1.0) if donor_mass > 0.0 else 0.0
             u_face = limited_face_value(
-                xvel[di_up, dj_up], xvel[di_donor, dj_donor], xvel[di_down, dj_down], sigma, order
-            )
+                u_next if backward else u_before, u_after if backward else u_at,
+                u_at if backward else u_after, sigma, order,
+            )  # fmt: skip
             v_face = limited_face_value(
-                yvel[di_up, dj_up], yvel[di_donor, dj_donor], yvel[di_down, dj_down], sigma, order
-            )
+                v_next if backward else v_before, v_after if backward else v_at,
+                v_at if backward else v_after, sigma, order,
+            )  # fmt: skip
             momentum_flux_x[i, j] = flux * u_face
             momentum_flux_y[i, j] = flux * v_face
             kinetic_flux[i, j] = 0.5 * flux * (u_face * u_face + v_face * v_face)
-    for i in numba.prange(g, g + nx + 1):
-        for j in range(g, g + ny + 1):
+    for row in numba.prange(nx + 1):
+        i = GHOSTS + row
+        for col in range(ny + 1):
+            j = GHOSTS + col
             mass_pre = node_mass_pre[i, j]
             mass_post = mass_pre + node_flux[i - di, j - dj] - node_flux[i, j]
             if mass_post <= 0.0:  # no matter around the node (vacuum): at rest
@@ -207,7 +265,7 @@ def advect_momentum(
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
-def deposit_kinetic_loss(g, nx, ny, kinetic_loss, fraction, mat_density, mat_energy, gain):
+def deposit_kinetic_loss(nx, ny, kinetic_loss, fraction, mat_density, mat_energy, gain):
     """Add the remap's kinetic-energy loss to the cells' internal energy.
 
     Each node's loss is shared by its cells in proportion to the quarter-cell
@@ -217,8 +275,10 @@ def deposit_kinetic_loss(g, nx, ny, kinetic_loss, fraction, mat_density, mat_ene
     energy is conserved.
     """
     nmat = fraction.shape[0]
-    for i in numba.prange(g, g + nx):
-        for j in range(g, g + ny):
+    for row in numba.prange(nx):
+        i = GHOSTS + row
+        for col in range(ny):
+            j = GHOSTS + col
             gain[i, j] = 0.25 * (
                 kinetic_loss[i, j] + kinetic_loss[i + 1, j]
                 + kinetic_loss[i, j + 1] + kinetic_loss[i + 1, j + 1]
