@@ -23,6 +23,7 @@ import argparse
 import json
 import platform
 import time
+import tracemalloc
 from pathlib import Path
 
 import numba
@@ -56,8 +57,16 @@ def clover_deck(cells: int, materials: int, method: str) -> Deck:
 
 def measure(cells: int, cycles: int, materials: int, method: str) -> tuple[float, float, dict]:
     """Cell-updates and particle-updates per second over ``cycles`` cycles on a
-    cells x cells grid (particle-updates: particles alive each cycle, summed)."""
+    cells x cells grid (particle-updates: particles alive each cycle, summed), and the
+    memory the run holds per cell after its first cycle (``bytes_per_cell`` in the row:
+    every allocation Python and numpy report to tracemalloc, grid, work arrays and
+    particles; the timed cycles run untraced)."""
+    tracemalloc.start()
     sim = prepare(clover_deck(cells, materials, method), Path("bench"))
+    sim.solver.step(float("inf"))
+    sim.state.time += sim.state.dt
+    held, _ = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
     store = getattr(sim.solver, "store", None)
     particle_updates = 0
     started = time.perf_counter()
@@ -66,7 +75,8 @@ def measure(cells: int, cycles: int, materials: int, method: str) -> tuple[float
         sim.solver.step(float("inf"))
         sim.state.time += sim.state.dt
     wall = time.perf_counter() - started
-    return cells * cells * cycles / wall, particle_updates / wall, history_row(sim)
+    row = history_row(sim) | {"bytes_per_cell": held / (cells * cells)}
+    return cells * cells * cycles / wall, particle_updates / wall, row
 
 
 def span(rates: list[float]) -> str:
@@ -96,6 +106,7 @@ def main() -> None:
                 "method": args.method, "materials": args.materials, "cells": cells,
                 "cycles": args.cycles, "threads": args.threads,
                 "cell_updates_per_s": rates, "particle_updates_per_s": particle_rates,
+                "bytes_per_cell": round(row["bytes_per_cell"], 1),
                 "machine": platform.processor() or platform.machine(),
             }))  # fmt: skip
             continue
@@ -104,7 +115,8 @@ def main() -> None:
             f"{args.method}, {args.materials} material(s), {args.threads} thread(s), "
             f"grid {cells}x{cells}: "
             f"{args.cycles} cycles, {span(rates)} M cell-updates/s{particles} "
-            f"(t = {row['time']:.4f}, kinetic energy {row['kinetic_energy']:.4f})"
+            f"(t = {row['time']:.4f}, kinetic energy {row['kinetic_energy']:.4f}), "
+            f"{row['bytes_per_cell']:.0f} B per cell"
         )
 
 

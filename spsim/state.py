@@ -69,7 +69,6 @@ class RemapWork:
     volume_flux_x: np.ndarray = field(init=False)
     volume_flux_y: np.ndarray = field(init=False)
     mass_flux: np.ndarray = field(init=False)
-    energy_flux: np.ndarray = field(init=False)
     pre_vol: np.ndarray = field(init=False)
     post_vol: np.ndarray = field(init=False)
     node_mass_pre: np.ndarray = field(init=False)
