@@ -294,22 +294,14 @@ def test_every_node_with_matter_starts_with_the_matters_velocity(geometry):
 def test_a_pressureless_disc_translates_through_vacuum_unchanged(geometry):
     """P = 0 and a uniform velocity: the exact solution is a translation.  The metal
     keeps rho0 in every cell it reaches and its mass and momentum to round-off; none
-    of it is stretched below rho0 (a tension-free metal never recompresses).
-
-    A cell's density is its mass over its volume, each a sum of the sweeps' fluxes,
-    so its round-off is that of the cell's mass, ~eps rho0 V, over the metal's volume
-    beta V: the density of a sliver (beta ~ 1e-7) is only good to eps / beta.  The
-    bound is on the cell's mass, beta |rho - rho0|, to 1e-12 of a full cell's.
-    """
+    of it is stretched below rho0 (a tension-free metal never recompresses)."""
     deck = moving_disc(geometry)
     start = history_row(prepare(load(deck), Path("disc.toml")))
     sim = run(deck)
     end = history_row(sim)
     assert sim.state.time == pytest.approx(0.25)
-    beta = material(sim, "fraction", 0)
-    metal = beta > 0
-    mass_error = beta[metal] * np.abs(material(sim, "mat_density0", 0)[metal] - 10.0)
-    assert mass_error.max() <= 1e-12 * 10.0
+    metal = material(sim, "fraction", 0) > 0
+    np.testing.assert_allclose(material(sim, "mat_density0", 0)[metal], 10.0, rtol=1e-12)
     assert end["mass_metal"] == pytest.approx(start["mass_metal"], rel=1e-12)
     moving = sim.state.xvel0[sim.mesh.nodes] != 0.0
     np.testing.assert_allclose(sim.state.xvel0[sim.mesh.nodes][moving], 1.0, rtol=1e-12)
