@@ -41,6 +41,12 @@ def _started_as_command() -> bool:
 if _started_as_command():  # first: a Ctrl-C while the rest of spsim loads is quiet too
     _catch_early_stops()
 
+# The kernels' threads (numba's OpenMP layer) wait at the end of each parallel loop by
+# sleeping, not spinning, unless the environment says otherwise: with more busy threads
+# than cores (batch runs side by side on a node, or any other load) spinning threads
+# starve the one their loop waits for, and a 2 s run takes 20 s (docs/running.md).
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
 from typing import TYPE_CHECKING  # noqa: E402
 
 from spsim import kernel_cache  # noqa: E402, F401  (whether kernels were cached: before any compiles)
