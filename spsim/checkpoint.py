@@ -66,6 +66,7 @@ class Checkpoint:
     particles: dict[str, np.ndarray] | None
     particle_counters: dict
     output: OutputState
+    ranks: list[int] | None = None  # [px, py] of the MPI run that wrote it; None: serial
 
 
 def _state_arrays(state: State) -> dict[str, np.ndarray]:
@@ -122,9 +123,10 @@ class CheckpointWriter:
         self._thread: threading.Thread | None = None
         self._error: OutputError | None = None
 
-    def write(self, sim, output: OutputState) -> None:
+    def write(self, sim, output: OutputState, ranks: list[int] | None = None) -> None:
         """Write the state of ``sim`` and ``output`` as the newest checkpoint (finished
-        in the background)."""
+        in the background); ``ranks``: the [px, py] blocks of the MPI run whose whole
+        grid ``sim`` holds (``spsim.mpi.checkpoint``)."""
         self.wait()
         state, solver = sim.state, sim.solver
         store = getattr(solver, "store", None)
@@ -140,6 +142,7 @@ class CheckpointWriter:
                 "floor_energy": getattr(solver, "floor_energy", 0.0),
             },
             "output": asdict(output),
+            "ranks": ranks,
         }
         if store is not None:
             groups["particles"] = store.fields()
@@ -255,6 +258,7 @@ def read_checkpoint(path: Path) -> Checkpoint:
             last_snapshot=output["last_snapshot"],
             wall_seconds=output["wall_seconds"],
         ),
+        ranks=meta.get("ranks"),
     )
 
 
@@ -282,14 +286,16 @@ def _assign(owner, name: str, saved: np.ndarray) -> None:
 def restore(sim, checkpoint: Checkpoint) -> None:
     """Put a checkpoint's state into a freshly prepared simulation of the same deck."""
     state, solver = sim.state, sim.solver
+    block = getattr(sim, "block", None)  # an MPI rank's: the checkpoint holds the whole grid
     expected = _state_arrays(state)
     if set(checkpoint.state) != set(expected):
         raise ValueError("its grid arrays are not this version's")
     for name, saved in checkpoint.state.items():
-        if saved.shape != expected[name].shape:
+        shape = expected[name].shape if block is None else block.whole_shape(expected[name])
+        if saved.shape != shape:
             raise ValueError(f"array {name} has shape {saved.shape}, the deck's mesh needs "
-                             f"{expected[name].shape}")  # fmt: skip
-        _assign(state, name, saved)
+                             f"{shape}")  # fmt: skip
+        _assign(state, name, saved if block is None else block.cut(saved))
     state.time, state.cycle = checkpoint.time, checkpoint.cycle
     state.dt = checkpoint.counters["dt"]
     solver.dt_unclipped = checkpoint.counters["dt_unclipped"]
@@ -312,9 +318,11 @@ def restore(sim, checkpoint: Checkpoint) -> None:
         store.restore(checkpoint.particles, int(counters["next_ident"]), int(counters["capacity"]))
 
 
-# What a restart may change: the run's length and the output.
+# What a restart may change: the run's length, its threads, how an MPI run's blocks are
+# asked for (the layout itself must be the checkpoint's) and the output.
 RESTART_MAY_CHANGE = (
-    ("run", "t_end"), ("run", "max_cycles"), ("run", "threads"), ("output",), ("compare",)
+    ("run", "t_end"), ("run", "max_cycles"), ("run", "threads"), ("run", "ranks"), ("output",),
+    ("compare",),
 )  # fmt: skip
 
 
@@ -339,6 +347,27 @@ def deck_changes(before, after, keys: tuple = ()) -> list[str]:
         return []
     text = "".join(f"[{key}]" if isinstance(key, int) else f".{key}" for key in keys)
     return [text.removeprefix(".") or "the deck"]
+
+
+def _written_by(ranks) -> str:
+    if ranks is None:
+        return "written by a serial run"
+    return f"written by {ranks[0] * ranks[1]} MPI ranks as {ranks[0]} x {ranks[1]} blocks"
+
+
+def _running_on(ranks) -> str:
+    if ranks is None:
+        return "this run is serial"
+    return f"this run has {ranks[0] * ranks[1]} ranks as {ranks[0]} x {ranks[1]} blocks"
+
+
+def _restart_as(ranks) -> str:
+    """How to run a restart of a checkpoint written on ``ranks`` (its output goes on
+    in the same files, so in the same layout)."""
+    if ranks is None:
+        return "without mpiexec (or on one rank)"
+    return (f"with mpiexec -n {ranks[0] * ranks[1]} and run.ranks = [{ranks[0]}, {ranks[1]}] "
+            "(its output goes on in the same block files)")  # fmt: skip
 
 
 class AlreadyFinished(Exception):
@@ -377,8 +406,14 @@ def resume_checkpoint(out_dir: Path, sim) -> Checkpoint | None:
     if changes:
         raise DeckError([
             f"{where}: the deck differs from the checkpoint's at {', '.join(changes)}; "
-            "a restart may change only run.t_end, run.max_cycles, run.threads and output"
+            "a restart may change only run.t_end, run.max_cycles, run.threads, run.ranks and "
+            "output"
         ])  # fmt: skip
+    block = getattr(sim, "block", None)
+    ranks = list(block.layout) if block is not None else None
+    if checkpoint.ranks != ranks:
+        raise DeckError([f"{where}: {_written_by(checkpoint.ranks)}; {_running_on(ranks)}: "
+                         f"restart it {_restart_as(checkpoint.ranks)}"])  # fmt: skip
     if sim.deck.run.t_end < checkpoint.time:
         raise DeckError([
             f"{where}: run.t_end = {sim.deck.run.t_end}: the checkpoint is already at "

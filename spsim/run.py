@@ -334,7 +334,7 @@ def replay(sim: Simulation, cycle: int, source: Path | None) -> Simulation:
     ``source`` (else from t = 0) with the time steps a run takes, writing nothing: a run
     is deterministic (a restart continues it bit for bit), so this is the run's state at
     that cycle.  A stop (Ctrl-C, SIGTERM) recorded meanwhile raises as in a run."""
-    again = prepare(sim.deck, sim.deck_path)
+    again = prepare(sim.deck, sim.deck_path, sim.block)
     if source is not None:
         restore(again, read_checkpoint(source))
     schedule = OutputSchedule(sim.deck.output, sim.deck.run.t_end)
@@ -365,7 +365,7 @@ class RunOutput:
         if sim.block is None:
             self.snapshots = Snapshots(sim, out_dir, resume)
         else:  # each rank its block's fields, rank 0 the fields.xdmf of them all
-            self.snapshots = sim.block.snapshots(sim, out_dir)
+            self.snapshots = sim.block.snapshots(sim, out_dir, resume and resume.fields)
         if sim.block is None or sim.block.rank == 0:
             self.history = HistoryWriter(
                 out_dir / "history.csv", history_columns(deck), resume and resume.history_size
@@ -468,7 +468,10 @@ def execute(
     status, message, output_fault = "failed", "internal error", False
 
     durable = [out_dir / name for name in ("history.csv", "fields.h5", "particles.h5")]
-    writer = CheckpointWriter(out_dir, durable)
+    if block is None:
+        writer = CheckpointWriter(out_dir, durable)
+    else:  # rank 0 writes the whole grid's (spsim.mpi.checkpoint)
+        writer = block.checkpoint_writer(out_dir)
     if resume is not None:
         writer.completed = {"path": str(resume.path), "time": resume.time, "cycle": resume.cycle}
 
@@ -478,10 +481,8 @@ def execute(
         save_info()
 
     def checkpoint(last: bool = False) -> None:
-        """A checkpoint of now; the ``last`` of the run is waited for."""
-        if block is not None:  # MPI runs write no checkpoint yet (spsim.mpi)
-            reached()
-            return
+        """A checkpoint of now; the ``last`` of the run is waited for (of an MPI run:
+        every rank's part, written by rank 0, ``spsim.mpi.checkpoint``)."""
         wall = output.wall_before + time.perf_counter() - started
         writer.write(sim, output.state(wall))
         checkpoints.written()
@@ -541,8 +542,6 @@ def execute(
     except KeyboardInterrupt as stopped:
         terminated = isinstance(stopped, stops.Terminated)
         status, message = "interrupted", "terminated (SIGTERM)" if terminated else "interrupted"
-        if block is not None:
-            message += "; no checkpoint: MPI runs write none yet"
         if output is not None:
             try:
                 checkpoint(last=True)

@@ -21,6 +21,7 @@ import h5py
 import numpy as np
 import pytest
 
+from spsim.mpi import mpiexec, wheel_mpiexec
 from spsim.mpi.layout import choose_layout, layout_problem, split
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -36,15 +37,19 @@ EXPLOSION_SET = ["mesh.cells=[24,24]", "mesh.x=[0.0,3.0]", "mesh.y=[0.0,3.0]", "
 SHELL_SET = ["mesh.cells=[30,30]", "run.t_end=0.1", "output.every=0.05"]
 
 
-def _mpiexec() -> str | None:
-    beside = Path(sys.executable).with_name("mpiexec")  # the mpich wheel's, in the venv
-    return str(beside) if beside.exists() else shutil.which("mpiexec")
-
-
-MPIEXEC = _mpiexec()
+# The mpich wheel's mpiexec (the MPI mpi4py uses), wherever pip put it; not the first on
+# the PATH, which may be a system MPI's (Open MPI's /usr/bin/mpiexec on Debian).
+MPIEXEC = mpiexec()
+HAVE_MPI = importlib.util.find_spec("mpi4py") is not None and MPIEXEC is not None
+# CI (.ci/run) sets SPSIM_REQUIRE_MPI=1: the MPI tests must run there, with the wheel's
+# mpiexec, not skip.
+if os.environ.get("SPSIM_REQUIRE_MPI") == "1" and (not HAVE_MPI or wheel_mpiexec() != MPIEXEC):
+    raise RuntimeError(
+        f"SPSIM_REQUIRE_MPI=1 but mpi4py or the mpich wheel's mpiexec is missing (found "
+        f'{MPIEXEC}, the wheel\'s {wheel_mpiexec()}): pip install -e ".[mpi]"'
+    )
 needs_mpi = pytest.mark.skipif(
-    importlib.util.find_spec("mpi4py") is None or MPIEXEC is None,
-    reason='needs mpi4py and mpiexec: pip install -e ".[mpi]"',
+    not HAVE_MPI, reason='needs mpi4py and mpiexec: pip install -e ".[mpi]"'
 )
 
 
@@ -52,8 +57,9 @@ def _env() -> dict:
     return {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "OMPI_", "MPI_"))}
 
 
-def spsim_run(deck: Path, sets, out: Path, ranks: int = 1) -> subprocess.CompletedProcess:
-    command = [sys.executable, "-m", "spsim", "run", str(deck), "--out", str(out), "--quiet"]
+def spsim_run(deck: Path, sets, out: Path, ranks: int = 1, extra=()) -> subprocess.CompletedProcess:
+    command = [sys.executable, "-m", "spsim", "run", str(deck), "--out", str(out), "--quiet",
+               *extra]  # fmt: skip
     for value in sets:
         command += ["--set", value]
     if ranks > 1:
@@ -311,23 +317,128 @@ def test_a_failed_step_stops_every_rank_with_exit_1(tmp_path):
     assert len(stitched(out)) >= 1
 
 
+SOD_LONG = ["mesh.cells=[200,6]"]  # 110 cycles to t_end: long enough to stop in
+
+
+@pytest.fixture(scope="module")
+def serial_sod_long(tmp_path_factory):
+    out = tmp_path_factory.mktemp("serial") / "sod_long"
+    done = spsim_run(SOD, SOD_LONG, out)
+    assert done.returncode == 0, done.stderr
+    return out
+
+
+def _descendants(pid: int) -> list[int]:
+    """The processes below ``pid`` (from /proc)."""
+    children: dict[int, list[int]] = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        children.setdefault(int(fields[1]), []).append(int(stat.parent.name))
+    found, todo = [], [pid]
+    while todo:
+        for child in children.get(todo.pop(), []):
+            found.append(child)
+            todo.append(child)
+    return found
+
+
+def _rank_process(launcher: int, rank: int) -> int:
+    """The pid of MPI rank ``rank`` under the mpiexec ``launcher`` (its PMI_RANK)."""
+    for pid in _descendants(launcher):
+        try:
+            environ = Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if f"PMI_RANK={rank}".encode() in environ and b"PMI_SIZE=2" in environ:
+            return pid
+    raise AssertionError(f"no rank {rank} under mpiexec {launcher}")
+
+
 @needs_mpi
-def test_sigterm_stops_every_rank_with_the_output_readable(tmp_path):
-    """SIGTERM to mpiexec (a batch system's time limit): every rank stops before the
-    same cycle, exit 143, run.json "interrupted", told once, every block readable."""
+@pytest.mark.parametrize("target", ["mpiexec", "rank 1"])
+def test_sigterm_stops_every_rank_readable_and_resumable(serial_sod_long, tmp_path, target):
+    """SIGTERM to mpiexec (a batch system's time limit), or to one rank's process only:
+    every rank stops before the same cycle, exit 143, run.json "interrupted", told once,
+    every block readable, a checkpoint written; ``--restart`` on the same ranks then
+    finishes the run bit-identical to the uninterrupted serial one."""
     out = tmp_path / "run"
     command = [MPIEXEC, "-n", "2", sys.executable, "-m", "spsim", "run", str(SOD), "--out",
-               str(out), "--quiet", "--set", "mesh.cells=[400,6]"]  # fmt: skip
+               str(out), "--quiet", "--set", SOD_LONG[0]]  # fmt: skip
     run = subprocess.Popen(command, stderr=subprocess.PIPE, text=True, env=_env())
     history = out / "history.csv"
     deadline = time.monotonic() + 300
     while not (history.exists() and len(history.read_text().splitlines()) > 5):
         assert run.poll() is None and time.monotonic() < deadline, "the run ended early"
-        time.sleep(0.2)
-    run.send_signal(signal.SIGTERM)
+        time.sleep(0.05)
+    if target == "mpiexec":
+        run.send_signal(signal.SIGTERM)
+    else:
+        os.kill(_rank_process(run.pid, 1), signal.SIGTERM)
     _, stderr = run.communicate(timeout=120)
     assert run.returncode == 143, stderr
     assert stderr.count("terminated") == 1
     info = json.loads((out / "run.json").read_text())
     assert info["status"] == "interrupted" and "SIGTERM" in info["message"]
-    assert len(stitched(out)) >= 1
+    assert info["t_reached"] < 0.2
+    stopped_at = info["cycles"]
+    assert info["last_checkpoint"]["cycle"] == stopped_at  # written at the stop
+    assert len(stitched(out)) >= 1  # every block readable
+    resumed = subprocess.run([*command, "--restart", str(out)], capture_output=True, text=True,
+                             env=_env(), timeout=600)  # fmt: skip
+    assert resumed.returncode == 0, resumed.stderr
+    info = json.loads((out / "run.json").read_text())
+    assert info["status"] == "ok" and info["restarted_from"].endswith(
+        f"cycle_{stopped_at:09d}.ckpt"
+    )
+    assert_bit_identical(serial_sod_long, out, 2)
+    rows = history.read_text().splitlines()
+    assert len(rows) == len((serial_sod_long / "history.csv").read_text().splitlines())
+
+
+@needs_mpi
+@pytest.mark.parametrize(
+    ("name", "deck", "sets", "every", "stop"),
+    [("cruciform", CRUCIFORM, CRUCIFORM_SET, 5, 12), ("shell", SHELL, SHELL_SET, 4, 10)],
+    ids=["test1", "test4-rz"],
+)
+def test_restart_on_the_same_ranks_is_bit_identical(serial, tmp_path, name, deck, sets, every,
+                                                    stop):  # fmt: skip
+    """A 2-rank run stopped at run.max_cycles, its newest checkpoint removed: --restart on
+    2 ranks goes on from the one before (its later snapshots and history rows dropped) to
+    every field of the uninterrupted serial run, bit for bit; a restart serial or on 4
+    ranks is bad input naming the checkpoint's ranks, and touches nothing."""
+    out = tmp_path / "run"
+    sets = [*sets, f"output.checkpoint_every={{cycles={every}}}"]
+    done = spsim_run(deck, [*sets, f"run.max_cycles={stop}"], out, 2)
+    assert done.returncode == 1 and "run.max_cycles" in done.stderr, done.stderr
+    newest, older = sorted((out / "checkpoints").iterdir(), reverse=True)
+    assert newest.name == f"cycle_{stop:09d}.ckpt"
+    newest.unlink()
+    start = every * (stop // every)
+    assert older.name == f"cycle_{start:09d}.ckpt"
+
+    def contents():  # but the lock, which each run takes
+        return {
+            p.name: p.read_bytes() for p in out.rglob("*") if p.is_file() and p.stem != ".spsim"
+        }
+
+    before = contents()
+    for ranks, wanted in ((1, "this run is serial"), (4, "this run has 4 ranks")):
+        wrong = spsim_run(deck, sets, out, ranks, ["--restart", str(out)])
+        assert wrong.returncode == 2, wrong.stderr
+        assert wrong.stderr.count("error:") == 1
+        assert "written by 2 MPI ranks as 1 x 2 blocks" in wrong.stderr and wanted in wrong.stderr
+        assert "restart it with mpiexec -n 2 and run.ranks = [1, 2]" in wrong.stderr
+        assert contents() == before
+    resumed = spsim_run(deck, sets, out, 2, ["--restart", str(out)])
+    assert resumed.returncode == 0, resumed.stderr
+    info = json.loads((out / "run.json").read_text())
+    assert info["status"] == "ok" and info["restarted_from"].endswith(older.name)
+    assert_bit_identical(serial[name], out, 2)
+    rows = (out / "history.csv").read_text().splitlines()
+    serial_rows = (serial[name] / "history.csv").read_text().splitlines()
+    assert len(rows) == len(serial_rows)
+    assert [r.split(",")[:3] for r in rows] == [r.split(",")[:3] for r in serial_rows]

@@ -48,3 +48,39 @@ def communicator():
         ) from None  # fmt: skip
     comm = MPI.COMM_WORLD
     return comm if comm.size > 1 else None
+
+
+def wheel_mpiexec() -> str | None:
+    """The ``mpiexec`` of the mpich wheel that the ``mpi`` extra installs (the MPI that
+    mpi4py then uses), wherever pip put its scripts; None without the wheel."""
+    from importlib import metadata
+    from pathlib import Path
+
+    try:
+        files = metadata.files("mpich") or []
+    except metadata.PackageNotFoundError:
+        return None
+    for file in files:
+        if file.name == "mpiexec":
+            path = Path(str(file.locate())).resolve()
+            if path.is_file() and os.access(path, os.X_OK):
+                return str(path)
+    return None
+
+
+def mpiexec() -> str | None:
+    """The launcher to start spsim on several ranks with: the mpich wheel's
+    (``wheel_mpiexec``), else one beside ``python``, else the first on the PATH (another
+    MPI's, for an mpi4py built for it); None if there is none.  The PATH's comes last: on
+    a machine with a system MPI it need not be the one the environment's mpi4py uses."""
+    import shutil
+    import sys
+    from pathlib import Path
+
+    found = wheel_mpiexec()
+    if found is not None:
+        return found
+    beside = Path(sys.executable).with_name("mpiexec")
+    if beside.is_file() and os.access(beside, os.X_OK):
+        return str(beside)
+    return shutil.which("mpiexec")

@@ -43,7 +43,7 @@ from spsim.setup import UncoveredCells, initial_state
 from spsim.state import State
 
 
-def run_problems(deck, ranks: int, restart: bool) -> list[str]:
+def run_problems(deck, ranks: int) -> list[str]:
     """What keeps ``deck`` from running on ``ranks`` MPI ranks (every rank finds the same)."""
     problems = []
     if deck.run.method != "egak":
@@ -53,10 +53,6 @@ def run_problems(deck, ranks: int, restart: bool) -> list[str]:
         )
     if deck.run.check:
         problems.append("run.check: not available on several MPI ranks yet")
-    if deck.output.checkpoint_every is not None:
-        problems.append("output.checkpoint_every: MPI runs write no checkpoints yet")
-    if restart:
-        problems.append("--restart: MPI runs write no checkpoints to restart from yet")
     if deck.run.ranks is not None:
         problem = layout_problem(ranks, deck.mesh.cells, deck.run.ranks)
         if problem:
@@ -136,10 +132,61 @@ class Block:
     def solver(self, mesh, state, eos_list, boundaries, hydro, run) -> BlockHydro:
         return BlockHydro(self, mesh, state, eos_list, boundaries, hydro, run)
 
-    def snapshots(self, sim, out_dir):
+    def snapshots(self, sim, out_dir, resume=None):
         from spsim.mpi.output import BlockSnapshots
 
-        return BlockSnapshots(self, sim, out_dir)
+        return BlockSnapshots(self, sim, out_dir, resume)
+
+    def checkpoint_writer(self, out_dir):
+        from spsim.mpi.checkpoint import BlockCheckpointWriter
+
+        return BlockCheckpointWriter(self, out_dir)
+
+    # -- the whole grid's arrays (checkpoints) -----------------------------------------
+
+    def whole_shape(self, array: np.ndarray) -> tuple[int, ...]:
+        """The shape of the whole grid's array of which ``array`` is this block's part
+        (a grid array's last two axes are the mesh's index space)."""
+        nx_all, ny_all = self.global_shape
+        pad = 2 * GHOSTS + 1
+        return (*array.shape[:-2], nx_all + pad, ny_all + pad)
+
+    def _owned(self, rank: int) -> tuple[slice, slice]:
+        """The part of ``rank``'s index space that is its own in the whole grid's: its
+        interior cells and nodes up to the next block's first, and the ghost layers (and
+        the padding) beyond the sides that are the grid's.  The blocks' parts tile the
+        whole grid's index space once."""
+        i0, j0, nx, ny = self.block_of(rank)
+        px, py = self.layout
+        cx, cy = rank % px, rank // px
+        g, pad = GHOSTS, 2 * GHOSTS + 1
+        x = slice(0 if cx == 0 else g, nx + pad if cx == px - 1 else g + nx)
+        y = slice(0 if cy == 0 else g, ny + pad if cy == py - 1 else g + ny)
+        return x, y
+
+    def gather_whole(self, arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray] | None:
+        """The whole grid's arrays on rank 0 (None elsewhere), each block's own part
+        (``_owned``) gathered into them: what the serial run holds there, as the
+        blocks' cells and their ghosts are the serial grid's."""
+        x, y = self._owned(self.rank)
+        parts = self.comm.gather({n: a[..., x, y] for n, a in arrays.items()}, root=0)
+        if self.rank != 0:
+            return None
+        whole = {n: np.zeros(self.whole_shape(a), a.dtype) for n, a in arrays.items()}
+        for rank, part in enumerate(parts):
+            i0, j0, _nx, _ny = self.block_of(rank)
+            x, y = self._owned(rank)
+            at = (slice(i0 + x.start, i0 + x.stop), slice(j0 + y.start, j0 + y.stop))
+            for name, values in part.items():
+                whole[name][(Ellipsis, *at)] = values
+        return whole
+
+    def cut(self, whole: np.ndarray) -> np.ndarray:
+        """This block's part of a whole grid's array, ghost layers included: the
+        neighbours' cells there, as the halo exchange would fill them."""
+        i0, j0, nx, ny = self.cells
+        pad = 2 * GHOSTS + 1
+        return whole[..., i0 : i0 + nx + pad, j0 : j0 + ny + pad].copy()
 
     # -- ghosts ------------------------------------------------------------------------
 

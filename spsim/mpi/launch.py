@@ -33,7 +33,7 @@ def simulate(
     """``spsim.api.simulate`` on ``comm``'s ranks (method egak)."""
     from spsim.mpi.block import Block, run_problems
 
-    problems = run_problems(deck, comm.size, restart)
+    problems = run_problems(deck, comm.size)
     if problems:
         raise DeckError(problems)
     lock, problem = None, None
@@ -48,19 +48,27 @@ def simulate(
         from spsim.run import SimulationError, execute, prepare
 
         simulation = prepare(deck, deck_path, Block(comm, deck))
-        problem = None
-        if comm.rank == 0:
-            try:
-                check_contents(out_dir, overwrite)
-                empty_folder(out_dir)
-            except FolderError as error:
-                problem = str(error)
-        _agreed(comm, problem)
+        if restart:
+            checkpoint = _resumed(comm, out_dir, simulation)
+            if checkpoint is _FINISHED:
+                if progress and comm.rank == 0:
+                    print(f"spsim: {out_dir}: the run already reached t_end; nothing to do",
+                          file=sys.stderr)  # fmt: skip
+                return
+        else:
+            problem, checkpoint = None, None
+            if comm.rank == 0:
+                try:
+                    check_contents(out_dir, overwrite)
+                    empty_folder(out_dir)
+                except FolderError as error:
+                    problem = str(error)
+            _agreed(comm, problem)
         comm.barrier()  # the folder is ready
         started = True
         try:
             mode = "auto" if progress and comm.rank == 0 else "quiet"
-            execute(simulation, out_dir, mode, None)
+            execute(simulation, out_dir, mode, checkpoint)
         except (SimulationError, KeyboardInterrupt):
             raise  # every rank alike
         except OutputError as error:
@@ -74,6 +82,44 @@ def simulate(
     finally:
         if lock is not None:
             lock.release()
+
+
+_FINISHED = object()
+
+
+def _resumed(comm, out_dir: Path, simulation):
+    """``--restart``: rank 0 picks the newest good checkpoint and checks it against the
+    deck as in serial (``resume_checkpoint``, restoring its own block), or empties the
+    folder for a start from t = 0; every other rank then reads the same file and
+    restores its block.  Returns the checkpoint, None (from t = 0) or ``_FINISHED``;
+    what rank 0 found wrong is raised on every rank."""
+    from spsim.checkpoint import AlreadyFinished, read_checkpoint, restore, resume_checkpoint
+
+    outcome, checkpoint = None, None
+    if comm.rank == 0:
+        try:
+            checkpoint = resume_checkpoint(out_dir, simulation)
+            outcome = ("resume", str(checkpoint.path) if checkpoint is not None else None)
+        except AlreadyFinished:
+            outcome = ("finished", None)
+        except DeckError as error:
+            outcome = ("deck", error.problems)
+        except FolderError as error:
+            outcome = ("folder", str(error))
+    kind, value = comm.bcast(outcome, root=0)
+    if kind == "finished":
+        return _FINISHED
+    if kind == "deck":
+        raise DeckError(value)
+    if kind == "folder":
+        raise FolderError(value)
+    if comm.rank != 0 and value is not None:
+        try:
+            checkpoint = read_checkpoint(Path(value))
+            restore(simulation, checkpoint)
+        except (OSError, ValueError) as error:  # rank 0 read it whole: a fault here
+            _abort(comm, f"--restart {out_dir}: cannot read {value} ({error})")
+    return checkpoint
 
 
 def _abort(comm, message: str) -> None:

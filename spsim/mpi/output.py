@@ -16,6 +16,13 @@ from pathlib import Path
 
 from spsim.io.fields import FieldWriter
 from spsim.io.runinfo import write_text_atomic
+from spsim.io.xdmf import SeriesState
+
+# The .xdmf of a block's own series, which is never written (fields.xdmf is the one).
+_EMPTY_SERIES = (
+    '<Xdmf Version="3.0"><Domain><Grid Name="fields" GridType="Collection" '
+    'CollectionType="Temporal" /></Domain></Xdmf>'
+)
 
 
 def block_file(rank: int) -> str:
@@ -33,24 +40,47 @@ class BlockFieldWriter(FieldWriter):
 
 
 class BlockSnapshots:
-    """``run.Snapshots`` of an MPI run (grid fields only: egak)."""
+    """``run.Snapshots`` of an MPI run (grid fields only: egak); ``resume`` (the
+    checkpoint's state of fields.xdmf) continues them: rank 0's fields.xdmf back to
+    then, every rank's block file cut back to its snapshots (after that, so the .xdmf
+    never names a group that is gone)."""
 
-    def __init__(self, block, sim, out_dir: Path):
+    def __init__(self, block, sim, out_dir: Path, resume: SeriesState | None = None):
         self.block = block
         self.particles = None
         mesh = sim.mesh
-        self.fields = _Collective(self, BlockFieldWriter(
-            out_dir, mesh.x_nodes, mesh.y_nodes, h5_name=block_file(block.rank),
-            xdmf_name=f".fields.r{block.rank:04d}.xdmf",
-        ))  # fmt: skip
         self.xdmf_path = Path(out_dir) / "fields.xdmf"
         if block.rank == 0:
-            root = ET.Element("Xdmf", Version="3.0")
+            if resume is None:
+                root = ET.Element("Xdmf", Version="3.0")
+                ET.SubElement(
+                    ET.SubElement(root, "Domain"), "Grid", Name="fields", GridType="Collection",
+                    CollectionType="Temporal",
+                )  # fmt: skip
+            else:
+                root = ET.fromstring(resume.xdmf)
+                self._save(root)
             self._xdmf = root
-            self._series = ET.SubElement(
-                ET.SubElement(root, "Domain"), "Grid", Name="fields", GridType="Collection",
-                CollectionType="Temporal",
-            )  # fmt: skip
+            self._series = root.find("Domain/Grid")
+        mine = None
+        if resume is not None:
+            block.comm.barrier()  # fields.xdmf names no later snapshot
+            mine = SeriesState(_EMPTY_SERIES, list(resume.times))
+        self.fields = _Collective(self, BlockFieldWriter(
+            out_dir, mesh.x_nodes, mesh.y_nodes, h5_name=block_file(block.rank),
+            xdmf_name=f".fields.r{block.rank:04d}.xdmf", resume=mine,
+        ))  # fmt: skip
+
+    def state(self) -> SeriesState:
+        """fields.xdmf as a checkpoint keeps it (rank 0's; the others' hold only the times)."""
+        times = list(self.fields.writer.state().times)
+        if self.block.rank != 0:
+            return SeriesState(_EMPTY_SERIES, times)
+        return SeriesState(ET.tostring(self._xdmf, encoding="unicode"), times)
+
+    def _save(self, root) -> None:
+        ET.indent(root)
+        write_text_atomic(self.xdmf_path, ET.tostring(root, encoding="unicode") + "\n")
 
     def write(self, sim) -> None:
         from spsim.run import write_fields
@@ -85,8 +115,7 @@ class BlockSnapshots:
                     grid, "Attribute", Name=name, AttributeType="Scalar", Center=center
                 )
                 _item(attribute, f"{h5}:/{step}/{name}", shape, kind)
-        ET.indent(self._xdmf)
-        write_text_atomic(self.xdmf_path, ET.tostring(self._xdmf, encoding="unicode") + "\n")
+        self._save(self._xdmf)
 
     def close(self) -> None:
         self.fields.close()
@@ -101,6 +130,9 @@ class _Collective:
     def write(self, time, cycle, cell_fields, node_fields) -> None:
         arrays = self.writer.write(time, cycle, cell_fields, node_fields)
         self.snapshots._written(time, cycle, arrays)
+
+    def state(self) -> SeriesState:
+        return self.snapshots.state()
 
     def close(self) -> None:
         self.writer.close()

@@ -1,0 +1,58 @@
+"""Checkpoints of an MPI run: one file of the whole grid, as a serial run writes it.
+
+At a checkpoint every rank sends rank 0 its own part of each grid array (its cells,
+and the ghost layers beyond the grid's sides: ``Block.gather_whole``); rank 0 puts
+them together into the whole grid's arrays, which hold what the serial run holds
+there, and writes them with the serial ``CheckpointWriter`` (its format, its fsync and
+rename in a thread, the last ``KEEP`` kept), recording the run's ``ranks`` = [px, py].
+A restart reads that file on every rank and takes its block's part, ghost layers
+included (``Block.cut``, in ``checkpoint.restore``), so it goes on bit for bit.
+
+The file counts on every rank's block file, which rank 0 fsyncs before its rename:
+every rank has written the last snapshot's block before rank 0 got the parts (the
+snapshot ends in a barrier).  The other ranks take a checkpoint as written once they
+have sent their parts: should rank 0 fail to finish it, rank 0 stops the whole run.
+
+Gathering the whole grid on rank 0 costs rank 0 a copy of the whole state per
+checkpoint, which is fine for a few ranks' grids, not for a grid too large for one node.
+"""
+
+from __future__ import annotations
+
+import types
+from pathlib import Path
+
+from spsim.checkpoint import CheckpointWriter, OutputState, _state_arrays
+from spsim.mpi.output import block_file
+from spsim.state import State
+
+
+class BlockCheckpointWriter(CheckpointWriter):
+    """``CheckpointWriter`` of one rank of an MPI run (collective ``write``)."""
+
+    def __init__(self, block, out_dir: Path):
+        out_dir = Path(out_dir)
+        durable = [out_dir / "history.csv"]
+        durable += [out_dir / block_file(rank) for rank in range(block.size)]
+        super().__init__(out_dir, durable)
+        self.block = block
+        self._sent: dict | None = None  # the checkpoint this rank sent its part of
+
+    def write(self, sim, output: OutputState, ranks=None) -> None:
+        """Every rank: its part of the whole grid to rank 0, which writes the file."""
+        block, state = self.block, sim.state
+        whole = block.gather_whole(_state_arrays(state))
+        if block.rank != 0:
+            self.wait()
+            path = self.folder / f"cycle_{state.cycle:09d}.ckpt"
+            self._sent = {"path": str(path), "time": state.time, "cycle": state.cycle}
+            return
+        grid = State(**whole, time=state.time, cycle=state.cycle, dt=state.dt)
+        stand_in = types.SimpleNamespace(state=grid, solver=sim.solver, deck=sim.deck)
+        super().write(stand_in, output, ranks=list(block.layout))
+
+    def wait(self) -> None:
+        if self.block.rank == 0:
+            super().wait()
+        elif self._sent is not None:
+            self.completed, self._sent = self._sent, None
