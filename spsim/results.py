@@ -13,6 +13,7 @@ import csv
 import functools
 import json
 import os
+import xml.etree.ElementTree as ET
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
@@ -93,6 +94,61 @@ class _Series:
         return self.steps[int(np.argmin(np.abs(times - time)))]
 
 
+class _BlockSeries(_Series):
+    """The fields of an MPI run (``spsim.mpi.output``): fields.xdmf's snapshots, each a
+    spatial collection of the ranks' blocks, in their block files fields.rRRRR.h5."""
+
+    def __init__(self, folder: Path):
+        self.path = folder / "fields.xdmf"
+        self.folder = folder
+
+    @functools.cached_property
+    def _snapshots(self) -> list[tuple[str, float, list[str]]]:
+        """(step, time, the blocks' files) of each snapshot, from fields.xdmf."""
+        if any(self.folder.glob("fields.r*.h5.journal")):
+            recover_abandoned(self.folder)  # what a run killed in a write left
+        try:
+            root = ET.parse(self.path).getroot()
+            series = root.find("Domain/Grid")
+            snapshots = []
+            for grid in series.findall("Grid"):
+                files = [block.find("Geometry/DataItem").text.split(":")[0]
+                         for block in grid.findall("Grid")]  # fmt: skip
+                snapshots.append((grid.get("Name"), float(grid.find("Time").get("Value")), files))
+        except (OSError, ET.ParseError, AttributeError, ValueError) as error:
+            raise ResultError(f"{self.path}: cannot read ({error})") from None
+        return snapshots
+
+    @functools.cached_property
+    def steps(self) -> list[str]:
+        return [step for step, _, _ in self._snapshots]
+
+    @functools.cached_property
+    def times(self) -> np.ndarray:
+        return np.array([t for _, t, _ in self._snapshots], dtype=float)
+
+    def files(self, step: str) -> list[str]:
+        return next(files for name, _, files in self._snapshots if name == step)
+
+    @functools.cache  # noqa: B019 (one per Result, as its cached properties)
+    def block_nodes(self, file: str) -> tuple[np.ndarray, np.ndarray]:
+        """A block file's node coordinates x, y."""
+        with self.block(file) as h5:
+            return h5["x"][()], h5["y"][()]
+
+    def block(self, file: str) -> h5py.File:
+        try:
+            return h5py.File(self.folder / file, "r")
+        except OSError as error:
+            raise ResultError(f"{self.folder / file}: cannot read ({error})") from None
+
+    def nodes(self, step: str) -> tuple[np.ndarray, np.ndarray]:
+        """The whole grid's node coordinates at ``step``: its blocks' together (the
+        blocks' coordinates are the whole grid's, so the shared ones are equal)."""
+        xs, ys = zip(*(self.block_nodes(file) for file in self.files(step)), strict=True)
+        return np.unique(np.concatenate(xs)), np.unique(np.concatenate(ys))
+
+
 _S = TypeVar("_S", bound="Snapshot")
 
 
@@ -166,6 +222,39 @@ class Fields(Snapshot):
         return data.T  # the file's (ny, nx), x fastest -> [i, j]
 
 
+class BlockFields(Fields):
+    """``Fields`` of an MPI run: each array put together from the ranks' blocks (the
+    whole grid's, as the serial run writes it)."""
+
+    def __init__(self, series: _BlockSeries, step: str, names, time, cycle, x, y, cell, node):
+        super().__init__(series.path, step, names, time, cycle, x, y, cell, node)
+        self._blocks = series
+
+    def _whole(self, names: list[str]) -> None:
+        """Read ``names`` from every block into whole-grid arrays (file order)."""
+        x, y, cell = self.x, self.y, set(self.cell)
+        whole = {n: np.empty((y.size - (n in cell), x.size - (n in cell))) for n in names}
+        for file in self._blocks.files(self.step):
+            bx, by = self._blocks.block_nodes(file)
+            i0, j0 = np.searchsorted(x, bx[0]), np.searchsorted(y, by[0])
+            with self._blocks.block(file) as h5:
+                group = h5[self.step]
+                for name in names:
+                    data = group[name][()]
+                    whole[name][j0 : j0 + data.shape[0], i0 : i0 + data.shape[1]] = data
+        for name, data in whole.items():
+            self._read[name] = self._from_file(data)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name in self._names and name not in self._read:
+            self._whole([name])
+        return super().__getitem__(name)
+
+    def load(self) -> BlockFields:
+        self._whole([name for name in self._names if name not in self._read])
+        return self
+
+
 class Particles(Snapshot):
     """The particles of one snapshot: one array of length ``count`` per quantity
     (``material``, ``mass``, ``volume``, ``density``, ...); ``x``, ``y``: positions."""
@@ -199,7 +288,13 @@ class Result:
         self.folder = Path(folder)
         if check:
             self._check()
-        self._fields = _Series(self.folder / "fields.h5")
+        # a serial run's fields.h5, else an MPI run's blocks (fields.xdmf of fields.rRRRR.h5)
+        self.blocks = not (self.folder / "fields.h5").exists() and (
+            (self.folder / "fields.r0000.h5").exists()
+        )
+        self._fields = (
+            _BlockSeries(self.folder) if self.blocks else _Series(self.folder / "fields.h5")
+        )
         self._particles = _Series(self.folder / "particles.h5")
 
     def _check(self) -> None:
@@ -210,7 +305,8 @@ class Result:
             raise ResultError(f"{folder}: not a folder")
         if not (folder / "run.json").is_file():
             raise ResultError(f"{folder}: not the output folder of an spsim run (no run.json)")
-        if not (folder / "fields.h5").is_file():
+        blocks = (folder / "fields.r0000.h5").is_file() and (folder / "fields.xdmf").is_file()
+        if not (folder / "fields.h5").is_file() and not blocks:
             raise ResultError(f"{folder}: the run wrote no fields.h5 (status {self.status!r})")
 
     def __repr__(self) -> str:
@@ -252,6 +348,8 @@ class Result:
     @functools.cached_property
     def nodes(self) -> tuple[np.ndarray, np.ndarray]:
         """The node coordinates x (nx + 1,) and y (ny + 1,)."""
+        if self.blocks:
+            return self._fields.nodes(self._fields.step_at(None, "field"))
         with self._fields._file() as h5:
             return h5["x"][()], h5["y"][()]
 
@@ -260,6 +358,8 @@ class Result:
         ``ResultError`` for a time outside the run's first and last snapshots."""
         step = self._fields.step_at(time, "field", index)
         x, y = self.nodes
+        if self.blocks:
+            return self._block_fields(step, x, y)
         cell_shape, node_shape = (y.size - 1, x.size - 1), (y.size, x.size)
         with self._fields._file() as h5:
             group = h5[step]
@@ -269,6 +369,21 @@ class Result:
         cell = [name for name, shape in shapes.items() if shape == cell_shape]
         node = [name for name, shape in shapes.items() if shape == node_shape and name not in cell]
         return Fields(self._fields.path, step, cell + node, t, cycle, x, y, cell, node)
+
+    def _block_fields(self, step: str, x, y) -> BlockFields:
+        """An MPI run's snapshot ``step``: its names, kinds, time and cycle from the first
+        block's file."""
+        series = self._fields
+        first = series.files(step)[0]
+        bx, by = series.block_nodes(first)
+        cell_shape, node_shape = (by.size - 1, bx.size - 1), (by.size, bx.size)
+        with series.block(first) as h5:
+            group = h5[step]
+            shapes = {name: group[name].shape for name in group}
+            cycle, t = int(group.attrs["cycle"]), float(group.attrs["time"])
+        cell = [name for name, shape in shapes.items() if shape == cell_shape]
+        node = [name for name, shape in shapes.items() if shape == node_shape and name not in cell]
+        return BlockFields(series, step, cell + node, t, cycle, x, y, cell, node)
 
     def particles(self, time: float | None = None, *, index: int | None = None) -> Particles:
         """The particle snapshot nearest ``time`` (default: the last), or number

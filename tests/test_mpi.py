@@ -141,6 +141,37 @@ def assert_bit_identical(serial_dir: Path, mpi_dir: Path, blocks: int) -> None:
                 assert np.array_equal(array, expected), f"{name}/{field} differs"
 
 
+def assert_reads_as_serial(serial_dir: Path, mpi_dir: Path, tmp_path: Path) -> None:
+    """``spsim.open``, ``spsim export`` and ``spsim plot`` give an MPI run's folder the
+    serial run's data: the same arrays at the same times, the same exported files, the
+    same map."""
+    import spsim
+
+    serial, mpi = spsim.open(serial_dir), spsim.open(mpi_dir)
+    assert np.array_equal(serial.times, mpi.times) and len(mpi.times) > 1
+    assert all(np.array_equal(a, b) for a, b in zip(serial.nodes, mpi.nodes, strict=True))
+    for k in range(len(serial.times)):
+        a, b = serial.fields(index=k).load(), mpi.fields(index=k)
+        assert (a.time, a.cycle, a.cell, a.node) == (b.time, b.cycle, b.cell, b.node)
+        for name in a:
+            assert np.array_equal(a[name], b[name]), f"snapshot {k}: {name}"
+    assert mpi.fields(serial.times[1]).time == serial.times[1]
+    files = {}
+    for name, folder in (("serial", serial_dir), ("mpi", mpi_dir)):
+        for command in (["export", "--format", "vtu"], ["plot", "--field", "density"]):
+            out = tmp_path / f"{command[0]}-{name}"
+            done = subprocess.run(
+                [sys.executable, "-m", "spsim", *command[:1], str(folder), *command[1:],
+                 "--out", str(out)], capture_output=True, text=True, env=_env(), timeout=600,
+            )  # fmt: skip
+            assert done.returncode == 0, done.stderr
+        exported = sorted((tmp_path / f"export-{name}").glob("fields*"))
+        files[name] = {p.name: p.read_bytes() for p in exported}
+        files[name] |= {p.name: p.read_bytes() for p in (tmp_path / f"plot-{name}").glob("den*")}
+    assert len(files["serial"]) == len(serial.times) + 2  # the .vtu files, .pvd, the map
+    assert files["mpi"] == files["serial"]
+
+
 def test_layout_minimises_the_halo():
     assert choose_layout(1, (10, 10)) == (1, 1)
     assert choose_layout(4, (40, 6)) == (4, 1)  # 6 rows: split along x only
@@ -213,10 +244,12 @@ def test_sod_bit_identical(serial, tmp_path, ranks):
 @needs_mpi
 @pytest.mark.parametrize("ranks", [2, 4])
 def test_cruciform_bit_identical(serial, tmp_path, ranks):
-    """Paper test 1: two materials, PLIC remap and fragment cleanups across block sides."""
+    """Paper test 1: two materials, PLIC remap and fragment cleanups across block sides;
+    the output reads back (spsim.open, export, plot) as the serial run's."""
     done = spsim_run(CRUCIFORM, CRUCIFORM_SET, tmp_path / "run", ranks)
     assert done.returncode == 0, done.stderr
     assert_bit_identical(serial["cruciform"], tmp_path / "run", ranks)
+    assert_reads_as_serial(serial["cruciform"], tmp_path / "run", tmp_path)
 
 
 @needs_mpi

@@ -1,4 +1,5 @@
-"""Reading a finished run's output folder: run.json, history.csv, fields.h5, particles.h5.
+"""Reading a finished run's output folder: run.json, history.csv, fields.h5 (an MPI run's
+blocks: through ``spsim.results``), particles.h5.
 
 Cell fields come back in solver order [i, j] (shape (nx, ny)), as the run wrote them.
 """
@@ -36,14 +37,30 @@ class RunOutput:
         values = np.array(rows[1:], dtype=float).reshape(-1, len(rows[0]))
         return {name: values[:, k] for k, name in enumerate(rows[0])}
 
+    def _blocks(self):
+        """An MPI run's output read back (``spsim.results``: its blocks put together), or
+        None for a serial run's fields.h5."""
+        if (self.folder / "fields.h5").exists():
+            return None
+        from spsim.results import Result
+
+        return Result(self.folder)
+
     def nodes(self) -> tuple[np.ndarray, np.ndarray]:
         """Node coordinates x (nx + 1,) and y (ny + 1,)."""
+        if (blocks := self._blocks()) is not None:
+            return blocks.nodes
         with h5py.File(self.folder / "fields.h5", "r") as h5:
             return h5["x"][()], h5["y"][()]
 
     def fields(self, names, time: float | None = None) -> tuple[float, dict[str, np.ndarray]]:
         """The snapshot nearest ``time`` (absent: the last): its time and the named cell
         fields in [i, j] order."""
+        if (blocks := self._blocks()) is not None:
+            times = blocks.times
+            index = len(times) - 1 if time is None else int(np.argmin(np.abs(times - time)))
+            snapshot = blocks.fields(index=index)
+            return snapshot.time, {name: snapshot[name] for name in names}
         path = self.folder / "fields.h5"
         with h5py.File(path, "r") as h5:
             step = _nearest_step(h5, time)
