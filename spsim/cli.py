@@ -324,6 +324,14 @@ def compare(
             show_default=False,
         ),
     ] = None,
+    ranks: Annotated[
+        int,
+        typer.Option(
+            "--ranks",
+            metavar="N",
+            help="Run each method on N MPI ranks (mpiexec -n N; egak only).",
+        ),
+    ] = 1,
     quiet: QuietOption = False,
     overwrite: Annotated[
         bool, typer.Option("--overwrite", help="Replace a previous spsim compare folder.")
@@ -343,6 +351,7 @@ def compare(
             problems += [f"{deck}: {p}" for p in compare_problems(loaded) if p not in problems]
     if jobs is not None and jobs < 1:
         problems.append(f"--jobs {jobs}: must be at least 1")
+    problems += [p for p in _rank_problems(ranks, decks) if p not in problems]
     if problems:
         _fail(problems)
     out_dir = out or Path("out") / "compare" / deck.stem
@@ -359,15 +368,16 @@ def compare(
             typer.echo(f"compare: {result.method} {state} ({result.seconds:.1f} s)", err=True)
 
     started = time.perf_counter()
-    workers = jobs or min(len(chosen), os.cpu_count() or 1)
+    workers = jobs or max(1, min(len(chosen), (os.cpu_count() or 1) // ranks))
     _catch_stops(now=True)
     command = shlex.join(
         ["spsim", "compare", str(deck), "--methods", ",".join(chosen)]
         + [arg for override in overrides or [] for arg in ("--set", override)]
+        + (["--ranks", str(ranks)] if ranks > 1 else [])
         + ["--out", str(out_dir)]
     )
     try:  # a stop while the report is drawn, too: no tables
-        results = run_methods(deck, chosen, overrides or [], out_dir, workers, finished)
+        results = run_methods(deck, chosen, overrides or [], out_dir, workers, finished, ranks)
         rows = [method_row(decks[method], results[method]) for method in chosen]
         finished_runs = {m: RunOutput(results[m].folder) for m in chosen if results[m].ok}
         plots = draw_plots(base, finished_runs, out_dir)
@@ -386,6 +396,33 @@ def compare(
     lock.release()
     if failed:
         raise typer.Exit(EXIT_FAILED)
+
+
+def _rank_problems(ranks: int, decks: dict[str, Deck]) -> list[str]:
+    """What keeps ``spsim compare --ranks N`` from running each method's deck on N MPI
+    ranks (the checks ``mpiexec -n N spsim run`` makes, before anything runs)."""
+    if ranks < 1:
+        return [f"--ranks {ranks}: must be at least 1"]
+    if ranks == 1:
+        return []
+    import importlib.util
+
+    from spsim.mpi import mpiexec
+    from spsim.mpi.block import run_problems
+
+    problems = []
+    if importlib.util.find_spec("mpi4py") is None or mpiexec() is None:
+        problems.append(f'--ranks {ranks}: needs mpi4py and mpiexec: pip install -e ".[mpi]"')
+    for method, deck in decks.items():
+        if method != "egak":
+            problems.append(
+                f"--ranks {ranks}: method {method!r} (--methods) runs on one MPI rank only "
+                "(sp and pic on several ranks are not done yet); compare it without --ranks, "
+                "or give --methods egak"
+            )
+        else:
+            problems += [f"--ranks {ranks}: {p}" for p in run_problems(deck, ranks)]
+    return problems
 
 
 def _methods(option: str | None, deck: Deck) -> list[str]:

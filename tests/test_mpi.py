@@ -475,3 +475,46 @@ def test_restart_on_the_same_ranks_is_bit_identical(serial, tmp_path, name, deck
     serial_rows = (serial[name] / "history.csv").read_text().splitlines()
     assert len(rows) == len(serial_rows)
     assert [r.split(",")[:3] for r in rows] == [r.split(",")[:3] for r in serial_rows]
+
+
+def _compare(*args) -> subprocess.CompletedProcess:
+    command = [sys.executable, "-m", "spsim", "compare", str(SOD), "--quiet", *args]
+    for value in SOD_SET:
+        command += ["--set", value]
+    return subprocess.run(command, capture_output=True, text=True, env=_env(), timeout=600)
+
+
+def _csv(path: Path) -> dict[str, str]:
+    header, row = path.read_text().splitlines()
+    return dict(zip(header.split(","), row.split(","), strict=True))
+
+
+@needs_mpi
+def test_compare_ranks_runs_each_method_on_n_ranks(tmp_path):
+    """spsim compare --ranks 2: egak's run is a 2-rank one, its field metrics the serial
+    compare's exactly (the fields are bit-identical; the history's changes only to
+    round-off), the command in compare.md."""
+    assert _compare("--methods", "egak", "--out", str(tmp_path / "one")).returncode == 0
+    done = _compare("--methods", "egak", "--ranks", "2", "--out", str(tmp_path / "two"))
+    assert done.returncode == 0, done.stderr
+    info = json.loads((tmp_path / "two" / "egak" / "run.json").read_text())
+    assert info["status"] == "ok" and info["ranks"] == [2, 1]
+    one, two = _csv(tmp_path / "one" / "compare.csv"), _csv(tmp_path / "two" / "compare.csv")
+    for key in ("status", "cells", "cycles", "t_final", "density_l1", "density_min",
+                "density_max", "undershoot", "overshoot"):  # fmt: skip
+        assert two[key] == one[key], key
+    assert abs(float(two["mass_change"]) - float(one["mass_change"])) < 1e-13
+    assert "--ranks 2" in (tmp_path / "two" / "compare.md").read_text()
+
+
+def test_compare_ranks_with_a_particle_method_is_bad_input(tmp_path):
+    """sp and pic do not run on several ranks yet: exit 2 naming the option and the
+    method, nothing run or written."""
+    out = tmp_path / "cmp"
+    done = _compare("--methods", "sp,egak", "--ranks", "2", "--out", str(out))
+    assert done.returncode == 2
+    assert "--ranks 2: method 'sp' (--methods) runs on one MPI rank only" in done.stderr
+    assert not out.exists()
+    done = _compare("--methods", "egak", "--ranks", "0", "--out", str(out))
+    assert done.returncode == 2 and "--ranks 0: must be at least 1" in done.stderr
+    assert not out.exists()

@@ -37,18 +37,28 @@ def run_command(deck: Path, method: str, overrides: Sequence[str], folder: Path)
     ]  # fmt: skip
 
 
+def launcher(ranks: int) -> list[str]:
+    """What starts a run on ``ranks`` MPI ranks (``spsim.mpi.mpiexec``); nothing for one."""
+    if ranks == 1:
+        return []
+    from spsim.mpi import mpiexec
+
+    return [mpiexec() or "mpiexec", "-n", str(ranks)]
+
+
 def run_method(
     deck: Path,
     method: str,
     overrides: Sequence[str],
     out: Path,
     started_process: Callable[[subprocess.Popen], None] = lambda process: None,
+    ranks: int = 1,
 ) -> MethodRun:
-    """Run one method into ``out/<method>``; its stderr, if any, goes to
-    ``out/<method>.stderr.txt``.  ``started_process`` is given the run's process."""
+    """Run one method into ``out/<method>`` (on ``ranks`` MPI ranks); its stderr, if any,
+    goes to ``out/<method>.stderr.txt``.  ``started_process`` is given the run's process."""
     folder = out / method
     started = time.perf_counter()
-    command = run_command(deck, method, overrides, folder)
+    command = launcher(ranks) + run_command(deck, method, overrides, folder)
     pipe = subprocess.PIPE
     with subprocess.Popen(command, stdout=pipe, stderr=pipe, text=True) as run:
         started_process(run)
@@ -68,8 +78,10 @@ def run_methods(
     out: Path,
     jobs: int,
     finished: Callable[[MethodRun], None] = lambda run: None,
+    ranks: int = 1,
 ) -> dict[str, MethodRun]:
-    """Run every method (up to ``jobs`` at once); ``finished`` is called as each ends.
+    """Run every method (up to ``jobs`` at once, each on ``ranks`` MPI ranks); ``finished``
+    is called as each ends.
 
     Interrupted (Ctrl-C, or SIGTERM turned into an exception), the runs still going
     get SIGTERM, so each stops keeping its output, and the runs not started are not.
@@ -77,7 +89,7 @@ def run_methods(
     processes: list[subprocess.Popen] = []
 
     def one(method: str) -> MethodRun:
-        result = run_method(deck, method, overrides, out, processes.append)
+        result = run_method(deck, method, overrides, out, processes.append, ranks)
         finished(result)
         return result
 
