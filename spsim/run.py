@@ -465,6 +465,7 @@ def execute(
     reporter = RunProgress(progress, deck.run.t_end, deck.output.progress_every)
     reporter.compiling()
     started, first_cycle = time.perf_counter(), state.cycle
+    halo_since = (block.sent_messages, block.sent_bytes) if block is not None else None
     status, message, output_fault = "failed", "internal error", False
 
     durable = [out_dir / name for name in ("history.csv", "fields.h5", "particles.h5")]
@@ -537,6 +538,8 @@ def execute(
             elif snapshot_due:
                 reached()
             reporter.update(state.time, state.cycle, dt)
+        if block is not None:  # every rank got here: what the halo exchange sent
+            info["halo"] = block.halo_report(halo_since, state.cycle - first_cycle)
         writer.wait()
         status, message = "ok", ""
     except KeyboardInterrupt as stopped:

@@ -172,6 +172,21 @@ def assert_reads_as_serial(serial_dir: Path, mpi_dir: Path, tmp_path: Path) -> N
     assert files["mpi"] == files["serial"]
 
 
+def assert_halo_as_planned(deck_path: Path, sets, info: dict, ranks: int, layout=None) -> None:
+    """What each rank's halo exchange sent per cycle (run.json's counters) is what the
+    weak-scaling table's bookkeeping (spsim.mpi.halo, without MPI) says it sends."""
+    from spsim.deck import load_deck
+    from spsim.mpi.halo import exchange_log, planned
+
+    deck = load_deck(deck_path, sets)
+    log, _ = exchange_log(deck)
+    expected = planned(log, deck.mesh.cells, ranks, layout)
+    measured = zip(info["halo"]["messages_per_cycle"], info["halo"]["bytes_per_cycle"],
+                   strict=True)  # fmt: skip
+    assert [(m, b) for m, b in measured] == [(float(m), float(b)) for m, b in expected]
+    assert min(m for m, _ in expected) > 0
+
+
 def test_layout_minimises_the_halo():
     assert choose_layout(1, (10, 10)) == (1, 1)
     assert choose_layout(4, (40, 6)) == (4, 1)  # 6 rows: split along x only
@@ -228,6 +243,7 @@ def test_sod_bit_identical(serial, tmp_path, ranks):
     assert_bit_identical(serial["sod"], tmp_path / "run", ranks)
     info = json.loads((tmp_path / "run" / "run.json").read_text())
     assert info["status"] == "ok" and info["ranks"] == [ranks, 1]
+    assert_halo_as_planned(SOD, SOD_SET, info, ranks)
     assert sorted(p.name for p in (tmp_path / "run").glob("fields.r*.h5")) == [
         f"fields.r{r:04d}.h5" for r in range(ranks)
     ]
@@ -258,6 +274,8 @@ def test_point_explosion_rz_bit_identical(serial, tmp_path):
     done = spsim_run(EXPLOSION, [*EXPLOSION_SET, "run.ranks=[2,2]"], tmp_path / "run", 4)
     assert done.returncode == 0, done.stderr
     assert_bit_identical(serial["explosion"], tmp_path / "run", 4)
+    info = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert_halo_as_planned(EXPLOSION, EXPLOSION_SET, info, 4, (2, 2))
 
 
 @needs_mpi

@@ -89,6 +89,9 @@ class Block:
         # by side XMIN, XMAX, YMIN, YMAX: whether it is the grid's (a physical boundary)
         self.physical = [n is None for n in (self.left, self.right, self.bottom, self.top)]
         self.exchanges = 0  # halo exchanges (messages to up to four neighbours each)
+        self.sent_messages = 0  # halo messages sent, and their bytes
+        self.sent_bytes = 0
+        self.exchange_log: list | None = None  # spsim.mpi.halo: the exchanges asked for
         self.gathered_cleanups = 0  # cleanups done on rank 0 (fragments on a block side)
 
     def block_of(self, rank: int) -> tuple[int, int, int, int]:
@@ -227,14 +230,39 @@ class Block:
     def _exchange(self, fields, axis: int) -> None:
         """Swap the ``GHOSTS`` layers next to the block's sides along ``axis`` (1: x,
         2: y, over the whole other axis) with the neighbours there, every field in one
-        message each way.  Node fields skip the node on the side, which both blocks hold
-        and compute alike."""
+        message each way (``_messages``).  Counts what it sends (``sent_messages``,
+        ``sent_bytes``); with an ``exchange_log``, records every exchange asked for,
+        neighbours or not (``spsim.mpi.halo``)."""
+        if self.exchange_log is not None:
+            self.exchange_log.append((axis, [(name, node, len(s)) for s, node, name in fields]))
+        messages = self._messages(fields, axis)
+        if not messages:
+            return
         from mpi4py import MPI
 
-        low, high = (self.left, self.right) if axis == 1 else (self.bottom, self.top)
-        if low is None and high is None:
-            return
         self.exchanges += 1
+        requests, received = [], []
+        for neighbour, tag_send, tag_recv, send, recv in messages:
+            buffer = np.concatenate([view.ravel() for view in send])
+            into = np.empty_like(buffer)
+            requests.append(self.comm.Isend(buffer, dest=neighbour, tag=tag_send))
+            requests.append(self.comm.Irecv(into, source=neighbour, tag=tag_recv))
+            received.append((recv, into, buffer))
+            self.sent_messages += 1
+            self.sent_bytes += buffer.nbytes
+        MPI.Request.Waitall(requests)
+        for recv, into, _ in received:
+            offset = 0
+            for target in recv:
+                target[...] = into[offset : offset + target.size].reshape(target.shape)
+                offset += target.size
+
+    def _messages(self, fields, axis: int):
+        """The messages of one exchange along ``axis``, one per neighbour there:
+        (neighbour, send tag, receive tag, the views sent in order, the views received
+        into).  Node fields skip the node on the side, which both blocks hold and compute
+        alike."""
+        low, high = (self.left, self.right) if axis == 1 else (self.bottom, self.top)
         g, n = GHOSTS, self.nx if axis == 1 else self.ny
 
         def layers(node: bool):  # what goes down, comes from below, goes up, comes from above
@@ -247,26 +275,42 @@ class Block:
         def part(stack, where):
             return stack[:, where, :] if axis == 1 else stack[:, :, where]
 
-        def pack(k):
-            return np.concatenate([part(s, layers(node)[k]).ravel() for s, node, _ in fields])
-
-        requests, received = [], []
         tag = 2 * axis
+        messages = []
         for neighbour, send, recv, down in ((low, 0, 1, True), (high, 2, 3, False)):
             if neighbour is None:
                 continue
-            buffer = pack(send)
-            into = np.empty_like(buffer)
-            requests.append(self.comm.Isend(buffer, dest=neighbour, tag=tag + down))
-            requests.append(self.comm.Irecv(into, source=neighbour, tag=tag + (not down)))
-            received.append((recv, into, buffer))
-        MPI.Request.Waitall(requests)
-        for recv, into, _ in received:
-            offset = 0
-            for stack, node, _ in fields:
-                target = part(stack, layers(node)[recv])
-                target[...] = into[offset : offset + target.size].reshape(target.shape)
-                offset += target.size
+            messages.append((
+                neighbour, tag + down, tag + (not down),
+                [part(stack, layers(node)[send]) for stack, node, _ in fields],
+                [part(stack, layers(node)[recv]) for stack, node, _ in fields],
+            ))  # fmt: skip
+        return messages
+
+    def planned(self, log) -> tuple[int, int]:
+        """The messages and bytes this block would send for the exchanges of ``log``
+        (``exchange_log`` entries), from ``_messages`` on stand-in arrays of its shape:
+        no MPI, no memory."""
+        shape = (self.nx + 2 * GHOSTS + 1, self.ny + 2 * GHOSTS + 1)
+        count = size = 0
+        for axis, fields in log:
+            stand_ins = [(np.broadcast_to(np.zeros(()), (k, *shape)), node, name)
+                         for name, node, k in fields]  # fmt: skip
+            for *_, send, _recv in self._messages(stand_ins, axis):
+                count += 1
+                size += sum(view.size for view in send) * np.dtype(np.float64).itemsize
+        return count, size
+
+    def halo_report(self, since: tuple[int, int], cycles: int) -> dict:
+        """Every rank's halo messages and bytes per cycle since the counts ``since``
+        (collective: every rank calls it)."""
+        mine = (self.sent_messages - since[0], self.sent_bytes - since[1])
+        counts = self.comm.allgather(mine)
+        cycles = max(cycles, 1)
+        return {
+            "messages_per_cycle": [m / cycles for m, _ in counts],
+            "bytes_per_cycle": [b / cycles for _, b in counts],
+        }
 
     # -- reductions --------------------------------------------------------------------
 
