@@ -14,6 +14,11 @@ excluded by a short warm-up run first.
     python scripts/bench.py --repeat 5         # five runs per size: the range of their rates
     python scripts/bench.py --threads 2        # numba threads (default 1)
     python scripts/bench.py --json             # one JSON object per size on stdout
+    mpiexec -n 2 python scripts/bench.py --cells 512   # egak on 2 MPI ranks (blocks of the grid)
+
+Under mpiexec each rank runs its block (spsim.mpi) and rank 0 prints the whole grid's
+rate (the ranks start and end the timed cycles together); use the mpiexec of the mpi
+extra (beside python), one thread per rank on a machine with as many cores as ranks.
 
 With two materials the block is its own material (same EOS), so its edge is
 a moving interface of mixed cells remapped by PLIC.
@@ -28,6 +33,7 @@ from pathlib import Path
 import numba
 
 from spsim.deck import Deck
+from spsim.mpi import communicator, launched_rank
 from spsim.run import history_row, prepare
 
 
@@ -57,14 +63,24 @@ def clover_deck(cells: int, materials: int, method: str) -> Deck:
 def measure(cells: int, cycles: int, materials: int, method: str) -> tuple[float, float, dict]:
     """Cell-updates and particle-updates per second over ``cycles`` cycles on a
     cells x cells grid (particle-updates: particles alive each cycle, summed)."""
-    sim = prepare(clover_deck(cells, materials, method), Path("bench"))
+    deck = clover_deck(cells, materials, method)
+    comm, block = communicator(), None  # None but under mpiexec on several ranks
+    if comm is not None:
+        from spsim.mpi.block import Block
+
+        block = Block(comm, deck)
+    sim = prepare(deck, Path("bench"), block)
     store = getattr(sim.solver, "store", None)
     particle_updates = 0
+    if comm is not None:
+        comm.barrier()
     started = time.perf_counter()
     for _ in range(cycles):
         particle_updates += len(store) if store is not None else 0
         sim.solver.step(float("inf"))
         sim.state.time += sim.state.dt
+    if comm is not None:
+        comm.barrier()
     wall = time.perf_counter() - started
     return cells * cells * cycles / wall, particle_updates / wall, history_row(sim)
 
@@ -86,11 +102,13 @@ def main() -> None:
     parser.add_argument("--json", action="store_true", help="JSON lines instead of text")
     args = parser.parse_args()
     numba.set_num_threads(args.threads)
-    measure(16, 3, args.materials, args.method)  # compile / load the numba cache first
+    measure(32, 3, args.materials, args.method)  # compile / load the numba cache first
     for cells in args.cells:
         case = (cells, args.cycles, args.materials, args.method)
         runs = [measure(*case) for _ in range(args.repeat)]
         rates, particle_rates, row = [r[0] for r in runs], [r[1] for r in runs], runs[-1][2]
+        if launched_rank() != 0:
+            continue  # rank 0 tells
         if args.json:
             print(json.dumps({
                 "method": args.method, "materials": args.materials, "cells": cells,
