@@ -106,6 +106,8 @@ def _resumed(comm, out_dir: Path, simulation):
             outcome = ("deck", error.problems)
         except FolderError as error:
             outcome = ("folder", str(error))
+        except Exception as error:  # the other ranks wait for the outcome: stop them
+            _abort(comm, f"--restart {out_dir}: internal error ({type(error).__name__}: {error})")
     kind, value = comm.bcast(outcome, root=0)
     if kind == "finished":
         return _FINISHED
