@@ -199,6 +199,33 @@ def test_layout_minimises_the_halo():
     assert split(10, 3) == [(0, 4), (4, 3), (7, 3)]
 
 
+def test_the_blocks_parts_tile_the_whole_grid_for_a_checkpoint():
+    """A checkpoint gathers each block's own part (its cells, nodes up to the next
+    block's, the ghost layers beyond the grid's sides): every index of the whole grid's
+    arrays exactly once; a restart cuts each block back out, ghosts included."""
+    import types
+
+    from spsim.mesh import GHOSTS
+    from spsim.mpi.block import Block
+
+    cells, layout = (20, 13), (3, 2)
+    deck = types.SimpleNamespace(mesh=types.SimpleNamespace(cells=cells),
+                                 run=types.SimpleNamespace(ranks=layout))  # fmt: skip
+    pad = 2 * GHOSTS + 1
+    covered = np.zeros((cells[0] + pad, cells[1] + pad), int)
+    whole = np.arange(covered.size, dtype=float).reshape(covered.shape)
+    for rank in range(6):
+        block = Block(types.SimpleNamespace(rank=rank, size=6), deck)
+        x, y = block._owned(rank)
+        i0, j0, nx, ny = block.cells
+        covered[i0 + x.start : i0 + x.stop, j0 + y.start : j0 + y.stop] += 1
+        part = block.cut(whole)
+        assert part.shape == (nx + pad, ny + pad)
+        assert part[GHOSTS, GHOSTS] == whole[i0 + GHOSTS, j0 + GHOSTS]  # its first cell
+        assert block.whole_shape(np.zeros((2, *part.shape))) == (2, *covered.shape)
+    assert (covered == 1).all()
+
+
 @pytest.mark.parametrize("geometry", ["planar", "rz"])
 def test_a_block_mesh_is_the_whole_grid_there(geometry):
     """A block's coordinates, volumes and areas, ghosts included, are the whole grid's
