@@ -21,6 +21,7 @@ import h5py
 import numpy as np
 import pytest
 
+from spsim.mpi import mpiexec, wheel_mpiexec
 from spsim.mpi.layout import choose_layout, layout_problem, split
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -36,15 +37,19 @@ EXPLOSION_SET = ["mesh.cells=[24,24]", "mesh.x=[0.0,3.0]", "mesh.y=[0.0,3.0]", "
 SHELL_SET = ["mesh.cells=[30,30]", "run.t_end=0.1", "output.every=0.05"]
 
 
-def _mpiexec() -> str | None:
-    beside = Path(sys.executable).with_name("mpiexec")  # the mpich wheel's, in the venv
-    return str(beside) if beside.exists() else shutil.which("mpiexec")
-
-
-MPIEXEC = _mpiexec()
+# The mpich wheel's mpiexec (the MPI mpi4py uses), wherever pip put it; not the first on
+# the PATH, which may be a system MPI's (Open MPI's /usr/bin/mpiexec on Debian).
+MPIEXEC = mpiexec()
+HAVE_MPI = importlib.util.find_spec("mpi4py") is not None and MPIEXEC is not None
+# CI (.ci/run) sets SPSIM_REQUIRE_MPI=1: the MPI tests must run there, with the wheel's
+# mpiexec, not skip.
+if os.environ.get("SPSIM_REQUIRE_MPI") == "1" and (not HAVE_MPI or wheel_mpiexec() != MPIEXEC):
+    raise RuntimeError(
+        f"SPSIM_REQUIRE_MPI=1 but mpi4py or the mpich wheel's mpiexec is missing (found "
+        f'{MPIEXEC}, the wheel\'s {wheel_mpiexec()}): pip install -e ".[mpi]"'
+    )
 needs_mpi = pytest.mark.skipif(
-    importlib.util.find_spec("mpi4py") is None or MPIEXEC is None,
-    reason='needs mpi4py and mpiexec: pip install -e ".[mpi]"',
+    not HAVE_MPI, reason='needs mpi4py and mpiexec: pip install -e ".[mpi]"'
 )
 
 
@@ -52,8 +57,9 @@ def _env() -> dict:
     return {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "OMPI_", "MPI_"))}
 
 
-def spsim_run(deck: Path, sets, out: Path, ranks: int = 1) -> subprocess.CompletedProcess:
-    command = [sys.executable, "-m", "spsim", "run", str(deck), "--out", str(out), "--quiet"]
+def spsim_run(deck: Path, sets, out: Path, ranks: int = 1, extra=()) -> subprocess.CompletedProcess:
+    command = [sys.executable, "-m", "spsim", "run", str(deck), "--out", str(out), "--quiet",
+               *extra]  # fmt: skip
     for value in sets:
         command += ["--set", value]
     if ranks > 1:
@@ -135,6 +141,52 @@ def assert_bit_identical(serial_dir: Path, mpi_dir: Path, blocks: int) -> None:
                 assert np.array_equal(array, expected), f"{name}/{field} differs"
 
 
+def assert_reads_as_serial(serial_dir: Path, mpi_dir: Path, tmp_path: Path) -> None:
+    """``spsim.open``, ``spsim export`` and ``spsim plot`` give an MPI run's folder the
+    serial run's data: the same arrays at the same times, the same exported files, the
+    same map."""
+    import spsim
+
+    serial, mpi = spsim.open(serial_dir), spsim.open(mpi_dir)
+    assert np.array_equal(serial.times, mpi.times) and len(mpi.times) > 1
+    assert all(np.array_equal(a, b) for a, b in zip(serial.nodes, mpi.nodes, strict=True))
+    for k in range(len(serial.times)):
+        a, b = serial.fields(index=k).load(), mpi.fields(index=k)
+        assert (a.time, a.cycle, a.cell, a.node) == (b.time, b.cycle, b.cell, b.node)
+        for name in a:
+            assert np.array_equal(a[name], b[name]), f"snapshot {k}: {name}"
+    assert mpi.fields(serial.times[1]).time == serial.times[1]
+    files = {}
+    for name, folder in (("serial", serial_dir), ("mpi", mpi_dir)):
+        for command in (["export", "--format", "vtu"], ["plot", "--field", "density"]):
+            out = tmp_path / f"{command[0]}-{name}"
+            done = subprocess.run(
+                [sys.executable, "-m", "spsim", *command[:1], str(folder), *command[1:],
+                 "--out", str(out)], capture_output=True, text=True, env=_env(), timeout=600,
+            )  # fmt: skip
+            assert done.returncode == 0, done.stderr
+        exported = sorted((tmp_path / f"export-{name}").glob("fields*"))
+        files[name] = {p.name: p.read_bytes() for p in exported}
+        files[name] |= {p.name: p.read_bytes() for p in (tmp_path / f"plot-{name}").glob("den*")}
+    assert len(files["serial"]) == len(serial.times) + 2  # the .vtu files, .pvd, the map
+    assert files["mpi"] == files["serial"]
+
+
+def assert_halo_as_planned(deck_path: Path, sets, info: dict, ranks: int, layout=None) -> None:
+    """What each rank's halo exchange sent per cycle (run.json's counters) is what the
+    weak-scaling table's bookkeeping (spsim.mpi.halo, without MPI) says it sends."""
+    from spsim.deck import load_deck
+    from spsim.mpi.halo import exchange_log, planned
+
+    deck = load_deck(deck_path, sets)
+    log, _ = exchange_log(deck)
+    expected = planned(log, deck.mesh.cells, ranks, layout)
+    measured = zip(info["halo"]["messages_per_cycle"], info["halo"]["bytes_per_cycle"],
+                   strict=True)  # fmt: skip
+    assert [(m, b) for m, b in measured] == [(float(m), float(b)) for m, b in expected]
+    assert min(m for m, _ in expected) > 0
+
+
 def test_layout_minimises_the_halo():
     assert choose_layout(1, (10, 10)) == (1, 1)
     assert choose_layout(4, (40, 6)) == (4, 1)  # 6 rows: split along x only
@@ -145,6 +197,33 @@ def test_layout_minimises_the_halo():
     assert "4 blocks for 2 MPI ranks" in layout_problem(2, (30, 30), (2, 2))
     assert "at least 3 x 3" in layout_problem(2, (5, 30), (2, 1))
     assert split(10, 3) == [(0, 4), (4, 3), (7, 3)]
+
+
+def test_the_blocks_parts_tile_the_whole_grid_for_a_checkpoint():
+    """A checkpoint gathers each block's own part (its cells, nodes up to the next
+    block's, the ghost layers beyond the grid's sides): every index of the whole grid's
+    arrays exactly once; a restart cuts each block back out, ghosts included."""
+    import types
+
+    from spsim.mesh import GHOSTS
+    from spsim.mpi.block import Block
+
+    cells, layout = (20, 13), (3, 2)
+    deck = types.SimpleNamespace(mesh=types.SimpleNamespace(cells=cells),
+                                 run=types.SimpleNamespace(ranks=layout))  # fmt: skip
+    pad = 2 * GHOSTS + 1
+    covered = np.zeros((cells[0] + pad, cells[1] + pad), int)
+    whole = np.arange(covered.size, dtype=float).reshape(covered.shape)
+    for rank in range(6):
+        block = Block(types.SimpleNamespace(rank=rank, size=6), deck)
+        x, y = block._owned(rank)
+        i0, j0, nx, ny = block.cells
+        covered[i0 + x.start : i0 + x.stop, j0 + y.start : j0 + y.stop] += 1
+        part = block.cut(whole)
+        assert part.shape == (nx + pad, ny + pad)
+        assert part[GHOSTS, GHOSTS] == whole[i0 + GHOSTS, j0 + GHOSTS]  # its first cell
+        assert block.whole_shape(np.zeros((2, *part.shape))) == (2, *covered.shape)
+    assert (covered == 1).all()
 
 
 @pytest.mark.parametrize("geometry", ["planar", "rz"])
@@ -191,6 +270,7 @@ def test_sod_bit_identical(serial, tmp_path, ranks):
     assert_bit_identical(serial["sod"], tmp_path / "run", ranks)
     info = json.loads((tmp_path / "run" / "run.json").read_text())
     assert info["status"] == "ok" and info["ranks"] == [ranks, 1]
+    assert_halo_as_planned(SOD, SOD_SET, info, ranks)
     assert sorted(p.name for p in (tmp_path / "run").glob("fields.r*.h5")) == [
         f"fields.r{r:04d}.h5" for r in range(ranks)
     ]
@@ -207,10 +287,12 @@ def test_sod_bit_identical(serial, tmp_path, ranks):
 @needs_mpi
 @pytest.mark.parametrize("ranks", [2, 4])
 def test_cruciform_bit_identical(serial, tmp_path, ranks):
-    """Paper test 1: two materials, PLIC remap and fragment cleanups across block sides."""
+    """Paper test 1: two materials, PLIC remap and fragment cleanups across block sides;
+    the output reads back (spsim.open, export, plot) as the serial run's."""
     done = spsim_run(CRUCIFORM, CRUCIFORM_SET, tmp_path / "run", ranks)
     assert done.returncode == 0, done.stderr
     assert_bit_identical(serial["cruciform"], tmp_path / "run", ranks)
+    assert_reads_as_serial(serial["cruciform"], tmp_path / "run", tmp_path)
 
 
 @needs_mpi
@@ -219,6 +301,8 @@ def test_point_explosion_rz_bit_identical(serial, tmp_path):
     done = spsim_run(EXPLOSION, [*EXPLOSION_SET, "run.ranks=[2,2]"], tmp_path / "run", 4)
     assert done.returncode == 0, done.stderr
     assert_bit_identical(serial["explosion"], tmp_path / "run", 4)
+    info = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert_halo_as_planned(EXPLOSION, EXPLOSION_SET, info, 4, (2, 2))
 
 
 @needs_mpi
@@ -311,23 +395,171 @@ def test_a_failed_step_stops_every_rank_with_exit_1(tmp_path):
     assert len(stitched(out)) >= 1
 
 
+SOD_LONG = ["mesh.cells=[200,6]"]  # 110 cycles to t_end: long enough to stop in
+
+
+@pytest.fixture(scope="module")
+def serial_sod_long(tmp_path_factory):
+    out = tmp_path_factory.mktemp("serial") / "sod_long"
+    done = spsim_run(SOD, SOD_LONG, out)
+    assert done.returncode == 0, done.stderr
+    return out
+
+
+def _descendants(pid: int) -> list[int]:
+    """The processes below ``pid`` (from /proc)."""
+    children: dict[int, list[int]] = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        children.setdefault(int(fields[1]), []).append(int(stat.parent.name))
+    found, todo = [], [pid]
+    while todo:
+        for child in children.get(todo.pop(), []):
+            found.append(child)
+            todo.append(child)
+    return found
+
+
+def _rank_process(launcher: int, rank: int) -> int:
+    """The pid of MPI rank ``rank`` under the mpiexec ``launcher`` (its PMI_RANK)."""
+    for pid in _descendants(launcher):
+        try:
+            environ = Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if f"PMI_RANK={rank}".encode() in environ and b"PMI_SIZE=2" in environ:
+            return pid
+    raise AssertionError(f"no rank {rank} under mpiexec {launcher}")
+
+
 @needs_mpi
-def test_sigterm_stops_every_rank_with_the_output_readable(tmp_path):
-    """SIGTERM to mpiexec (a batch system's time limit): every rank stops before the
-    same cycle, exit 143, run.json "interrupted", told once, every block readable."""
+@pytest.mark.parametrize("target", ["mpiexec", "rank 1"])
+def test_sigterm_stops_every_rank_readable_and_resumable(serial_sod_long, tmp_path, target):
+    """SIGTERM to mpiexec (a batch system's time limit), or to one rank's process only:
+    every rank stops before the same cycle, exit 143, run.json "interrupted", told once,
+    every block readable, a checkpoint written; ``--restart`` on the same ranks then
+    finishes the run bit-identical to the uninterrupted serial one."""
     out = tmp_path / "run"
     command = [MPIEXEC, "-n", "2", sys.executable, "-m", "spsim", "run", str(SOD), "--out",
-               str(out), "--quiet", "--set", "mesh.cells=[400,6]"]  # fmt: skip
+               str(out), "--quiet", "--set", SOD_LONG[0]]  # fmt: skip
     run = subprocess.Popen(command, stderr=subprocess.PIPE, text=True, env=_env())
     history = out / "history.csv"
     deadline = time.monotonic() + 300
     while not (history.exists() and len(history.read_text().splitlines()) > 5):
         assert run.poll() is None and time.monotonic() < deadline, "the run ended early"
-        time.sleep(0.2)
-    run.send_signal(signal.SIGTERM)
+        time.sleep(0.05)
+    if target == "mpiexec":
+        run.send_signal(signal.SIGTERM)
+    else:
+        os.kill(_rank_process(run.pid, 1), signal.SIGTERM)
     _, stderr = run.communicate(timeout=120)
     assert run.returncode == 143, stderr
     assert stderr.count("terminated") == 1
     info = json.loads((out / "run.json").read_text())
     assert info["status"] == "interrupted" and "SIGTERM" in info["message"]
-    assert len(stitched(out)) >= 1
+    assert info["t_reached"] < 0.2
+    stopped_at = info["cycles"]
+    assert info["last_checkpoint"]["cycle"] == stopped_at  # written at the stop
+    assert len(stitched(out)) >= 1  # every block readable
+    resumed = subprocess.run([*command, "--restart", str(out)], capture_output=True, text=True,
+                             env=_env(), timeout=600)  # fmt: skip
+    assert resumed.returncode == 0, resumed.stderr
+    info = json.loads((out / "run.json").read_text())
+    assert info["status"] == "ok" and info["restarted_from"].endswith(
+        f"cycle_{stopped_at:09d}.ckpt"
+    )
+    assert_bit_identical(serial_sod_long, out, 2)
+    rows = history.read_text().splitlines()
+    assert len(rows) == len((serial_sod_long / "history.csv").read_text().splitlines())
+
+
+@needs_mpi
+@pytest.mark.parametrize(
+    ("name", "deck", "sets", "every", "stop"),
+    [("cruciform", CRUCIFORM, CRUCIFORM_SET, 5, 12), ("shell", SHELL, SHELL_SET, 4, 10)],
+    ids=["test1", "test4-rz"],
+)
+def test_restart_on_the_same_ranks_is_bit_identical(serial, tmp_path, name, deck, sets, every,
+                                                    stop):  # fmt: skip
+    """A 2-rank run stopped at run.max_cycles, its newest checkpoint removed: --restart on
+    2 ranks goes on from the one before (its later snapshots and history rows dropped) to
+    every field of the uninterrupted serial run, bit for bit; a restart serial or on 4
+    ranks is bad input naming the checkpoint's ranks, and touches nothing."""
+    out = tmp_path / "run"
+    sets = [*sets, f"output.checkpoint_every={{cycles={every}}}"]
+    done = spsim_run(deck, [*sets, f"run.max_cycles={stop}"], out, 2)
+    assert done.returncode == 1 and "run.max_cycles" in done.stderr, done.stderr
+    newest, older = sorted((out / "checkpoints").iterdir(), reverse=True)
+    assert newest.name == f"cycle_{stop:09d}.ckpt"
+    newest.unlink()
+    start = every * (stop // every)
+    assert older.name == f"cycle_{start:09d}.ckpt"
+
+    def contents():  # but the lock, which each run takes
+        return {
+            p.name: p.read_bytes() for p in out.rglob("*") if p.is_file() and p.stem != ".spsim"
+        }
+
+    before = contents()
+    for ranks, wanted in ((1, "this run is serial"), (4, "this run has 4 ranks")):
+        wrong = spsim_run(deck, sets, out, ranks, ["--restart", str(out)])
+        assert wrong.returncode == 2, wrong.stderr
+        assert wrong.stderr.count("error:") == 1
+        assert "written by 2 MPI ranks as 1 x 2 blocks" in wrong.stderr and wanted in wrong.stderr
+        assert "restart it with mpiexec -n 2 and run.ranks = [1, 2]" in wrong.stderr
+        assert contents() == before
+    resumed = spsim_run(deck, sets, out, 2, ["--restart", str(out)])
+    assert resumed.returncode == 0, resumed.stderr
+    info = json.loads((out / "run.json").read_text())
+    assert info["status"] == "ok" and info["restarted_from"].endswith(older.name)
+    assert_bit_identical(serial[name], out, 2)
+    rows = (out / "history.csv").read_text().splitlines()
+    serial_rows = (serial[name] / "history.csv").read_text().splitlines()
+    assert len(rows) == len(serial_rows)
+    assert [r.split(",")[:3] for r in rows] == [r.split(",")[:3] for r in serial_rows]
+
+
+def _compare(*args) -> subprocess.CompletedProcess:
+    command = [sys.executable, "-m", "spsim", "compare", str(SOD), "--quiet", *args]
+    for value in SOD_SET:
+        command += ["--set", value]
+    return subprocess.run(command, capture_output=True, text=True, env=_env(), timeout=600)
+
+
+def _csv(path: Path) -> dict[str, str]:
+    header, row = path.read_text().splitlines()
+    return dict(zip(header.split(","), row.split(","), strict=True))
+
+
+@needs_mpi
+def test_compare_ranks_runs_each_method_on_n_ranks(tmp_path):
+    """spsim compare --ranks 2: egak's run is a 2-rank one, its field metrics the serial
+    compare's exactly (the fields are bit-identical; the history's changes only to
+    round-off), the command in compare.md."""
+    assert _compare("--methods", "egak", "--out", str(tmp_path / "one")).returncode == 0
+    done = _compare("--methods", "egak", "--ranks", "2", "--out", str(tmp_path / "two"))
+    assert done.returncode == 0, done.stderr
+    info = json.loads((tmp_path / "two" / "egak" / "run.json").read_text())
+    assert info["status"] == "ok" and info["ranks"] == [2, 1]
+    one, two = _csv(tmp_path / "one" / "compare.csv"), _csv(tmp_path / "two" / "compare.csv")
+    for key in ("status", "cells", "cycles", "t_final", "density_l1", "density_min",
+                "density_max", "undershoot", "overshoot"):  # fmt: skip
+        assert two[key] == one[key], key
+    assert abs(float(two["mass_change"]) - float(one["mass_change"])) < 1e-13
+    assert "--ranks 2" in (tmp_path / "two" / "compare.md").read_text()
+
+
+def test_compare_ranks_with_a_particle_method_is_bad_input(tmp_path):
+    """sp and pic do not run on several ranks yet: exit 2 naming the option and the
+    method, nothing run or written."""
+    out = tmp_path / "cmp"
+    done = _compare("--methods", "sp,egak", "--ranks", "2", "--out", str(out))
+    assert done.returncode == 2
+    assert "--ranks 2: method 'sp' (--methods) runs on one MPI rank only" in done.stderr
+    assert not out.exists()
+    done = _compare("--methods", "egak", "--ranks", "0", "--out", str(out))
+    assert done.returncode == 2 and "--ranks 0: must be at least 1" in done.stderr
+    assert not out.exists()

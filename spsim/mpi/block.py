@@ -43,7 +43,7 @@ from spsim.setup import UncoveredCells, initial_state
 from spsim.state import State
 
 
-def run_problems(deck, ranks: int, restart: bool) -> list[str]:
+def run_problems(deck, ranks: int) -> list[str]:
     """What keeps ``deck`` from running on ``ranks`` MPI ranks (every rank finds the same)."""
     problems = []
     if deck.run.method != "egak":
@@ -53,10 +53,6 @@ def run_problems(deck, ranks: int, restart: bool) -> list[str]:
         )
     if deck.run.check:
         problems.append("run.check: not available on several MPI ranks yet")
-    if deck.output.checkpoint_every is not None:
-        problems.append("output.checkpoint_every: MPI runs write no checkpoints yet")
-    if restart:
-        problems.append("--restart: MPI runs write no checkpoints to restart from yet")
     if deck.run.ranks is not None:
         problem = layout_problem(ranks, deck.mesh.cells, deck.run.ranks)
         if problem:
@@ -93,6 +89,9 @@ class Block:
         # by side XMIN, XMAX, YMIN, YMAX: whether it is the grid's (a physical boundary)
         self.physical = [n is None for n in (self.left, self.right, self.bottom, self.top)]
         self.exchanges = 0  # halo exchanges (messages to up to four neighbours each)
+        self.sent_messages = 0  # halo messages sent, and their bytes
+        self.sent_bytes = 0
+        self.exchange_log: list | None = None  # spsim.mpi.halo: the exchanges asked for
         self.gathered_cleanups = 0  # cleanups done on rank 0 (fragments on a block side)
 
     def block_of(self, rank: int) -> tuple[int, int, int, int]:
@@ -136,10 +135,61 @@ class Block:
     def solver(self, mesh, state, eos_list, boundaries, hydro, run) -> BlockHydro:
         return BlockHydro(self, mesh, state, eos_list, boundaries, hydro, run)
 
-    def snapshots(self, sim, out_dir):
+    def snapshots(self, sim, out_dir, resume=None):
         from spsim.mpi.output import BlockSnapshots
 
-        return BlockSnapshots(self, sim, out_dir)
+        return BlockSnapshots(self, sim, out_dir, resume)
+
+    def checkpoint_writer(self, out_dir):
+        from spsim.mpi.checkpoint import BlockCheckpointWriter
+
+        return BlockCheckpointWriter(self, out_dir)
+
+    # -- the whole grid's arrays (checkpoints) -----------------------------------------
+
+    def whole_shape(self, array: np.ndarray) -> tuple[int, ...]:
+        """The shape of the whole grid's array of which ``array`` is this block's part
+        (a grid array's last two axes are the mesh's index space)."""
+        nx_all, ny_all = self.global_shape
+        pad = 2 * GHOSTS + 1
+        return (*array.shape[:-2], nx_all + pad, ny_all + pad)
+
+    def _owned(self, rank: int) -> tuple[slice, slice]:
+        """The part of ``rank``'s index space that is its own in the whole grid's: its
+        interior cells and nodes up to the next block's first, and the ghost layers (and
+        the padding) beyond the sides that are the grid's.  The blocks' parts tile the
+        whole grid's index space once."""
+        i0, j0, nx, ny = self.block_of(rank)
+        px, py = self.layout
+        cx, cy = rank % px, rank // px
+        g, pad = GHOSTS, 2 * GHOSTS + 1
+        x = slice(0 if cx == 0 else g, nx + pad if cx == px - 1 else g + nx)
+        y = slice(0 if cy == 0 else g, ny + pad if cy == py - 1 else g + ny)
+        return x, y
+
+    def gather_whole(self, arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray] | None:
+        """The whole grid's arrays on rank 0 (None elsewhere), each block's own part
+        (``_owned``) gathered into them: what the serial run holds there, as the
+        blocks' cells and their ghosts are the serial grid's."""
+        x, y = self._owned(self.rank)
+        parts = self.comm.gather({n: a[..., x, y] for n, a in arrays.items()}, root=0)
+        if self.rank != 0:
+            return None
+        whole = {n: np.zeros(self.whole_shape(a), a.dtype) for n, a in arrays.items()}
+        for rank, part in enumerate(parts):
+            i0, j0, _nx, _ny = self.block_of(rank)
+            x, y = self._owned(rank)
+            at = (slice(i0 + x.start, i0 + x.stop), slice(j0 + y.start, j0 + y.stop))
+            for name, values in part.items():
+                whole[name][(Ellipsis, *at)] = values
+        return whole
+
+    def cut(self, whole: np.ndarray) -> np.ndarray:
+        """This block's part of a whole grid's array, ghost layers included: the
+        neighbours' cells there, as the halo exchange would fill them."""
+        i0, j0, nx, ny = self.cells
+        pad = 2 * GHOSTS + 1
+        return whole[..., i0 : i0 + nx + pad, j0 : j0 + ny + pad].copy()
 
     # -- ghosts ------------------------------------------------------------------------
 
@@ -180,14 +230,39 @@ class Block:
     def _exchange(self, fields, axis: int) -> None:
         """Swap the ``GHOSTS`` layers next to the block's sides along ``axis`` (1: x,
         2: y, over the whole other axis) with the neighbours there, every field in one
-        message each way.  Node fields skip the node on the side, which both blocks hold
-        and compute alike."""
+        message each way (``_messages``).  Counts what it sends (``sent_messages``,
+        ``sent_bytes``); with an ``exchange_log``, records every exchange asked for,
+        neighbours or not (``spsim.mpi.halo``)."""
+        if self.exchange_log is not None:
+            self.exchange_log.append((axis, [(name, node, len(s)) for s, node, name in fields]))
+        messages = self._messages(fields, axis)
+        if not messages:
+            return
         from mpi4py import MPI
 
-        low, high = (self.left, self.right) if axis == 1 else (self.bottom, self.top)
-        if low is None and high is None:
-            return
         self.exchanges += 1
+        requests, received = [], []
+        for neighbour, tag_send, tag_recv, send, recv in messages:
+            buffer = np.concatenate([view.ravel() for view in send])
+            into = np.empty_like(buffer)
+            requests.append(self.comm.Isend(buffer, dest=neighbour, tag=tag_send))
+            requests.append(self.comm.Irecv(into, source=neighbour, tag=tag_recv))
+            received.append((recv, into, buffer))
+            self.sent_messages += 1
+            self.sent_bytes += buffer.nbytes
+        MPI.Request.Waitall(requests)
+        for recv, into, _ in received:
+            offset = 0
+            for target in recv:
+                target[...] = into[offset : offset + target.size].reshape(target.shape)
+                offset += target.size
+
+    def _messages(self, fields, axis: int):
+        """The messages of one exchange along ``axis``, one per neighbour there:
+        (neighbour, send tag, receive tag, the views sent in order, the views received
+        into).  Node fields skip the node on the side, which both blocks hold and compute
+        alike."""
+        low, high = (self.left, self.right) if axis == 1 else (self.bottom, self.top)
         g, n = GHOSTS, self.nx if axis == 1 else self.ny
 
         def layers(node: bool):  # what goes down, comes from below, goes up, comes from above
@@ -200,26 +275,42 @@ class Block:
         def part(stack, where):
             return stack[:, where, :] if axis == 1 else stack[:, :, where]
 
-        def pack(k):
-            return np.concatenate([part(s, layers(node)[k]).ravel() for s, node, _ in fields])
-
-        requests, received = [], []
         tag = 2 * axis
+        messages = []
         for neighbour, send, recv, down in ((low, 0, 1, True), (high, 2, 3, False)):
             if neighbour is None:
                 continue
-            buffer = pack(send)
-            into = np.empty_like(buffer)
-            requests.append(self.comm.Isend(buffer, dest=neighbour, tag=tag + down))
-            requests.append(self.comm.Irecv(into, source=neighbour, tag=tag + (not down)))
-            received.append((recv, into, buffer))
-        MPI.Request.Waitall(requests)
-        for recv, into, _ in received:
-            offset = 0
-            for stack, node, _ in fields:
-                target = part(stack, layers(node)[recv])
-                target[...] = into[offset : offset + target.size].reshape(target.shape)
-                offset += target.size
+            messages.append((
+                neighbour, tag + down, tag + (not down),
+                [part(stack, layers(node)[send]) for stack, node, _ in fields],
+                [part(stack, layers(node)[recv]) for stack, node, _ in fields],
+            ))  # fmt: skip
+        return messages
+
+    def planned(self, log) -> tuple[int, int]:
+        """The messages and bytes this block would send for the exchanges of ``log``
+        (``exchange_log`` entries), from ``_messages`` on stand-in arrays of its shape:
+        no MPI, no memory."""
+        shape = (self.nx + 2 * GHOSTS + 1, self.ny + 2 * GHOSTS + 1)
+        count = size = 0
+        for axis, fields in log:
+            stand_ins = [(np.broadcast_to(np.zeros(()), (k, *shape)), node, name)
+                         for name, node, k in fields]  # fmt: skip
+            for *_, send, _recv in self._messages(stand_ins, axis):
+                count += 1
+                size += sum(view.size for view in send) * np.dtype(np.float64).itemsize
+        return count, size
+
+    def halo_report(self, since: tuple[int, int], cycles: int) -> dict:
+        """Every rank's halo messages and bytes per cycle since the counts ``since``
+        (collective: every rank calls it)."""
+        mine = (self.sent_messages - since[0], self.sent_bytes - since[1])
+        counts = self.comm.allgather(mine)
+        cycles = max(cycles, 1)
+        return {
+            "messages_per_cycle": [m / cycles for m, _ in counts],
+            "bytes_per_cycle": [b / cycles for _, b in counts],
+        }
 
     # -- reductions --------------------------------------------------------------------
 
