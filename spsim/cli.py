@@ -180,7 +180,8 @@ def run(
             "--threads",
             metavar="N",
             help="Threads the kernels run in (run.threads; default: all cores, or "
-            "NUMBA_NUM_THREADS). Results do not depend on it.",
+            "NUMBA_NUM_THREADS, shared among the MPI ranks on a machine). Results do not "
+            "depend on it.",
             show_default=False,
         ),
     ] = None,

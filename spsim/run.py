@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import numba
 import numpy as np
 
 import spsim
@@ -450,6 +451,7 @@ def execute(
         "pid": os.getpid(),
         "host": socket.gethostname(),
         "restarted_from": str(resume.path) if resume else None,
+        "threads": numba.get_num_threads(),  # per rank; results do not depend on it
     }
     block = sim.block
     if block is not None:

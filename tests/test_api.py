@@ -212,7 +212,8 @@ def test_threads_are_checked(tmp_path):
     with pytest.raises(spsim.DeckError, match="run.threads = 0: must be between 1 and"):
         spsim.run(write_deck(tmp_path), out=tmp_path / "o", threads=0)
     assert not (tmp_path / "o").exists()
-    assert spsim.run(write_deck(tmp_path), out=tmp_path / "o", threads=1).status == "ok"
+    result = spsim.run(write_deck(tmp_path), out=tmp_path / "o", threads=1)
+    assert result.status == "ok" and result.info["threads"] == 1  # run.json records it
 
 
 def test_run_refuses_bad_input_and_writes_nothing(tmp_path, non_square):

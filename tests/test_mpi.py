@@ -18,6 +18,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import h5py
+import numba
 import numpy as np
 import pytest
 
@@ -270,6 +271,8 @@ def test_sod_bit_identical(serial, tmp_path, ranks):
     assert_bit_identical(serial["sod"], tmp_path / "run", ranks)
     info = json.loads((tmp_path / "run" / "run.json").read_text())
     assert info["status"] == "ok" and info["ranks"] == [ranks, 1]
+    # without run.threads the ranks share the machine's cores
+    assert info["threads"] == max(1, numba.config.NUMBA_NUM_THREADS // ranks)
     assert_halo_as_planned(SOD, SOD_SET, info, ranks)
     assert sorted(p.name for p in (tmp_path / "run").glob("fields.r*.h5")) == [
         f"fields.r{r:04d}.h5" for r in range(ranks)

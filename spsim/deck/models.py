@@ -134,7 +134,8 @@ class Run(_Model):
         ge=1,
         description=(
             "Threads the kernels run in (>= 1, at most NUMBA_NUM_THREADS, by default the "
-            "machine's cores); absent = all of them. Results do not depend on it."
+            "machine's cores); absent = all of them, shared among the MPI ranks on one "
+            "machine. Results do not depend on it."
         ),
     )
 

@@ -26,6 +26,18 @@ def _agreed(comm, problem: str | None, error=FolderError) -> None:
         raise error(problem)
 
 
+def _share_the_cores(comm) -> None:
+    """The ranks on one machine share its cores: each runs NUMBA_NUM_THREADS // (ranks on
+    the machine) threads, at least one (``run.threads`` unset; threads that outnumber the
+    cores only wait for each other)."""
+    import numba
+    from mpi4py import MPI
+
+    machine = comm.Split_type(MPI.COMM_TYPE_SHARED)
+    numba.set_num_threads(max(1, numba.config.NUMBA_NUM_THREADS // machine.size))
+    machine.Free()
+
+
 def simulate(
     comm, deck: Deck, deck_path: Path, out_dir: Path, progress: bool, overwrite: bool,
     restart: bool,
@@ -36,6 +48,8 @@ def simulate(
     problems = run_problems(deck, comm.size)
     if problems:
         raise DeckError(problems)
+    if deck.run.threads is None:
+        _share_the_cores(comm)
     lock, problem = None, None
     if comm.rank == 0:
         try:
