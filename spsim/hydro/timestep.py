@@ -27,6 +27,9 @@ def stable_timestep(
     row_where = np.full(nx, -1)
     for row in numba.prange(nx):
         i = GHOSTS + row
+        # the row's minimum in locals, stored once: updated in row_dt, a load and a store
+        # per cell (it may alias the fields) cost two threads 2.3 against 1.4 ms at 512^2
+        smallest, where_smallest = np.inf, -1
         for col in range(ny):
             j = GHOSTS + col
             held = 0.0
@@ -48,9 +51,11 @@ def stable_timestep(
             divergence = abs(right - left + top - bottom) / volume[i, j]
             if divergence > 0.0:
                 dt_cell = min(dt_cell, volume_change_limit / divergence)
-            if dt_cell < row_dt[row]:
-                row_dt[row] = dt_cell
-                row_where[row] = i * xvel.shape[1] + j
+            if dt_cell < smallest:
+                smallest = dt_cell
+                where_smallest = i * xvel.shape[1] + j
+        row_dt[row] = smallest
+        row_where[row] = where_smallest
     dt_min = np.inf
     where = -1
     for row in range(nx):
