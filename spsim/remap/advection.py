@@ -63,8 +63,8 @@ def advect_materials(
     too: the momentum sweep needs ``mass_flux``, their sum); interior cells are
     updated conservatively, material by material.
     """
-    # One body, compiled for each direction with (di, dj) constant: no index the compiler
-    # cannot prove in bounds, so no wraparound test in the loops (see spsim.mesh).
+    # One body, compiled for each direction with (di, dj) constant: every index is then
+    # provably non-negative, so numba drops its wraparound test (see spsim.mesh).
     if di == 1:
         _advect_materials_along(
             nx, ny, 1, 0, order, pre_vol, post_vol, fraction, mat_volume_flux, mat_density,
