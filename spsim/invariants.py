@@ -3,7 +3,8 @@
 Per cell and carried material the particles hold the material's volume, mass and
 internal energy (eqs. 8, 16); the fractions the remap leaves sum to one before the
 cleanup renormalises them (egak, sp); on a pure translation every material's density stays
-within its initial bounds; in a closed box every material's mass is kept.
+within its initial bounds (egak, sp: not PIC, whose cell densities are its whole
+particles'); in a closed box every material's mass is kept.
 """
 
 import numba
@@ -128,7 +129,10 @@ class RunChecks:
         m, s = solver.mesh, solver.state
         cells = (slice(None), *m.interior)
         self.density_bounds = None
-        if pure_translation(deck):
+        # Classical PIC's cell density is its whole particles' mass over the cell's
+        # volume: not the exact translation's (the paper's fig. 7), so only the methods
+        # whose materials fill their cells (sp, egak) are held to the bounds.
+        if pure_translation(deck) and solver.fills_cells:
             held = s.fraction[cells] > 0.0
             rho = s.mat_density0[cells]
             low = np.where(held, rho, np.inf).min(axis=(1, 2))

@@ -5,6 +5,7 @@ fraction_sum_error."""
 import csv
 import json
 
+import numpy as np
 import pytest
 from simulate import CONFIGS, load, run
 from typer.testing import CliRunner
@@ -12,19 +13,13 @@ from typer.testing import CliRunner
 from spsim.cli import app
 from spsim.deck import DeckError
 from spsim.invariants import InvariantViolation, closed_box, pure_translation
-from spsim.methods import ParticleHydro
+from spsim.methods import GridHydro, ParticleHydro
 
 DECKS = sorted(
     str(path.relative_to(CONFIGS))
     for pattern in ("*.toml", "paper/*.toml", "verification/*.toml")
     for path in CONFIGS.glob(pattern)
 )
-
-
-# Classical PIC's cell density is its particles' mass over the cell's volume: on test 1
-# whole particles crossing faces leave the ambient gas's density 6% off at once, the
-# method's known defect (the paper's fig. 7), which the check reports.
-KNOWN_VIOLATIONS = {("paper/test1_cruciform.toml", "pic"): "density bounds"}
 
 
 @pytest.mark.parametrize("method", ["egak", "sp", "pic"])
@@ -35,10 +30,6 @@ def test_invariants_hold_on_shipped_decks(deck, method):
         load(CONFIGS / deck, overrides)
     except DeckError as error:  # particle methods need a material with particles
         assert method != "egak" and "particles" in str(error)
-        return
-    if (deck, method) in KNOWN_VIOLATIONS:
-        with pytest.raises(InvariantViolation, match=KNOWN_VIOLATIONS[deck, method]):
-            run(CONFIGS / deck, overrides, cycles=3)
         return
     sim = run(CONFIGS / deck, overrides, cycles=3)
     assert sim.checks is not None and sim.state.cycle == 3
@@ -74,6 +65,28 @@ def test_a_corrupted_particle_stops_the_run(tmp_path, monkeypatch):
     assert "eqs. 8, 16" in info["message"] and "material cross" in info["message"]
     assert "cell i = " in info["message"] and "(x = " in info["message"]
     assert "cell i = " in result.output
+
+
+def test_a_density_outside_the_translation_bounds_stops_the_run(tmp_path, monkeypatch):
+    """Test 1 is a pure translation: a cross density raised above 10 after a cycle fails
+    the check under egak, naming the bounds and the cell; PIC, not monotone, is not
+    held to them and runs."""
+    after_remap = GridHydro.after_remap
+
+    def corrupt(solver):
+        after_remap(solver)
+        if solver.state.cycle == 1:
+            cross = solver.state.fraction[1]
+            i, j = np.unravel_index(np.argmax(cross), cross.shape)
+            solver.state.mat_density1[1, i, j] *= 1.0 + 1e-9  # end_step makes it 0
+
+    args = ["mesh.cells=[20,20]", "run.t_end=1.0", "run.check=true"]
+    monkeypatch.setattr(GridHydro, "after_remap", corrupt)
+    with pytest.raises(InvariantViolation, match=r"density bounds .* cell i = .*material cross"):
+        run(CONFIGS / "paper/test1_cruciform.toml", args, cycles=3)
+    monkeypatch.undo()
+    sim = run(CONFIGS / "paper/test1_cruciform.toml", [*args, "run.method=pic"], cycles=3)
+    assert sim.checks.density_bounds is None and sim.state.cycle == 3
 
 
 def test_history_records_the_fraction_sum_error(tmp_path):

@@ -125,7 +125,8 @@ class Run(_Model):
         description=(
             "Verify the paper's invariants after every cycle (eqs. 8, 16 per cell and "
             "carried material; volume fractions summing to one before the cleanup; on a "
-            "pure translation each material's density within its initial bounds; in a "
+            "pure translation each material's density within its initial bounds (sp, "
+            "egak; PIC is not monotone); in a "
             "closed box each material's mass); a violation fails the run (exit 1)."
         ),
     )
