@@ -69,6 +69,11 @@ class Checkpoint:
     ranks: list[int] | None = None  # [px, py] of the MPI run that wrote it; None: serial
 
 
+# Grid arrays earlier versions' checkpoints hold that this one does not (the mixture's
+# post-remap density and energy, recomputed from the materials): passed over on restore.
+NO_LONGER_HELD = ("density1", "energy1")
+
+
 def _state_arrays(state: State) -> dict[str, np.ndarray]:
     return {f.name: getattr(state, f.name) for f in fields(state) if f.type is np.ndarray}
 
@@ -288,9 +293,10 @@ def restore(sim, checkpoint: Checkpoint) -> None:
     state, solver = sim.state, sim.solver
     block = getattr(sim, "block", None)  # an MPI rank's: the checkpoint holds the whole grid
     expected = _state_arrays(state)
-    if set(checkpoint.state) != set(expected):
+    held = {k: v for k, v in checkpoint.state.items() if k not in NO_LONGER_HELD}
+    if set(held) != set(expected):
         raise ValueError("its grid arrays are not this version's")
-    for name, saved in checkpoint.state.items():
+    for name, saved in held.items():
         shape = expected[name].shape if block is None else block.whole_shape(expected[name])
         if saved.shape != shape:
             raise ValueError(f"array {name} has shape {saved.shape}, the deck's mesh needs "

@@ -54,6 +54,8 @@ class StateIntact(StepFailure):
 class GridHydro:
     """Multi-material staggered-grid Lagrange + remap hydrodynamics."""
 
+    carries_particles = False  # the grid-only pipeline (egak)
+
     def __init__(self, mesh: Mesh, state: State, eos_list, boundaries: Boundaries, hydro, run):
         self.mesh = mesh
         self.state = state
@@ -71,7 +73,7 @@ class GridHydro:
         self.dt_max = run.dt_max if run.dt_max is not None else np.inf
         self.dt_growth = run.dt_growth
         self.dt_min = 1e-12 * run.t_end
-        self.work = RemapWork(len(eos_list), mesh.shape)
+        self.work = RemapWork(len(eos_list), mesh.shape, self.carries_particles)
         self.carried = np.zeros(len(eos_list), dtype=np.bool_)  # materials particles carry
         self.limiting_cell = (0, 0)
         self.dt_unclipped = 0.0
@@ -221,8 +223,8 @@ class GridHydro:
         sweep_volumes(
             di, dj, first_sweep, m.volume, w.volume_flux_x, w.volume_flux_y, w.pre_vol, w.post_vol
         )
-        fraction_weighted_sum(s.fraction, s.mat_density1, s.density1)
-        node_mass(s.density1, w.pre_vol, w.node_mass_pre)
+        fraction_weighted_sum(s.fraction, s.mat_density1, s.density0)  # State: the sweep's
+        node_mass(s.density0, w.pre_vol, w.node_mass_pre)
         multi_material = len(self.eos_list) > 1
         if multi_material:
             reconstruct_interfaces(
@@ -304,6 +306,8 @@ class GridHydro:
 class ParticleHydro(GridHydro):
     """The ``sp`` (split particles) and ``pic`` pipelines: the grid hydro, with the
     materials that have ``particles`` carried by them (paper sections 3-9)."""
+
+    carries_particles = True
 
     def __init__(
         self, mesh, state, eos_list, boundaries, hydro, run, materials, split: bool, pieces=None

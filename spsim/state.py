@@ -16,7 +16,10 @@ class State:
 
     ``mat_*`` arrays have a leading material axis ``(nmat, ...)``; ``fraction``
     is the volume fraction beta_m of each material (summing to one, vacuum
-    included).  The unprefixed cell fields are those of the mixture.
+    included).  The unprefixed cell fields are those of the mixture, recomputed from
+    the materials after every step (``GridHydro.update_thermodynamics``); the remap,
+    which reads none of them, uses ``density0`` for the mixture density at the start of
+    each sweep (the node masses).
     """
 
     fraction: np.ndarray
@@ -27,9 +30,7 @@ class State:
     mat_pressure: np.ndarray
     mat_soundspeed: np.ndarray
     density0: np.ndarray
-    density1: np.ndarray
     energy0: np.ndarray
-    energy1: np.ndarray
     pressure: np.ndarray
     soundspeed: np.ndarray
     viscosity: np.ndarray
@@ -54,18 +55,24 @@ class State:
         """The remapped state becomes the start of the next step."""
         self.mat_density0, self.mat_density1 = self.mat_density1, self.mat_density0
         self.mat_energy0, self.mat_energy1 = self.mat_energy1, self.mat_energy0
-        self.density0, self.density1 = self.density1, self.density0
-        self.energy0, self.energy1 = self.energy1, self.energy0
         self.xvel0, self.xvel1 = self.xvel1, self.xvel0
         self.yvel0, self.yvel1 = self.yvel1, self.yvel0
 
 
 @dataclass
 class RemapWork:
-    """Face fluxes, sweep volumes and interfaces of the remap (scratch, refilled every step)."""
+    """Face fluxes, sweep volumes and interfaces of the remap (scratch, refilled every step).
+
+    What a pipeline never reads is allocated empty (no cells, the same number of axes and
+    dtype, so every kernel keeps one signature): with one material there are no
+    interfaces to reconstruct and no fragments to clean, and the grid-only pipeline has
+    no particle fluxes; and one material's mass flux is the cells' (``advect_materials``
+    writes the same value to both).
+    """
 
     nmat: int
     shape: tuple[int, int]
+    particles: bool  # a particle pipeline (sp, pic)
     volume_flux_x: np.ndarray = field(init=False)
     volume_flux_y: np.ndarray = field(init=False)
     mass_flux: np.ndarray = field(init=False)
@@ -94,16 +101,22 @@ class RemapWork:
     fragment_scale: np.ndarray = field(init=False)
 
     def __post_init__(self) -> None:
+        interfaces = self.nmat > 1
+        fragments = interfaces or self.particles
+        needed = {
+            "normal_x": interfaces, "normal_y": interfaces, "line_d": interfaces,
+            "pure_material": interfaces, "mat_volume_flux": fragments,
+            "received_mass": fragments, "received_energy": fragments, "gone": fragments,
+            "fragment_scale": fragments, "particle_mass_flux": self.particles,
+            "particle_energy_flux": self.particles,
+        }  # fmt: skip
+        per_material = ("mat_", "normal_", "line_", "particle_", "received_", "gone")
+        dtypes = {"pure_material": np.int64, "gone": np.bool_, "particle_face": np.bool_}
         for f in fields(self):
-            if f.name.startswith(
-                ("mat_", "normal_", "line_", "particle_mass", "particle_energy", "received_")
-            ):
-                setattr(self, f.name, np.zeros((self.nmat, *self.shape)))
-            elif f.name == "pure_material":
-                self.pure_material = np.zeros(self.shape, dtype=np.int64)
-            elif f.name == "gone":
-                self.gone = np.zeros((self.nmat, *self.shape), dtype=np.bool_)
-            elif f.name == "particle_face":
-                self.particle_face = np.zeros((self.nmat, *self.shape), dtype=np.bool_)
-            elif f.name not in ("nmat", "shape"):
-                setattr(self, f.name, np.zeros(self.shape))
+            if f.name in ("nmat", "shape", "particles"):
+                continue
+            cells = self.shape if needed.get(f.name, True) else (0, 0)
+            shape = (self.nmat, *cells) if f.name.startswith(per_material) else cells
+            setattr(self, f.name, np.zeros(shape, dtype=dtypes.get(f.name, np.float64)))
+        if not interfaces:  # one material's mass flux is the cells'
+            self.mass_flux = self.mat_mass_flux[0]

@@ -1,6 +1,7 @@
 """Checkpoints and --restart: runs killed (SIGKILL) or stopped (SIGTERM) at random points
 and restarted end bit for bit as one uninterrupted run; one writer per output folder."""
 
+import dataclasses
 import json
 import os
 import random
@@ -17,11 +18,13 @@ import pytest
 from simulate import CONFIGS
 from typer.testing import CliRunner
 
-from spsim.checkpoint import ALIGN, MAGIC, read_checkpoint
+from spsim.checkpoint import ALIGN, MAGIC, read_checkpoint, restore
 from spsim.cli import app
+from spsim.deck import load_deck
 from spsim.io.h5file import recover_abandoned
 from spsim.mesh import GHOSTS
 from spsim.methods import GridHydro, StepFailure
+from spsim.run import prepare
 
 TINY_SOD = ["--set", "mesh.cells=[50,2]", "--set", "mesh.y=[0.0,0.04]"]
 TINY_BLAST = [  # paper test 3 (rz) on 8 x 8 cells
@@ -330,6 +333,28 @@ def test_a_changed_byte_fails_the_checksum(tmp_path):
     path.write_bytes(bytes(data))
     with pytest.raises(ValueError, match="array state/density0 does not match its checksum"):
         read_checkpoint(path)
+
+
+def test_a_checkpoint_holding_arrays_this_version_dropped_restores(tmp_path):
+    """Earlier versions' checkpoints hold the mixture's post-remap density and energy,
+    which this one recomputes: they are passed over, the rest restored as written; any
+    other difference in the grid arrays is refused."""
+    out = tmp_path / "o"
+    args = [CONFIGS / "sod.toml", *TINY_SOD, "--quiet", "--set", "run.max_cycles=5"]
+    assert spsim("run", *args, "--out", out).returncode == 1
+    (path,) = (out / "checkpoints").iterdir()
+    checkpoint = read_checkpoint(path)
+    sim = prepare(load_deck(CONFIGS / "sod.toml", TINY_SOD[1::2]), CONFIGS / "sod.toml")
+    older = dataclasses.replace(
+        checkpoint, state={**checkpoint.state, "density1": checkpoint.state["density0"] + 1.0,
+                           "energy1": checkpoint.state["energy0"]},
+    )  # fmt: skip
+    restore(sim, older)
+    assert sim.state.cycle == 5
+    assert np.array_equal(sim.state.density0, checkpoint.state["density0"])
+    other = dataclasses.replace(checkpoint, state={**checkpoint.state, "energy2": 0})
+    with pytest.raises(ValueError, match="grid arrays are not this version's"):
+        restore(sim, other)
 
 
 def test_resume_reruns_the_checkpoints_deck(tmp_path):

@@ -17,10 +17,10 @@ from spsim.deck.models import Deck, Inflow, Location
 from spsim.eos import eos_from_deck
 from spsim.mesh import GHOSTS
 
-# Float arrays of the mesh's index space: grid State 11 + 7 per material, RemapWork 15 +
-# 10 per material, Mesh 3, and the set-up's and the first cycles' temporaries: 36 + 22
-# per material in all (the peak memory of 600^2 egak runs with one and two materials:
-# 172 and 234 MB); particle methods add 1 + 3.25 per material (sums, bands, scale).
+# Float arrays of the mesh's index space, the set-up's and the first cycles' temporaries
+# included: an upper bound of 36 + 22 per material (the peak memory tracemalloc sees in
+# 600^2 egak runs with one and two materials is 147 and 167 MB, the bound's 171 and
+# 236); particle methods add 1 + 3.25 per material (sums, bands, scale).
 GRID_ARRAYS, MATERIAL_ARRAYS = 36, 22
 PARTICLE_GRID_ARRAYS, PARTICLE_MATERIAL_ARRAYS = 1, 3.25
 # A particle: 18 fields (ParticleStore.FIELDS, 133 bytes), the store's growth by
