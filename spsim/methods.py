@@ -254,10 +254,7 @@ class GridHydro:
         )  # fmt: skip
         self._fill(("xvel", s.xvel1), ("yvel", s.yvel1))
         if self.conserve_total_energy:
-            deposit_kinetic_loss(
-                nx, ny, w.kinetic_loss, s.fraction, s.mat_density1, s.mat_energy1,
-                w.energy_gain,
-            )  # fmt: skip
+            deposit_kinetic_loss(nx, ny, w.kinetic_loss, s.fraction, s.mat_density1, s.mat_energy1)
             self.particles_gain_energy()
         if multi_material:
             # cells hold post_vol, not V, after the first sweep; the carried materials'
@@ -413,7 +410,7 @@ class ParticleHydro(GridHydro):
 
     def particles_gain_energy(self) -> None:
         p = self.store
-        gain_energy(p.cell_i, p.cell_j, self.work.energy_gain, p.energy)
+        gain_energy(p.cell_i, p.cell_j, self.work.kinetic_loss, p.energy)
 
     def after_remap(self) -> None:
         m, s, p = self.mesh, self.state, self.store

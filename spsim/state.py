@@ -66,8 +66,9 @@ class RemapWork:
     What a pipeline never reads is allocated empty (no cells, the same number of axes and
     dtype, so every kernel keeps one signature): with one material there are no
     interfaces to reconstruct and no fragments to clean, and the grid-only pipeline has
-    no particle fluxes; and one material's mass flux is the cells' (``advect_materials``
-    writes the same value to both).
+    no particle fluxes; one material's mass flux is the cells' (``advect_materials``
+    writes the same value to both); and the fluxes that live inside one kernel share a
+    store.
     """
 
     nmat: int
@@ -84,7 +85,6 @@ class RemapWork:
     momentum_flux_y: np.ndarray = field(init=False)
     kinetic_flux: np.ndarray = field(init=False)
     kinetic_loss: np.ndarray = field(init=False)
-    energy_gain: np.ndarray = field(init=False)
     particle_face: np.ndarray = field(init=False)
     particle_mass_flux: np.ndarray = field(init=False)
     particle_energy_flux: np.ndarray = field(init=False)
@@ -110,13 +110,22 @@ class RemapWork:
             "fragment_scale": fragments, "particle_mass_flux": self.particles,
             "particle_energy_flux": self.particles,
         }  # fmt: skip
+        # advect_materials' energy fluxes and advect_momentum's fluxes each live only
+        # inside their kernel: they share one store
+        shared = np.zeros((max(self.nmat, 4), *self.shape))
+        self.node_flux, self.momentum_flux_x, self.momentum_flux_y, self.kinetic_flux = shared[:4]
+        self.mat_energy_flux = shared[: self.nmat]
+        set_up = {"nmat", "shape", "particles", "node_flux", "momentum_flux_x",
+                  "momentum_flux_y", "kinetic_flux", "mat_energy_flux"}  # fmt: skip
+        if not interfaces:  # one material's mass flux is the cells'
+            set_up.add("mass_flux")
         per_material = ("mat_", "normal_", "line_", "particle_", "received_", "gone")
         dtypes = {"pure_material": np.int64, "gone": np.bool_, "particle_face": np.bool_}
         for f in fields(self):
-            if f.name in ("nmat", "shape", "particles"):
+            if f.name in set_up:
                 continue
             cells = self.shape if needed.get(f.name, True) else (0, 0)
             shape = (self.nmat, *cells) if f.name.startswith(per_material) else cells
             setattr(self, f.name, np.zeros(shape, dtype=dtypes.get(f.name, np.float64)))
-        if not interfaces:  # one material's mass flux is the cells'
+        if not interfaces:
             self.mass_flux = self.mat_mass_flux[0]

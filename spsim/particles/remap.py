@@ -3,7 +3,7 @@ particles' share of the remap's returned kinetic energy."""
 
 import numba
 
-from spsim.remap.advection import set_material_state
+from spsim.remap.advection import cell_kinetic_gain, set_material_state
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
@@ -97,12 +97,12 @@ def scale_particle_volumes(cell_i, cell_j, material, scaled, volume_scale, densi
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
-def gain_energy(cell_i, cell_j, gain, energy):
-    """Each particle gains its cell's specific energy ``gain``: the kinetic energy the
-    momentum remap dissipates, returned to every material with mass in the cell
-    (``deposit_kinetic_loss``), is its particles' too."""
+def gain_energy(cell_i, cell_j, kinetic_loss, energy):
+    """Each particle gains its cell's specific energy from the kinetic energy the
+    momentum remap dissipates (``cell_kinetic_gain``), as every material with mass in
+    the cell does (``deposit_kinetic_loss``)."""
     for p in numba.prange(cell_i.size):
-        energy[p] += gain[cell_i[p], cell_j[p]]
+        energy[p] += cell_kinetic_gain(kinetic_loss, cell_i[p], cell_j[p])
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")

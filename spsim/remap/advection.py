@@ -264,25 +264,32 @@ def _advect_momentum_along(
             kinetic_loss[i, j] = (kinetic_pre + kinetic_in - kinetic_post) / mass_post
 
 
+@numba.njit(cache=True, inline="always")
+def cell_kinetic_gain(kinetic_loss, i, j):
+    """The specific energy cell (i, j) gains from the remap's kinetic-energy loss: a
+    quarter of the specific loss of each of its four nodes."""
+    return 0.25 * (
+        kinetic_loss[i, j] + kinetic_loss[i + 1, j]
+        + kinetic_loss[i, j + 1] + kinetic_loss[i + 1, j + 1]
+    )  # fmt: skip
+
+
 @numba.njit(cache=True, parallel=True, error_model="numpy")
-def deposit_kinetic_loss(nx, ny, kinetic_loss, fraction, mat_density, mat_energy, gain):
+def deposit_kinetic_loss(nx, ny, kinetic_loss, fraction, mat_density, mat_energy):
     """Add the remap's kinetic-energy loss to the cells' internal energy.
 
     Each node's loss is shared by its cells in proportion to the quarter-cell
     masses that make up its dual cell, so a cell gains a quarter of the
-    specific loss of each of its four nodes, every material with mass alike
-    (``gain``, per cell: the particles of the cell gain it too), and total
-    energy is conserved.
+    specific loss of each of its four nodes (``cell_kinetic_gain``), every material
+    with mass alike (the particles of the cell gain it too: ``gain_energy``), and
+    total energy is conserved.
     """
     nmat = fraction.shape[0]
     for row in numba.prange(nx):
         i = GHOSTS + row
         for col in range(ny):
             j = GHOSTS + col
-            gain[i, j] = 0.25 * (
-                kinetic_loss[i, j] + kinetic_loss[i + 1, j]
-                + kinetic_loss[i, j + 1] + kinetic_loss[i + 1, j + 1]
-            )  # fmt: skip
+            gain = cell_kinetic_gain(kinetic_loss, i, j)
             for m in range(nmat):
                 if fraction[m, i, j] > 0.0 and mat_density[m, i, j] > 0.0:
-                    mat_energy[m, i, j] += gain[i, j]
+                    mat_energy[m, i, j] += gain
