@@ -4,7 +4,8 @@
     python scripts/paper_report.py OUT --seconds S --command CMD
 
 Reads OUT/<test>/compare.csv, puts our figures beside the paper's (section 10),
-copies the plots to docs/paper-results/ and links them.
+copies the plots to docs/paper-results/ and links them; then test 1's shapes at any
+orientation, OUT/shapes_translation.md (``scripts/shapes_translation.py``).
 """
 
 import argparse
@@ -131,6 +132,22 @@ def main() -> None:
     ]
     for name, (title, figures) in TESTS.items():
         lines += section(args.out / name, title, figures, images)
+    shapes = args.out / "shapes_translation.md"
+    lines += [
+        "## Test 1 at any orientation: rotated crosses, a disc, an L (60² and 120², t = 7.08)",
+        "",
+        "Made by `python scripts/shapes_translation.py`: test 1's cross rotated about its "
+        "centre, a disc of radius 1.5 and an L with its concave corner rotated by 20°, "
+        "each moving at u = (1, 1); the L1 of the shape's fraction against its exact "
+        "translation, the mixed cells (fraction in (1e-9, 1 − 1e-9)) with the exact "
+        "solution's in brackets, the cells mixed where the exact solution is pure "
+        "(smeared) and pure where it is mixed (lost), the density's range over the run. "
+        "The paper has no such test; `docs/sp-method.md` discusses the figures.",
+        "",
+        *(shapes.read_text(encoding="utf-8").splitlines() if shapes.exists()
+          else ["(not run: OUT/shapes_translation.md is missing)"]),
+        "",
+    ]  # fmt: skip
     (DOCS / "paper-results.md").write_text("\n".join(lines), encoding="utf-8")
     print(f"wrote {DOCS / 'paper-results.md'}")
 

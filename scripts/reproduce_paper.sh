@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# The paper's four tests (section 10) under sp, pic and egak, then docs/paper-results.md.
+# The paper's four tests (section 10) under sp, pic and egak, test 1's shapes at any
+# orientation, then docs/paper-results.md.
 #
 #   scripts/reproduce_paper.sh [OUT]      # default OUT = out/paper
 #
@@ -22,6 +23,9 @@ for deck in test1_cruciform test2_steady_shock test3_point_explosion test4_conve
   "$python" -m spsim compare "configs/paper/$deck.toml" --methods sp,pic,egak "${sets[@]}" \
     --out "$out/$deck" --overwrite || { echo "$deck: spsim compare exit $?" >&2; status=1; }
 done
+echo "== shapes at any orientation" >&2
+"$python" scripts/shapes_translation.py > "$out/shapes_translation.md" \
+  || { echo "shapes_translation: exit $?" >&2; status=1; }
 seconds=$(( $(date +%s) - started ))
 "$python" scripts/paper_report.py "$out" --seconds "$seconds" \
   --command "scripts/reproduce_paper.sh${1:+ $1}" || status=1
