@@ -277,8 +277,8 @@ class GridHydro:
         m, s, w = self.mesh, self.state, self.work
         return clean_fragments(
             GHOSTS, m.nx, m.ny, self.fraction_cutoff, volume, s.fraction, s.mat_density1,
-            s.mat_energy1, clean, self.fills_cells, w.received_mass, w.received_energy, w.gone,
-            w.fragment_scale,
+            s.mat_energy1, s.xvel1, s.yvel1, clean, self.fills_cells, w.received_mass,
+            w.received_energy, w.gone, w.fragment_scale,
         )  # fmt: skip
 
     # Hooks of the particle pipelines; the grid-only pipeline has no particles.
@@ -475,7 +475,7 @@ class ParticleHydro(GridHydro):
         fill = s.fraction.sum(axis=0)
         sum_error = clean_fragments(
             GHOSTS, m.nx, m.ny, self.fraction_cutoff, m.volume, s.fraction, s.mat_density1,
-            s.mat_energy1, self.carried, self.fills_cells, w.received_mass,
+            s.mat_energy1, s.xvel1, s.yvel1, self.carried, self.fills_cells, w.received_mass,
             w.received_energy, w.gone, w.fragment_scale,
         )  # fmt: skip
         self.fraction_sum_error = max(self.fraction_sum_error, sum_error)

@@ -4,6 +4,17 @@ import numba
 import numpy as np
 
 
+@numba.njit(cache=True, inline="always")
+def cell_speed_squared(xvel, yvel, i, j):
+    """The sum of |u|^2 over the four nodes of cell (i, j): its mass m carries kinetic
+    energy m / 8 times that (``conserved_totals``)."""
+    speed2 = 0.0
+    for a in range(i, i + 2):
+        for b in range(j, j + 2):
+            speed2 += xvel[a, b] ** 2 + yvel[a, b] ** 2
+    return speed2
+
+
 @numba.njit(cache=True)
 def conserved_totals(g, nx, ny, volume, fraction, mat_density, mat_energy, xvel, yvel):
     """Momentum and kinetic energy of the interior cells, and per material its
@@ -28,10 +39,7 @@ def conserved_totals(g, nx, ny, volume, fraction, mat_density, mat_energy, xvel,
                 m_cell += mass
             u_sum = xvel[i, j] + xvel[i + 1, j] + xvel[i, j + 1] + xvel[i + 1, j + 1]
             v_sum = yvel[i, j] + yvel[i + 1, j] + yvel[i, j + 1] + yvel[i + 1, j + 1]
-            speed2 = 0.0
-            for a in range(i, i + 2):
-                for b in range(j, j + 2):
-                    speed2 += xvel[a, b] ** 2 + yvel[a, b] ** 2
+            speed2 = cell_speed_squared(xvel, yvel, i, j)
             momentum_x += 0.25 * m_cell * u_sum
             momentum_y += 0.25 * m_cell * v_sum
             kinetic += 0.125 * m_cell * speed2

@@ -11,10 +11,12 @@ from spsim.compare.exact.riemann import GasState, star_state
 from spsim.compare.exact.sedov import shock_radius
 from spsim.compare.metrics import front_radius, l1_error, observed_orders, shell_statistics
 from spsim.hydro.mixture import fraction_weighted_sum, mix_state
-from spsim.mesh import build_mesh
+from spsim.mesh import GHOSTS, build_mesh
+from spsim.remap.cleanup import clean_fragments
 from spsim.run import history_row, prepare
 from spsim.setup import SUBSAMPLES, region_fractions
 from spsim.shapes import Annulus
+from spsim.totals import conserved_totals
 
 
 def material(sim, name, k):
@@ -351,3 +353,39 @@ def test_round_off_of_a_material_takes_no_part_in_its_cell():
     fraction[:, 0, 0] = [1e-12, 1.0 - 1e-12]
     fraction_weighted_sum(fraction, pressure, summed)
     assert summed[0, 0] == pytest.approx(-2.0e-7)
+
+
+def test_a_fragment_moved_between_moving_cells_keeps_the_total_energy():
+    """clean_fragments on a hand-built 3 x 3 grid: a fragment (beta 1e-10, but dense, as a
+    squeezed particle's can be) joins its neighbour, whose nodes move faster.  Its mass
+    now carries their kinetic energy (conserved_totals: m/8 times the cell's four |u|^2),
+    so it brings that much less internal energy: the total is unchanged to round-off,
+    where keeping its internal energy would change it by 0.125 m (S_b - S_a)."""
+    g, n = GHOSTS, 3
+    shape = (n + 2 * g + 1, n + 2 * g + 1)
+    volume = np.ones(shape)
+    fraction = np.zeros((2, *shape))
+    fraction[0] = 1.0
+    a, b = (g + 1, g + 1), (g + 2, g + 1)  # the fragment's cell, its neighbour
+    fraction[1][a], fraction[0][a] = 1e-10, 1.0 - 1e-10
+    fraction[1][b], fraction[0][b] = 0.5, 0.5
+    density = np.ones((2, *shape))
+    density[1][a] = 1e8  # mass 0.01
+    energy = np.full((2, *shape), 2.0)
+    xvel = np.zeros(shape)
+    xvel[g + 3 : g + 5, :] = 3.0  # the neighbour's far nodes move
+    yvel = np.zeros(shape)
+    before = conserved_totals(g, n, n, volume, fraction, density, energy, xvel, yvel)
+    work = [np.zeros((2, *shape)) for _ in range(2)]
+    clean_fragments(
+        g, n, n, 1e-9, volume, fraction, density, energy, xvel, yvel, np.array([False, True]),
+        True, *work, np.zeros((2, *shape), np.bool_), np.ones(shape),
+    )  # fmt: skip
+    after = conserved_totals(g, n, n, volume, fraction, density, energy, xvel, yvel)
+    assert fraction[1][a] == 0.0
+    mass = 1e-10 * 1e8
+    kinetic_gain = 0.125 * mass * 2 * 3.0**2  # two of b's nodes at |u| = 3, none of a's
+    assert after[2] - before[2] == pytest.approx(kinetic_gain, rel=1e-12)
+    total = [t[2] + t[3][:, 1].sum() for t in (before, after)]
+    assert abs(total[1] - total[0]) < 1e-15 * total[0]
+    assert after[3][:, 0].sum() == pytest.approx(before[3][:, 0].sum(), rel=1e-15)

@@ -420,6 +420,8 @@ class BlockHydro(GridHydro):
         cells = (slice(None), slice(g, g + block.nx), slice(g, g + block.ny))
         mine = [a[cells].copy() for a in (s.fraction, s.mat_density1, s.mat_energy1)]
         mine.append(volume[cells[1:]].copy())
+        nodes = (slice(g, g + block.nx + 1), slice(g, g + block.ny + 1))  # the cells' corners
+        mine += [s.xvel1[nodes].copy(), s.yvel1[nodes].copy()]
         parts = block.comm.gather(mine, root=0)
         back, error = None, 0.0
         if block.rank == 0:
@@ -427,19 +429,23 @@ class BlockHydro(GridHydro):
             nmat = s.fraction.shape[0]
             shape = (nx_all + 2 * g + 1, ny_all + 2 * g + 1)
             arrays = [np.zeros((nmat, *shape)) for _ in range(3)] + [np.ones(shape)]
+            velocities = [np.zeros(shape) for _ in range(2)]
             where = []
             for rank, part in enumerate(parts):
                 i0, j0, nx, ny = block.block_of(rank)
                 at = (slice(g + i0, g + i0 + nx), slice(g + j0, g + j0 + ny))
                 where.append(at)
-                for array, values in zip(arrays, part, strict=True):
+                for array, values in zip(arrays, part[:4], strict=True):
                     array[(Ellipsis, *at)] = values
+                corners = (slice(g + i0, g + i0 + nx + 1), slice(g + j0, g + j0 + ny + 1))
+                for array, values in zip(velocities, part[4:], strict=True):
+                    array[corners] = values
             fraction, density, energy, volumes = arrays
             work = [np.zeros((nmat, *shape)) for _ in range(2)]
             error = clean_fragments(
                 g, nx_all, ny_all, self.fraction_cutoff, volumes, fraction, density, energy,
-                clean, self.fills_cells, work[0], work[1], np.zeros((nmat, *shape), np.bool_),
-                np.ones(shape),
+                *velocities, clean, self.fills_cells, work[0], work[1],
+                np.zeros((nmat, *shape), np.bool_), np.ones(shape),
             )  # fmt: skip
             back = [[a[(slice(None), *at)] for a in arrays[:3]] for at in where]
         mine = block.comm.scatter(back, root=0)

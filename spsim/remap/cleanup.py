@@ -2,19 +2,24 @@
 
 import numba
 
+from spsim.totals import cell_speed_squared
+
 
 @numba.njit(cache=True)
 def clean_fragments(
-    g, nx, ny, cutoff, volume, fraction, mat_density, mat_energy, clean, renormalise,
-    received_mass, received_energy, gone, volume_scale,
+    g, nx, ny, cutoff, volume, fraction, mat_density, mat_energy, xvel, yvel, clean,
+    renormalise, received_mass, received_energy, gone, volume_scale,
 ):  # fmt: skip
     """Move fragments (0 < beta < cutoff) of the materials ``clean[m]`` into the face
     neighbour holding most of that material.
 
     The fragment's mass and internal energy join the same material in the
     neighbour with the largest fraction (at least ``cutoff``), so every
-    material's mass and the total energy are conserved; its volume goes to the
-    other materials of its cell, whose densities drop to keep their masses.
+    material's mass is conserved; its volume goes to the other materials of its
+    cell, whose densities drop to keep their masses.  The mass now moves with the
+    neighbour's nodes (``xvel``, ``yvel``), so the kinetic energy its cells' masses
+    give the nodes changes (``cell_speed_squared``): the internal energy it brings
+    changes by as much the other way, and the total energy is conserved.
     Fragments with no such neighbour stay.  What the particles of a carried
     material must follow is recorded: ``received_mass`` / ``received_energy``
     per (material, cell) taken in, ``gone`` per (material, cell) emptied, and
@@ -53,7 +58,11 @@ def clean_fragments(
                 if best_i < 0:
                     continue
                 mass = beta * volume[i, j] * mat_density[m, i, j]
-                energy = mass * mat_energy[m, i, j]
+                kinetic_gain = 0.125 * mass * (
+                    cell_speed_squared(xvel, yvel, best_i, best_j)
+                    - cell_speed_squared(xvel, yvel, i, j)
+                )  # fmt: skip
+                energy = mass * mat_energy[m, i, j] - kinetic_gain
                 held_volume = best * volume[best_i, best_j]
                 held_mass = held_volume * mat_density[m, best_i, best_j]
                 if held_mass + mass > 0.0:
