@@ -29,7 +29,7 @@ from spsim.particles.remap import (
 )
 from spsim.particles.seeding import seed_particles
 from spsim.particles.store import ParticleStore, cell_sums
-from spsim.particles.transport import REMOVED, Sweep, transport_faces
+from spsim.particles.transport import REMOVED, Sweep, grid_faces, transport_faces
 from spsim.remap.advection import (
     advect_materials,
     advect_momentum,
@@ -342,12 +342,12 @@ class ParticleHydro(GridHydro):
         for k in np.flatnonzero(self.near_interface):
             interface_band(GHOSTS, m.nx, m.ny, fraction, k, self.in_band[k])
 
-    def _seed(self, materials, fraction, mat_density, mat_energy, xvel, yvel, pieces=None) -> None:
+    def _seed(self, materials, fraction, mat_density, mat_energy, xvel, yvel, pieces=None) -> slice:
         """Seed ``per_cell`` particles of the ``materials`` in every cell holding one
         without them: at t = 0 all its cells, or for a near-interface material its
         band's (``in_band``, section 7); later, the band cells that have just entered it.
         ``pieces``: the materials' boxes, their shares and lines at t = 0
-        (``material_boxes``), else whole cells."""
+        (``material_boxes``), else whole cells.  Returns the slice of the new particles."""
         m = self.mesh
         vacant = np.zeros_like(fraction)
         for k in materials:
@@ -355,7 +355,7 @@ class ParticleHydro(GridHydro):
             vacant[k] = np.where(wanted & (self.sums[0][k] == 0.0), fraction[k], 0.0)
         per_cell = {k: self.per_cell[k] for k in materials}
         boxes, shares, cuts = pieces if pieces is not None else (None, None, None)
-        seed_particles(
+        return seed_particles(
             m, vacant, mat_density, mat_energy, xvel, yvel, per_cell, self.store, boxes, shares,
             cuts,
         )  # fmt: skip
@@ -366,20 +366,22 @@ class ParticleHydro(GridHydro):
     def after_lagrange(self, dt: float) -> None:
         m, s, p = self.mesh, self.state, self.store
         move_particles(
-            dt, m.x_all, m.y_all, self._offsets(), m.shape[1], s.xvel0, s.yvel0, s.xvel1,
-            s.yvel1, s.fraction, s.mat_density0, s.mat_density1, s.mat_energy0, s.mat_energy1,
-            s.mat_pressure, p.x, p.y, p.u, p.v, p.extent_x, p.extent_y, p.material, p.density,
-            p.energy, p.volume, p.peak_pressure,
+            dt, m.x_all, m.y_all, *m.spacing, self._offsets(), m.shape[1], s.xvel0, s.yvel0,
+            s.xvel1, s.yvel1, s.fraction, s.mat_density0, s.mat_density1, s.mat_energy0,
+            s.mat_energy1, s.mat_pressure, p.x, p.y, p.u, p.v, p.extent_x, p.extent_y,
+            p.material, p.density, p.energy, p.volume, p.peak_pressure,
         )  # fmt: skip
 
     def particle_fluxes(self, di: int, dj: int, volume_flux, mat_volume_flux):
         m, s, w, store = self.mesh, self.state, self.work, self.store
         if mat_volume_flux is not w.mat_volume_flux:  # one material: no PLIC split was made
             w.mat_volume_flux[0] = volume_flux
+        self.before_transport(di)
         offsets = self._offsets()
         n = len(store)
-        faces = (m.nx + 1) * (m.ny + 1)
-        particles = store.reserve(n + faces * len(self.eos_list))
+        faces, cells = self.transport_range(di)
+        count = (faces[1] - faces[0]) * (faces[3] - faces[2])
+        particles = store.reserve(n + count * len(self.eos_list))
         if self.moved.size < store.capacity:
             self.moved = np.zeros(store.capacity, dtype=np.bool_)
         w.particle_face[...] = False
@@ -391,13 +393,26 @@ class ParticleHydro(GridHydro):
             di, dj, self.split, m.rz, m.x_all, m.y_all, w.pre_vol, volume_flux, s.fraction,
             s.mat_density1, s.mat_energy1, self.carried, self.holds, offsets, m.shape[1],
             w.mat_volume_flux, w.particle_mass_flux, w.particle_energy_flux, w.particle_face,
+            w.first_ident,
         )  # fmt: skip
-        n, next_ident = transport_faces(
-            sweep, GHOSTS, m.nx, m.ny, particles, self.moved, n, store.next_ident
-        )
+        first = store.next_ident
+        n, next_ident = transport_faces(sweep, faces, cells, particles, self.moved, n, first)
         store.set_count(n, next_ident)
         store.remove(store.cell_i == REMOVED)  # particles that left the grid
+        self.after_transport(di, first)
         return w.mat_volume_flux
+
+    def transport_range(self, di: int):
+        """The faces the transport of a sweep along (di, 1 - di) takes, and the grid's
+        cells (``transport_faces``)."""
+        m = self.mesh
+        return grid_faces(GHOSTS, m.nx, m.ny, di)
+
+    def before_transport(self, di: int) -> None:
+        """What a sweep's transport reads besides the block's particles (none in serial)."""
+
+    def after_transport(self, di: int, first_ident: int) -> None:
+        """A sweep's transport is done; it gave out the idents from ``first_ident`` on."""
 
     def fragments_cleaned(self) -> None:
         # The carried materials grew into the fragments' volume: so do their particles (eq. 16).
@@ -472,11 +487,7 @@ class ParticleHydro(GridHydro):
         # their round-off would build up in the cells' volumes (eq. 16) cycle after cycle
         # (pic's cells need not be full: fill_cell).
         fill = s.fraction.sum(axis=0)
-        sum_error = clean_fragments(
-            GHOSTS, m.nx, m.ny, self.fraction_cutoff, m.volume, s.fraction, s.mat_density1,
-            s.mat_energy1, self.carried, self.fills_cells, w.received_mass,
-            w.received_energy, w.gone, w.fragment_scale,
-        )  # fmt: skip
+        sum_error = self._clean_fragments_of(m.volume, self.carried)
         self.fraction_sum_error = max(self.fraction_sum_error, sum_error)
         absorb_fragments(
             p.material, p.cell_i, p.cell_j, p.density, p.energy, p.volume, w.received_mass,

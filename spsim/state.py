@@ -92,6 +92,7 @@ class RemapWork:
     received_energy: np.ndarray = field(init=False)
     gone: np.ndarray = field(init=False)
     fragment_scale: np.ndarray = field(init=False)
+    first_ident: np.ndarray = field(init=False)  # the particle transport's, per face
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -99,8 +100,8 @@ class RemapWork:
                 ("mat_", "normal_", "line_", "particle_mass", "particle_energy", "received_")
             ):
                 setattr(self, f.name, np.zeros((self.nmat, *self.shape)))
-            elif f.name == "pure_material":
-                self.pure_material = np.zeros(self.shape, dtype=np.int64)
+            elif f.name in ("pure_material", "first_ident"):
+                setattr(self, f.name, np.zeros(self.shape, dtype=np.int64))
             elif f.name == "gone":
                 self.gone = np.zeros((self.nmat, *self.shape), dtype=np.bool_)
             elif f.name == "particle_face":

@@ -27,6 +27,7 @@ from spsim.particles.transport import (
     crossing_volume,
     fill_by_shares,
     free_volumes,
+    grid_faces,
     make_up_from_nearest,
     move_whole,
     split_off,
@@ -71,6 +72,7 @@ def sweep(nx=2, ny=1, di=1, split=True, rz=False, nmat=2, particles_of=None, **a
         "particle_mass_flux": np.zeros((nmat, *shape)),
         "particle_energy_flux": np.zeros((nmat, *shape)),
         "particle_face": np.zeros((nmat, *shape), dtype=np.bool_),
+        "first_ident": np.zeros(shape, dtype=np.int64),
     } | arrays
     if particles_of is not None:  # particles per cell, in flat order
         fields["offsets"][1:] = np.cumsum(np.ravel(particles_of))
@@ -321,7 +323,7 @@ def test_particle_free_material_gives_before_the_particles_split(flux, given):
     the slab [0.3, 0.5], moved onto the face)."""
     s, p = two_materials_donor(flux)
     moved = np.zeros(CAPACITY, dtype=np.bool_)
-    n, _ = transport_faces(s, G, 2, 1, p, moved, 1, 1)
+    n, _ = transport_faces(s, *grid_faces(G, 2, 1, 1), p, moved, 1, 1)
     assert s.mat_volume_flux[:, 2, 1] == pytest.approx(given, abs=1e-15)
     assert n == (1 if flux < 0.5 else 2)
     assert p.volume[0] == pytest.approx(0.5 - given[0], 1e-15)
@@ -342,7 +344,7 @@ def test_a_diagonal_move_is_two_logical_moves():
         s = sweep(nx=2, ny=2, di=di, nmat=1, particles_of=of)
         s.volume_flux[flux_face] = 0.16
         s.mat_volume_flux[0][flux_face] = 0.16
-        n, _ = transport_faces(s, G, 2, 2, p, moved, 1, 1)
+        n, _ = transport_faces(s, *grid_faces(G, 2, 2, di), p, moved, 1, 1)
         assert n == 1 and (p.cell_i[0], p.cell_j[0]) == cell
         assert s.mat_volume_flux[0][flux_face] == 0.16
     box = (p.x[0], p.y[0], p.extent_x[0], p.extent_y[0], p.volume[0])

@@ -54,17 +54,15 @@ def _momentum_scale(cell_momentum, particle_momentum, particle_speed_sum):
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def move_particles(
-    dt, x_all, y_all, offsets, nj, xvel0, yvel0, xvel1, yvel1,
+    dt, x_all, y_all, dx, dy, offsets, nj, xvel0, yvel0, xvel1, yvel1,
     fraction, mat_density0, mat_density1, mat_energy0, mat_energy1, mat_pressure,
     x, y, u, v, extent_x, extent_y, material, density, energy, volume, peak_pressure,
 ):  # fmt: skip
     """Advance every particle through the Lagrangian step (paper eqs. 1-7).
 
     Particles are sorted by cell; ``offsets`` (CSR, flat cell index i*nj + j)
-    gives each cell's range.
+    gives each cell's range; ``dx``, ``dy`` the grid's spacing (``Mesh.spacing``).
     """
-    dx = x_all[1] - x_all[0]
-    dy = y_all[1] - y_all[0]
     ncells = offsets.size - 1
     for cell in numba.prange(ncells):
         start, stop = offsets[cell], offsets[cell + 1]

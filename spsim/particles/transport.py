@@ -116,8 +116,8 @@ def borrowed(typingctx, values):
 
 
 class Sweep(NamedTuple):
-    """What the transport of one sweep reads, and (the last four) the face fluxes it
-    writes; see `transport_faces`.  Arrays are over the mesh's index space, the
+    """What the transport of one sweep reads, and (the last five) the face fluxes and
+    idents it writes; see `transport_faces`.  Arrays are over the mesh's index space, the
     material ones with a leading material axis."""
 
     di: int  # the sweep's direction (1, 0) or (0, 1)
@@ -139,6 +139,7 @@ class Sweep(NamedTuple):
     particle_mass_flux: np.ndarray
     particle_energy_flux: np.ndarray
     particle_face: np.ndarray
+    first_ident: np.ndarray  # per face, the next ident at its start
 
 
 class Face(NamedTuple):
@@ -660,10 +661,10 @@ def through_face(P, moved, tally, free, s, f, n, next_ident):
 
 
 @numba.njit(cache=True, inline="always")
-def face_of(s, g, nx, ny, i, j):
+def face_of(s, cells, i, j):
     """Face (i, j) of the sweep, its donor and acceptor by its flux's sign, and whether
-    each is an interior cell (of g ghost layers around nx x ny); also whether the donor
-    is."""
+    each is a cell of the grid (``cells``: its first and last-plus-one i and j); also
+    whether the donor is."""
     flux = s.volume_flux[i, j]
     sign = 1.0 if flux > 0.0 else -1.0
     if flux > 0.0:
@@ -671,15 +672,25 @@ def face_of(s, g, nx, ny, i, j):
     else:
         d_i, d_j, a_i, a_j = i, j, i - s.di, j - s.dj
     at = s.x_all[i] if s.di == 1 else s.y_all[j]
-    donor_inside = g <= d_i < g + nx and g <= d_j < g + ny
-    acceptor_inside = g <= a_i < g + nx and g <= a_j < g + ny
+    i_lo, i_hi, j_lo, j_hi = cells
+    donor_inside = i_lo <= d_i < i_hi and j_lo <= d_j < j_hi
+    acceptor_inside = i_lo <= a_i < i_hi and j_lo <= a_j < j_hi
     return Face(i, j, at, sign, d_i, d_j, a_i, a_j, acceptor_inside), donor_inside
 
 
+def grid_faces(g, nx, ny, di):
+    """``transport_faces``' ``faces`` and ``cells`` of a sweep along (di, 1 - di) on
+    the nx x ny grid of g ghost layers: the faces with a cell of the grid beside them,
+    and its cells (first and last-plus-one i, then j)."""
+    return (g, g + nx + di, g, g + ny + 1 - di), (g, g + nx, g, g + ny)
+
+
 @numba.njit(cache=True)
-def transport_faces(s, g, nx, ny, P, moved, n, next_ident):
-    """Move particle volume through every face of the sweep with an interior cell beside
-    it (g ghost layers around nx x ny cells).
+def transport_faces(s, faces, cells, P, moved, n, next_ident):
+    """Move particle volume through the sweep's ``faces`` (first and last-plus-one i, then
+    j: ``grid_faces``), in row order, on the grid of ``cells`` (likewise; a face with a
+    donor outside it is an inflow).  ``s.first_ident[i, j]`` receives the next ident at
+    the start of face (i, j): the idents given out there are those up to the next face's.
 
     On entry ``s.mat_volume_flux`` holds the grid's (PLIC) split of each face's flux; on
     these faces it is replaced by what the particles and the particle-free materials
@@ -700,16 +711,15 @@ def transport_faces(s, g, nx, ny, P, moved, n, next_ident):
         moved[p] = False
     tally = Tally(np.zeros(nmat), np.zeros(nmat), np.zeros(nmat))
     free = Free(np.zeros(nmat), np.zeros(nmat), np.zeros(nmat))
-    hi_i = g + nx + 1 if s.di == 1 else g + nx
-    hi_j = g + ny + 1 if s.dj == 1 else g + ny
-    for i in range(g, hi_i):
-        for j in range(g, hi_j):
+    for i in range(faces[0], faces[1]):
+        for j in range(faces[2], faces[3]):
+            s.first_ident[i, j] = next_ident
             for m in range(nmat):
                 s.particle_face[m, i, j] = s.carried[m]
             tally.volume[:] = 0.0
             tally.mass[:] = 0.0
             tally.energy[:] = 0.0
-            f, donor_inside = face_of(s, g, nx, ny, i, j)
+            f, donor_inside = face_of(s, cells, i, j)
             if s.volume_flux[i, j] == 0.0:
                 pass
             elif not donor_inside:
