@@ -95,16 +95,16 @@ def prepare(deck: Deck, deck_path: Path, block: "Block | None" = None) -> Simula
             state = initial_state(mesh, deck.region, names, eos_list)
     except UncoveredCells as error:
         raise DeckError([f"{deck_path.name}: {error}"]) from None
-    if block is not None:
-        solver = block.solver(mesh, state, eos_list, boundaries, deck.hydro, deck.run)
-    elif deck.run.method == "egak":
-        solver = GridHydro(mesh, state, eos_list, boundaries, deck.hydro, deck.run)
+    grid = (mesh, state, eos_list, boundaries, deck.hydro, deck.run)
+    if deck.run.method == "egak":
+        solver = GridHydro(*grid) if block is None else block.solver(*grid)
     else:
-        solver = ParticleHydro(
-            mesh, state, eos_list, boundaries, deck.hydro, deck.run, deck.material,
-            split=deck.run.method == "sp",
-            pieces=material_boxes(mesh, deck.region, names) if deck.run.method == "sp" else None,
-        )  # fmt: skip
+        particles = {
+            "materials": deck.material, "split": deck.run.method == "sp",
+            "pieces": material_boxes(mesh, deck.region, names) if deck.run.method == "sp" else None,
+        }  # fmt: skip
+        make = ParticleHydro if block is None else block.particle_solver
+        solver = make(*grid, **particles)
     try:
         solver.check_first_step(OutputSchedule(deck.output, deck.run.t_end).next_time())
     except StepFailure as failure:
@@ -147,9 +147,12 @@ def history_row(sim: Simulation) -> dict[str, float]:
         "fraction_sum_error": sim.solver.fraction_sum_error,
     }  # fmt: skip
     if carries_particles(deck):
-        row["particles"] = len(sim.solver.store)
-    if deck.run.method == "pic":
-        row["floor_energy"] = sim.solver.floor_energy
+        count, floor = len(sim.solver.store), sim.solver.floor_energy
+        if sim.block is not None:
+            count, floor = sim.block.sum_in_rank_order(count, floor)
+        row["particles"] = count
+        if deck.run.method == "pic":
+            row["floor_energy"] = floor
     for k, material in enumerate(deck.material):
         row[f"mass_{material.name}"] = per_material[k, 0]
         row[f"internal_energy_{material.name}"] = per_material[k, 1]
@@ -365,8 +368,8 @@ class RunOutput:
         self.sim = sim
         if sim.block is None:
             self.snapshots = Snapshots(sim, out_dir, resume)
-        else:  # each rank its block's fields, rank 0 the fields.xdmf of them all
-            self.snapshots = sim.block.snapshots(sim, out_dir, resume and resume.fields)
+        else:  # each rank its block's, rank 0 the fields.xdmf (particles.xdmf) of them all
+            self.snapshots = sim.block.snapshots(sim, out_dir, resume)
         if sim.block is None or sim.block.rank == 0:
             self.history = HistoryWriter(
                 out_dir / "history.csv", history_columns(deck), resume and resume.history_size

@@ -46,11 +46,6 @@ from spsim.state import State
 def run_problems(deck, ranks: int) -> list[str]:
     """What keeps ``deck`` from running on ``ranks`` MPI ranks (every rank finds the same)."""
     problems = []
-    if deck.run.method != "egak":
-        problems.append(
-            f"run.method = {deck.run.method!r}: only 'egak' runs on several MPI ranks yet "
-            f"({ranks} started); run it with one"
-        )
     if deck.run.check:
         problems.append("run.check: not available on several MPI ranks yet")
     if deck.run.ranks is not None:
@@ -134,6 +129,12 @@ class Block:
 
     def solver(self, mesh, state, eos_list, boundaries, hydro, run) -> BlockHydro:
         return BlockHydro(self, mesh, state, eos_list, boundaries, hydro, run)
+
+    def particle_solver(self, *args, **kwargs):
+        """``ParticleHydro(*args, **kwargs)`` on this block (``spsim.mpi.particles``)."""
+        from spsim.mpi.particles import BlockParticleHydro
+
+        return BlockParticleHydro(self, *args, **kwargs)
 
     def snapshots(self, sim, out_dir, resume=None):
         from spsim.mpi.output import BlockSnapshots
@@ -226,6 +227,34 @@ class Block:
         fluxes are the block's own, computed from the neighbours' cells as in serial."""
         physical = np.array(self.physical, dtype=np.bool_)
         fill_flux_ghosts(flux, self.nx, self.ny, di, boundaries.modes["density"], physical)
+
+    def exchange_flux(self, boundaries, flux, di: int) -> None:
+        """A sweep's face fluxes beyond the block as the serial grid has them: images of
+        the interior's on the physical sides (``fill_flux_ghosts``), the neighbours' own
+        faces' on the others (with particles, the faces' fluxes are the transport's, which
+        the grid formula on the ghost cells does not give).  Along the sweep first, then
+        beside it over the whole width, as in serial."""
+        modes = boundaries.modes["density"]
+        axes = [((XMIN, XMAX), 1), ((YMIN, YMAX), 2)]
+        for sides, axis in axes if di == 1 else axes[::-1]:
+            physical = np.zeros(4, dtype=np.bool_)
+            for side in sides:
+                physical[side] = self.physical[side]
+            fill_flux_ghosts(flux, self.nx, self.ny, di, modes, physical)
+            # faces along the sweep lie on nodes along it, between cells beside it
+            self._exchange([(flux[np.newaxis], (axis == 1) == (di == 1), "mass_flux")], axis)
+
+    def shift_objects(self, up, down, low, high):
+        """Send ``up`` to the ``high`` neighbour and ``down`` to the ``low`` one (ranks, or
+        None where there is none); returns what came from the low one and from the high
+        one (None where there is none)."""
+        from mpi4py import MPI
+
+        low = MPI.PROC_NULL if low is None else low
+        high = MPI.PROC_NULL if high is None else high
+        from_low = self.comm.sendrecv(up, dest=high, source=low)
+        from_high = self.comm.sendrecv(down, dest=low, source=high)
+        return from_low, from_high
 
     def _exchange(self, fields, axis: int) -> None:
         """Swap the ``GHOSTS`` layers next to the block's sides along ``axis`` (1: x,
@@ -338,10 +367,10 @@ class BlockHydro(GridHydro):
     """``GridHydro`` on one block: the serial pipeline with its ghosts, time step and
     cleanup made whole-grid (``Block``)."""
 
-    def __init__(self, block: Block, mesh, state, eos_list, boundaries, hydro, run):
+    def __init__(self, block: Block, *args, **kwargs):
         self.block = block
         self._limit_position = (0.0, 0.0)
-        super().__init__(mesh, state, eos_list, boundaries, hydro, run)
+        super().__init__(*args, **kwargs)
 
     def _fill(self, *pairs) -> None:
         self.block.fill(self.boundaries, pairs)
@@ -416,8 +445,12 @@ class BlockHydro(GridHydro):
         return False
 
     def _clean_on_rank_zero(self, volume, clean) -> float:
-        block, s, g = self.block, self.state, GHOSTS
+        """The whole grid's cleanup on rank 0; the blocks get their cells' fractions,
+        densities and energies back, and what the cleanup records for the particles
+        (the work arrays' received masses and energies, emptied fragments, scales)."""
+        block, s, w, g = self.block, self.state, self.work, GHOSTS
         cells = (slice(None), slice(g, g + block.nx), slice(g, g + block.ny))
+        records = (w.received_mass, w.received_energy, w.gone, w.fragment_scale)
         mine = [a[cells].copy() for a in (s.fraction, s.mat_density1, s.mat_energy1)]
         mine.append(volume[cells[1:]].copy())
         parts = block.comm.gather(mine, root=0)
@@ -436,13 +469,16 @@ class BlockHydro(GridHydro):
                     array[(Ellipsis, *at)] = values
             fraction, density, energy, volumes = arrays
             work = [np.zeros((nmat, *shape)) for _ in range(2)]
+            work += [np.zeros((nmat, *shape), np.bool_), np.ones(shape)]
             error = clean_fragments(
                 g, nx_all, ny_all, self.fraction_cutoff, volumes, fraction, density, energy,
-                clean, self.fills_cells, work[0], work[1], np.zeros((nmat, *shape), np.bool_),
-                np.ones(shape),
+                clean, self.fills_cells, *work,
             )  # fmt: skip
-            back = [[a[(slice(None), *at)] for a in arrays[:3]] for at in where]
+            back = [[a[(Ellipsis, *at)] for a in arrays[:3] + work] for at in where]
         mine = block.comm.scatter(back, root=0)
-        for array, values in zip((s.fraction, s.mat_density1, s.mat_energy1), mine, strict=True):
-            array[cells] = values
+        for record in records:
+            record[...] = 0.0 if record is not w.fragment_scale else 1.0
+        targets = (s.fraction, s.mat_density1, s.mat_energy1, *records)
+        for array, values in zip(targets, mine, strict=True):
+            array[(Ellipsis, *cells[1:])] = values
         return block.comm.bcast(error, root=0)

@@ -115,6 +115,26 @@ class ParticleStore:
     def next_ident(self) -> int:
         return self._next_ident
 
+    def adopt(self, fields: dict[str, np.ndarray]) -> None:
+        """Append particles given with every field of ``FIELDS``, their idents kept (an MPI
+        neighbour's particles: ``spsim.mpi.particles``)."""
+        count = len(fields["ident"])
+        start, stop = self._n, self._n + count
+        if stop > self.capacity:
+            self._grow(max(stop, 2 * self.capacity))
+        for name, array in self._data.items():
+            array[start:stop] = fields[name]
+        self._n = stop
+
+    def renumber(self, first: int, idents, next_ident: int) -> None:
+        """The idents from ``first`` on, and the mothers naming them, become
+        ``idents(those)`` (a vectorised map); the next ident becomes ``next_ident``."""
+        for name in ("ident", "mother"):
+            values = self._data[name][: self._n]
+            new = values >= first
+            values[new] = idents(values[new])
+        self._next_ident = next_ident
+
     def fields(self) -> dict[str, np.ndarray]:
         """Every field's live particles (views), by name: what a checkpoint saves."""
         return {name: array[: self._n] for name, array in self._data.items()}
