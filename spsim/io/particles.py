@@ -73,13 +73,7 @@ class ParticleWriter:
     def write(self, time: float, cycle: int, store: ParticleStore) -> None:
         """Append the particles of one snapshot and rewrite the .xdmf."""
         time = float(time)
-        arrays = {
-            "cycle": np.array([cycle], dtype=np.int64),
-            "geometry": np.column_stack((store.x, store.y)),
-            "connectivity": np.arange(len(store), dtype=np.int64),
-        }
-        arrays |= {name: np.ascontiguousarray(get(store)) for name, get in POINT_ARRAYS.items()}
-        step = self._series.write_group(time, cycle, arrays, count=len(store))
+        step, arrays = self._write_group(time, cycle, store)
         if len(store) == 0:
             note = f" {step} (time {time!r}, cycle {int(cycle)}): no particles, not listed "
             self._series.series.append(ET.Comment(note))
@@ -88,12 +82,22 @@ class ParticleWriter:
         if self._series.series.find("Grid") is not None:
             self._series.save()
 
+    def _write_group(self, time: float, cycle: int, store: ParticleStore):
+        """The snapshot's group in the .h5: its name and arrays."""
+        arrays = {
+            "cycle": np.array([cycle], dtype=np.int64),
+            "geometry": np.column_stack((store.x, store.y)),
+            "connectivity": np.arange(len(store), dtype=np.int64),
+        }
+        arrays |= {name: np.ascontiguousarray(get(store)) for name, get in POINT_ARRAYS.items()}
+        return self._series.write_group(time, cycle, arrays, count=len(store)), arrays
+
     def close(self) -> None:
         """Finish the series; the files are already complete after each write."""
         self._series.close()
 
-    def _add_grid(self, step: str, time: float, arrays: dict[str, np.ndarray]) -> None:
-        """Append the XDMF grid of one snapshot to the temporal collection."""
+    def _add_grid(self, step: str, time: float, arrays: dict[str, np.ndarray]) -> ET.Element:
+        """Append the XDMF grid of one snapshot to the temporal collection; returns it."""
         grid = self._series.grid(step, time)
         topology = ET.SubElement(
             grid,
@@ -109,3 +113,4 @@ class ParticleWriter:
             if name not in ("geometry", "connectivity"):
                 center = "Grid" if name == "cycle" else "Node"
                 self._series.attribute(grid, step, name, center, data)
+        return grid

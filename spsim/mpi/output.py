@@ -1,4 +1,5 @@
-"""The fields of an MPI run: one HDF5 file per block, one fields.xdmf of them all.
+"""The fields of an MPI run: one HDF5 file per block, one fields.xdmf of them all; and
+its particles (pic, sp) likewise, one particles.xdmf of the blocks' particle files.
 
 Rank ``r`` writes ``fields.rRRRR.h5``, laid out as the serial ``fields.h5`` for its
 block (its nodes' ``/x``, ``/y``; ``/step_NNNNN`` groups of (ny, nx) arrays).  Rank 0
@@ -7,6 +8,12 @@ of the blocks' ``2DRectMesh`` grids, so ParaView opens the whole grid as one dat
 (a multiblock of ``px x py`` blocks, the serial cell count; the nodes on a block side
 are in both blocks with the same values).  It is rewritten after each snapshot, once
 every rank has written its block, so it names only datasets that are there.
+
+Particles: rank ``r`` writes ``particles.rRRRR.h5``, laid out as the serial
+``particles.h5`` for its block's particles; ``particles.xdmf`` is a temporal collection
+whose every time is a spatial collection of the blocks' ``Polyvertex`` grids, the blocks
+without particles left out (ParaView's readers fail on empty grids, as in serial:
+``spsim.io.particles``); a time without any particle is a comment.
 """
 
 from __future__ import annotations
@@ -15,6 +22,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from spsim.io.fields import FieldWriter
+from spsim.io.particles import ParticleWriter
 from spsim.io.runinfo import write_text_atomic
 from spsim.io.xdmf import SeriesState
 
@@ -25,8 +33,8 @@ _EMPTY_SERIES = (
 )
 
 
-def block_file(rank: int) -> str:
-    return f"fields.r{rank:04d}.h5"
+def block_file(rank: int, kind: str = "fields") -> str:
+    return f"{kind}.r{rank:04d}.h5"
 
 
 class BlockFieldWriter(FieldWriter):
@@ -39,15 +47,98 @@ class BlockFieldWriter(FieldWriter):
         return arrays
 
 
-class BlockSnapshots:
-    """``run.Snapshots`` of an MPI run (grid fields only: egak); ``resume`` (the
-    checkpoint's state of fields.xdmf) continues them: rank 0's fields.xdmf back to
-    then, every rank's block file cut back to its snapshots (after that, so the .xdmf
-    never names a group that is gone)."""
+class BlockParticleWriter(ParticleWriter):
+    """A block's particles.rRRRR.h5 (``ParticleWriter`` without its own .xdmf)."""
 
-    def __init__(self, block, sim, out_dir: Path, resume: SeriesState | None = None):
+    def __init__(self, rank: int, out_dir: Path, **kwargs):
+        super().__init__(out_dir, **kwargs)
+        self.rank = rank
+
+    def write(self, time, cycle, store):
+        """Append one snapshot of the block's particles; returns its XDMF grid as text,
+        None without particles."""
+        step, arrays = self._write_group(float(time), cycle, store)
+        if len(store) == 0:
+            return None
+        grid = self._add_grid(step, float(time), arrays)
+        self._series.series.remove(grid)
+        grid.remove(grid.find("Time"))
+        grid.set("Name", f"block_{self.rank:04d}")
+        return ET.tostring(grid, encoding="unicode")
+
+
+class BlockParticles:
+    """``run.Snapshots.particles`` of an MPI run: every rank writes its block's particles,
+    rank 0 particles.xdmf of them all (``resume``: the checkpoint's state of it)."""
+
+    def __init__(self, block, out_dir: Path, resume: SeriesState | None):
         self.block = block
-        self.particles = None
+        self.xdmf_path = Path(out_dir) / "particles.xdmf"
+        if block.rank == 0:
+            xdmf = _EMPTY_SERIES.replace('"fields"', '"particles"')
+            parser = ET.XMLParser(target=ET.TreeBuilder(insert_comments=True))
+            self._xdmf = ET.fromstring(resume.xdmf if resume else xdmf, parser=parser)
+            self._series = self._xdmf.find("Domain/Grid")
+            if self._series.find("Grid") is not None:
+                self._save()
+            else:
+                self.xdmf_path.unlink(missing_ok=True)
+        mine = None
+        if resume is not None:
+            block.comm.barrier()  # particles.xdmf names no later snapshot
+            mine = SeriesState(_EMPTY_SERIES, list(resume.times))
+        self.writer = BlockParticleWriter(
+            block.rank, out_dir, h5_name=block_file(block.rank, "particles"),
+            xdmf_name=f".particles.r{block.rank:04d}.xdmf", resume=mine,
+        )  # fmt: skip
+
+    def state(self) -> SeriesState:
+        """particles.xdmf as a checkpoint keeps it (rank 0's; the others' the times)."""
+        times = list(self.writer.state().times)
+        if self.block.rank != 0:
+            return SeriesState(_EMPTY_SERIES, times)
+        return SeriesState(ET.tostring(self._xdmf, encoding="unicode"), times)
+
+    def write(self, time, cycle, store) -> None:
+        grids = self.block.comm.gather(self.writer.write(time, cycle, store), root=0)
+        if self.block.rank != 0:
+            return
+        step = f"step_{len(self.writer.state().times) - 1:05d}"
+        grids = [ET.fromstring(grid) for grid in grids if grid is not None]
+        if not grids:
+            note = f" {step} (time {float(time)!r}, cycle {int(cycle)}): no particles, not listed "
+            self._series.append(ET.Comment(note))
+            return
+        spatial = ET.SubElement(
+            self._series, "Grid", Name=step, GridType="Collection", CollectionType="Spatial"
+        )
+        ET.SubElement(spatial, "Time", Value=repr(float(time)))
+        spatial.extend(grids)
+        self._save()
+
+    def _save(self) -> None:
+        ET.indent(self._xdmf)
+        write_text_atomic(self.xdmf_path, ET.tostring(self._xdmf, encoding="unicode") + "\n")
+
+    def close(self) -> None:
+        self.writer.close()
+
+
+class BlockSnapshots:
+    """``run.Snapshots`` of an MPI run; ``resume`` (the checkpoint's output state)
+    continues them: rank 0's fields.xdmf back to then, every rank's block file cut back
+    to its snapshots (after that, so the .xdmf never names a group that is gone); the
+    particles (``BlockParticles``) likewise."""
+
+    def __init__(self, block, sim, out_dir: Path, resume=None):
+        from spsim.run import carries_particles
+
+        self.block = block
+        wanted = carries_particles(sim.deck) and sim.deck.output.particles
+        self.particles = (
+            BlockParticles(block, out_dir, resume and resume.particles) if wanted else None
+        )
+        resume = resume and resume.fields
         mesh = sim.mesh
         self.xdmf_path = Path(out_dir) / "fields.xdmf"
         if block.rank == 0:
@@ -86,6 +177,8 @@ class BlockSnapshots:
         from spsim.run import write_fields
 
         write_fields(sim, self.fields)
+        if self.particles is not None:
+            self.particles.write(sim.state.time, sim.state.cycle, sim.solver.store)
 
     def _written(self, time: float, cycle: int, arrays) -> None:
         """Every rank has written the snapshot: rank 0 adds it to fields.xdmf."""
@@ -119,6 +212,8 @@ class BlockSnapshots:
 
     def close(self) -> None:
         self.fields.close()
+        if self.particles is not None:
+            self.particles.close()
 
 
 class _Collective:
