@@ -144,6 +144,8 @@ class CheckpointWriter:
             "output": asdict(output),
             "ranks": ranks,
         }
+        if hasattr(solver, "floor_energy_blocks"):  # an MPI run's: each block's part
+            meta["counters"]["floor_energy_blocks"] = solver.floor_energy_blocks
         if store is not None:
             groups["particles"] = store.fields()
             meta["particles"] = {"next_ident": store.next_ident, "capacity": store.capacity}
@@ -302,12 +304,17 @@ def restore(sim, checkpoint: Checkpoint) -> None:
     solver.limiting_cell = tuple(checkpoint.counters["limiting_cell"])
     if hasattr(solver, "floor_energy"):
         solver.floor_energy = checkpoint.counters["floor_energy"]
+        if block is not None:
+            solver.floor_energy = checkpoint.counters["floor_energy_blocks"][block.rank]
     if set(checkpoint.solver) != set(_solver_arrays(solver)):
         raise ValueError("its solver arrays are not this method's")
     for key, saved in checkpoint.solver.items():
         name, _, index = key.partition("/")
+        current = getattr(solver, name)[int(index)] if index else getattr(solver, name)
+        if block is not None and current.shape[-2:] == sim.mesh.shape:  # a grid array
+            saved = block.cut(saved)
         if index:
-            getattr(solver, name)[int(index)][...] = saved
+            current[...] = saved
         else:
             _assign(solver, name, saved)
     store = getattr(solver, "store", None)
@@ -315,7 +322,10 @@ def restore(sim, checkpoint: Checkpoint) -> None:
         raise ValueError("its method does not match the deck's")
     if store is not None:
         counters = checkpoint.particle_counters
-        store.restore(checkpoint.particles, int(counters["next_ident"]), int(counters["capacity"]))
+        particles = checkpoint.particles
+        if block is not None:
+            particles = block.own_particles(particles)
+        store.restore(particles, int(counters["next_ident"]), int(counters["capacity"]))
 
 
 # What a restart may change: the run's length, its threads, how an MPI run's blocks are

@@ -185,6 +185,32 @@ class Block:
                 whole[name][(Ellipsis, *at)] = values
         return whole
 
+    def gather_particles(self, store):
+        """The blocks' particles on rank 0 (None elsewhere), in rank order, as one
+        ``ParticleStore`` with their cells in the whole grid's index space."""
+        from spsim.particles.store import ParticleStore
+
+        fields = store.fields()
+        mine = fields | {"cell_i": fields["cell_i"] + self.i0, "cell_j": fields["cell_j"] + self.j0}
+        parts = self.comm.gather((mine, store.capacity), root=0)
+        if self.rank != 0:
+            return None
+        whole = ParticleStore()
+        joined = {name: np.concatenate([part[name] for part, _ in parts]) for name in fields}
+        whole.restore(joined, store.next_ident, sum(capacity for _, capacity in parts))
+        return whole
+
+    def own_particles(self, fields: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """The particles of ``fields`` (cells in the whole grid's index space) in this
+        block's cells, their cells in its index space."""
+        g, (i0, j0, nx, ny) = GHOSTS, self.cells
+        i, j = fields["cell_i"] - i0, fields["cell_j"] - j0
+        mine = (g <= i) & (i < g + nx) & (g <= j) & (j < g + ny)
+        return {name: values[mine] for name, values in fields.items()} | {
+            "cell_i": i[mine],
+            "cell_j": j[mine],
+        }
+
     def cut(self, whole: np.ndarray) -> np.ndarray:
         """This block's part of a whole grid's array, ghost layers included: the
         neighbours' cells there, as the halo exchange would fill them."""

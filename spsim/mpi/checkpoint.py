@@ -13,6 +13,10 @@ every rank has written the last snapshot's block before rank 0 got the parts (th
 snapshot ends in a barrier).  The other ranks take a checkpoint as written once they
 have sent their parts: should rank 0 fail to finish it, rank 0 stops the whole run.
 
+With particles (pic, sp) rank 0 gathers them too, their cells in the whole grid's index
+space, and the solver's grid arrays whole; its floor-energy counter is the blocks' sum,
+and each block's own part is kept beside it, so a restart goes on with the same sums.
+
 Gathering the whole grid on rank 0 costs rank 0 a copy of the whole state per
 checkpoint, which is fine for a few ranks' grids, not for a grid too large for one node.
 """
@@ -21,6 +25,8 @@ from __future__ import annotations
 
 import types
 from pathlib import Path
+
+import numpy as np
 
 from spsim.checkpoint import CheckpointWriter, OutputState, _state_arrays
 from spsim.mpi.output import block_file
@@ -34,6 +40,7 @@ class BlockCheckpointWriter(CheckpointWriter):
         out_dir = Path(out_dir)
         durable = [out_dir / "history.csv"]
         durable += [out_dir / block_file(rank) for rank in range(block.size)]
+        durable += [out_dir / block_file(rank, "particles") for rank in range(block.size)]
         super().__init__(out_dir, durable)
         self.block = block
         self._sent: dict | None = None  # the checkpoint this rank sent its part of
@@ -42,13 +49,14 @@ class BlockCheckpointWriter(CheckpointWriter):
         """Every rank: its part of the whole grid to rank 0, which writes the file."""
         block, state = self.block, sim.state
         whole = block.gather_whole(_state_arrays(state))
+        solver = _whole_solver(block, sim.solver, sim.mesh.shape)
         if block.rank != 0:
             self.wait()
             path = self.folder / f"cycle_{state.cycle:09d}.ckpt"
             self._sent = {"path": str(path), "time": state.time, "cycle": state.cycle}
             return
         grid = State(**whole, time=state.time, cycle=state.cycle, dt=state.dt)
-        stand_in = types.SimpleNamespace(state=grid, solver=sim.solver, deck=sim.deck)
+        stand_in = types.SimpleNamespace(state=grid, solver=solver, deck=sim.deck)
         super().write(stand_in, output, ranks=list(block.layout))
 
     def wait(self) -> None:
@@ -56,3 +64,33 @@ class BlockCheckpointWriter(CheckpointWriter):
             super().wait()
         elif self._sent is not None:
             self.completed, self._sent = self._sent, None
+
+
+def _whole_solver(block, solver, shape):
+    """On rank 0, a stand-in of ``solver`` for the checkpoint: its grid arrays (of the
+    block's index space ``shape``) and particles the whole grid's (``Block.gather_whole``,
+    ``Block.gather_particles``), its floor energy the blocks' sum; None elsewhere."""
+    grid = {}
+    for name, value in vars(solver).items():
+        arrays = value if isinstance(value, list) else [value]
+        for k, array in enumerate(arrays):
+            if isinstance(array, np.ndarray) and array.shape[-2:] == shape:
+                grid[(name, k)] = array
+    whole = block.gather_whole({f"{name}/{k}": a for (name, k), a in grid.items()})
+    store = getattr(solver, "store", None)
+    particles = block.gather_particles(store) if store is not None else None
+    floors = block.comm.gather(getattr(solver, "floor_energy", 0.0), root=0)
+    if block.rank != 0:
+        return None
+    fields = {}
+    for name, value in vars(solver).items():
+        if isinstance(value, list) and (name, 0) in grid:
+            value = [whole[f"{name}/{k}"] for k in range(len(value))]
+        elif (name, 0) in grid:
+            value = whole[f"{name}/0"]
+        fields[name] = value
+    if store is not None:
+        fields["store"] = particles
+    fields["floor_energy"] = sum(floors[1:], floors[0])
+    fields["floor_energy_blocks"] = floors
+    return types.SimpleNamespace(**fields)
