@@ -330,7 +330,7 @@ def compare(
         typer.Option(
             "--ranks",
             metavar="N",
-            help="Run each method on N MPI ranks (mpiexec -n N; egak only).",
+            help="Run each method on N MPI ranks (mpiexec -n N).",
         ),
     ] = 1,
     quiet: QuietOption = False,
@@ -414,15 +414,8 @@ def _rank_problems(ranks: int, decks: dict[str, Deck]) -> list[str]:
     problems = []
     if importlib.util.find_spec("mpi4py") is None or mpiexec() is None:
         problems.append(f'--ranks {ranks}: needs mpi4py and mpiexec: pip install -e ".[mpi]"')
-    for method, deck in decks.items():
-        if method != "egak":
-            problems.append(
-                f"--ranks {ranks}: method {method!r} (--methods) runs on one MPI rank only "
-                "(sp and pic on several ranks are not done yet); compare it without --ranks, "
-                "or give --methods egak"
-            )
-        else:
-            problems += [f"--ranks {ranks}: {p}" for p in run_problems(deck, ranks)]
+    for deck in decks.values():
+        problems += [f"--ranks {ranks}: {p}" for p in run_problems(deck, ranks)]
     return problems
 
 

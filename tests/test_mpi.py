@@ -318,6 +318,193 @@ def test_converging_shell_rz_bit_identical(serial, tmp_path, ranks):
     assert_bit_identical(serial["shell"], tmp_path / "run", ranks)
 
 
+STEADY = ROOT / "configs" / "paper" / "test2_steady_shock.toml"
+STEADY_SET = ["mesh.cells=[40,6]", "run.t_end=2.0", "output.every=1.0"]
+# The particle runs: sp and pic on each deck, the serial run once per module.
+PARTICLE_DECKS = {
+    "sod": (SOD, SOD_SET), "cruciform": (CRUCIFORM, CRUCIFORM_SET),
+    "steady": (STEADY, STEADY_SET), "explosion": (EXPLOSION, EXPLOSION_SET),
+    "shell": (SHELL, SHELL_SET),
+}  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def serial_particles(tmp_path_factory):
+    """The serial run of a (deck, method) of ``PARTICLE_DECKS``, made on first use."""
+    base, runs = tmp_path_factory.mktemp("serial_particles"), {}
+
+    def run(name: str, method: str) -> Path:
+        if (name, method) not in runs:
+            deck, sets = PARTICLE_DECKS[name]
+            out = base / f"{name}-{method}"
+            done = spsim_run(deck, [*sets, f"run.method={method}"], out)
+            assert done.returncode == 0, done.stderr
+            runs[name, method] = out
+        return runs[name, method]
+
+    return run
+
+
+def particle_snapshots(folder: Path) -> list[tuple[float, int, dict[str, np.ndarray]]]:
+    """Every listed snapshot of particles.xdmf, serial or an MPI run's (a spatial
+    collection of the blocks' grids, each in its particles.rRRRR.h5): (time, grids, the
+    particles' arrays by name, ordered by ident)."""
+    root = ET.parse(folder / "particles.xdmf").getroot()
+    snapshots = []
+    for step in root.find("Domain/Grid").findall("Grid"):
+        grids = step.findall("Grid") if step.get("CollectionType") == "Spatial" else [step]
+        parts: dict[str, list] = {}
+        for grid in grids:
+            items = [("geometry", grid.find("Geometry")[0])]
+            items += [(a.get("Name"), a[0]) for a in grid.findall("Attribute")]
+            for name, item in items:
+                file, path = item.text.split(":")
+                with h5py.File(folder / file) as h5:
+                    parts.setdefault(name, []).append(h5[path][()])
+        arrays = {n: np.concatenate(v) for n, v in parts.items() if n != "cycle"}
+        order = np.argsort(arrays["ident"])
+        time = float(step.find("Time").get("Value"))
+        snapshots.append((time, len(grids), {n: v[order] for n, v in arrays.items()}))
+    return snapshots
+
+
+def assert_particles_as_serial(serial_dir: Path, mpi_dir: Path, ranks: int) -> None:
+    """Every field and every particle's every quantity bit-identical to the serial
+    run's, the same idents; each rank's particles in its own file; history.csv's
+    particle counts the serial ones, its totals to round-off (the blocks' sums)."""
+    assert_bit_identical(serial_dir, mpi_dir, ranks)
+    serial, mpi = particle_snapshots(serial_dir), particle_snapshots(mpi_dir)
+    assert len(mpi) == len(serial) > 1
+    for (t, _, expected), (t_mpi, grids, arrays) in zip(serial, mpi, strict=True):
+        assert t_mpi == t and 1 <= grids <= ranks
+        assert sorted(arrays) == sorted(expected)
+        for name, values in arrays.items():
+            assert np.array_equal(values, expected[name]), f"t = {t}: {name} differs"
+    files = sorted(p.name for p in mpi_dir.glob("particles.r*.h5"))
+    assert files == [f"particles.r{r:04d}.h5" for r in range(ranks)]
+    rows = np.genfromtxt(mpi_dir / "history.csv", delimiter=",", names=True)
+    serial_rows = np.genfromtxt(serial_dir / "history.csv", delimiter=",", names=True)
+    assert rows.dtype.names == serial_rows.dtype.names and rows.size == serial_rows.size
+    # momentum's scale: |p| <= sqrt(2 M K)
+    momentum = np.sqrt(2.0 * serial_rows["mass"].max() * serial_rows["kinetic_energy"].max())
+    for name in rows.dtype.names:
+        scale = np.abs(serial_rows[name]).max()
+        scale = max(scale, momentum) if name.startswith("momentum") else scale
+        assert np.allclose(rows[name], serial_rows[name], rtol=0, atol=1e-12 * scale), name
+    assert np.array_equal(rows["particles"], serial_rows["particles"])
+
+
+@needs_mpi
+@pytest.mark.parametrize("method", ["sp", "pic"])
+@pytest.mark.parametrize(
+    ("name", "ranks", "layout"),
+    [("sod", 2, None), ("sod", 4, None), ("cruciform", 4, None), ("steady", 2, None),
+     ("explosion", 4, (2, 2)), ("shell", 2, None)],
+    ids=["sod-2", "sod-4", "test1-2x2", "test2-2", "test3-rz-2x2", "test4-rz-2"],
+)  # fmt: skip
+def test_particle_methods_bit_identical(serial_particles, tmp_path, method, name, ranks,
+                                        layout):  # fmt: skip
+    """sp and pic on several ranks: the serial run's fields and particles, bit for bit
+    (the transport's block sides taken by both blocks from ghost copies, new idents
+    numbered as in serial)."""
+    deck, sets = PARTICLE_DECKS[name]
+    sets = [*sets, f"run.method={method}"]
+    if layout is not None:
+        sets.append(f"run.ranks=[{layout[0]},{layout[1]}]")
+    done = spsim_run(deck, sets, tmp_path / "run", ranks)
+    assert done.returncode == 0, done.stderr
+    assert_particles_as_serial(serial_particles(name, method), tmp_path / "run", ranks)
+
+
+SPLIT_DECK = """
+[run]
+method = "sp"
+t_end = 0.25
+[mesh]
+x = [0.0, 1.0]
+y = [0.0, 1.0]
+cells = [12, 12]
+[boundary]
+xmin = { kind = "outflow" }
+xmax = { kind = "outflow" }
+ymin = { kind = "outflow" }
+ymax = { kind = "outflow" }
+[[material]]
+name = "ambient"
+eos = { kind = "ideal_gas", gamma = 1.4 }
+particles = { per_cell = 4 }
+[[material]]
+name = "disc"
+eos = { kind = "ideal_gas", gamma = 1.4 }
+particles = { per_cell = 4 }
+[[region]]
+material = "ambient"
+shape = { kind = "everywhere" }
+rho = 1.0
+p = 1.0
+u = [%(u)s, %(v)s]
+[[region]]
+material = "disc"
+shape = { kind = "circle", center = [0.5, 0.5], radius = 0.25 }
+rho = 4.0
+p = 1.0
+u = [%(u)s, %(v)s]
+[output]
+every = 0.05
+"""
+
+
+@needs_mpi
+@pytest.mark.parametrize(
+    "velocity",
+    [(1.0, 0.0), (-1.0, 0.0), (0.0, -1.0), (1.0, 1.0), (-1.0, -1.0)],
+    ids=["right", "left", "down", "up-right", "down-left"],
+)
+def test_split_particles_cross_block_faces_as_in_serial(tmp_path, velocity):
+    """A disc of a second material moving across the corner where 2 x 2 blocks meet: the
+    particles its faces split move to the next block, in both directions along x, and
+    diagonally through the corner, with the serial masses, volumes and lineage
+    (mother, daughter, ident, where they started)."""
+    deck = tmp_path / "split.toml"
+    deck.write_text(SPLIT_DECK % {"u": velocity[0], "v": velocity[1]})
+    serial, mpi = tmp_path / "serial", tmp_path / "mpi"
+    assert spsim_run(deck, [], serial).returncode == 0
+    done = spsim_run(deck, ["run.ranks=[2,2]"], mpi, 4)
+    assert done.returncode == 0, done.stderr
+    assert_particles_as_serial(serial, mpi, 4)
+    spread = set()  # the blocks over which a family (a mother and her daughters) lies
+    for _, _, particles in particle_snapshots(mpi):
+        x, y = particles["geometry"].T
+        block = (x >= 0.5) * 1 + (y >= 0.5) * 2
+        daughter = particles["daughter"].astype(bool)
+        family = np.where(daughter, particles["mother"], particles["ident"])
+        for mother in np.unique(family[daughter]):
+            spread.add(frozenset(block[family == mother].tolist()))
+    assert any(len(blocks) > 1 for blocks in spread)  # a split's parts in two blocks
+    if all(velocity):  # and through the corner, in diagonal neighbours
+        assert any({0, 3} <= blocks or {1, 2} <= blocks for blocks in spread)
+
+
+@needs_mpi
+@pytest.mark.parametrize("method", ["sp", "pic"])
+def test_particle_restart_on_the_same_ranks_is_bit_identical(serial_particles, tmp_path,
+                                                             method):  # fmt: skip
+    """A 2 x 2-rank sp or pic run stopped at run.max_cycles, its newest checkpoint
+    removed: --restart on the same ranks goes on to the serial run's fields and particles
+    bit for bit (the checkpoint holds every block's particles)."""
+    out = tmp_path / "run"
+    sets = [*CRUCIFORM_SET, f"run.method={method}", "output.checkpoint_every={cycles=5}"]
+    done = spsim_run(CRUCIFORM, [*sets, "run.max_cycles=12"], out, 4)
+    assert done.returncode == 1 and "run.max_cycles" in done.stderr, done.stderr
+    newest = max((out / "checkpoints").iterdir())
+    newest.unlink()
+    resumed = spsim_run(CRUCIFORM, sets, out, 4, ["--restart", str(out)])
+    assert resumed.returncode == 0, resumed.stderr
+    info = json.loads((out / "run.json").read_text())
+    assert info["status"] == "ok" and info["restarted_from"].endswith("cycle_000000010.ckpt")
+    assert_particles_as_serial(serial_particles("cruciform", method), out, 4)
+
+
 @needs_mpi
 def test_stitched_xdmf_opens_in_paraview_as_the_serial_grid(serial, tmp_path):
     """Both ParaView readers read the 2 x 2 blocks as one dataset: the serial cell count
@@ -366,15 +553,6 @@ def test_stitched_xdmf_opens_in_paraview_as_the_serial_grid(serial, tmp_path):
         ), reader  # every cell once
         # ParaView's arrays are float64 here: the values read back exactly
         assert np.array_equal(np.array(result["density"]), density[j, i]), reader
-
-
-@needs_mpi
-def test_particle_methods_on_several_ranks_are_bad_input(tmp_path):
-    done = spsim_run(SOD, [*SOD_SET, "run.method=sp"], tmp_path / "run", 2)
-    assert done.returncode == 2
-    assert done.stderr.count("error:") == 1  # told once, by rank 0
-    assert "only 'egak' runs on several MPI ranks" in done.stderr
-    assert not (tmp_path / "run").exists()
 
 
 @needs_mpi
@@ -555,14 +733,23 @@ def test_compare_ranks_runs_each_method_on_n_ranks(tmp_path):
     assert "--ranks 2" in (tmp_path / "two" / "compare.md").read_text()
 
 
-def test_compare_ranks_with_a_particle_method_is_bad_input(tmp_path):
-    """sp and pic do not run on several ranks yet: exit 2 naming the option and the
-    method, nothing run or written."""
+@needs_mpi
+def test_compare_ranks_runs_a_particle_method_on_n_ranks(tmp_path):
+    """spsim compare --methods sp --ranks 2: the serial compare's field metrics exactly
+    and its particle counts (the runs' particles are the serial ones)."""
+    assert _compare("--methods", "sp", "--out", str(tmp_path / "one")).returncode == 0
+    done = _compare("--methods", "sp", "--ranks", "2", "--out", str(tmp_path / "two"))
+    assert done.returncode == 0, done.stderr
+    one, two = _csv(tmp_path / "one" / "compare.csv"), _csv(tmp_path / "two" / "compare.csv")
+    keys = ["status", "cells", "cycles", "t_final", "density_l1", "density_min",
+            "density_max", "particles_initial", "particles_max", "particles_final"]  # fmt: skip
+    for key in keys:
+        assert two[key] == one[key], key
+
+
+def test_compare_ranks_below_one_is_bad_input(tmp_path):
+    """--ranks 0: exit 2 naming the option, nothing run or written."""
     out = tmp_path / "cmp"
-    done = _compare("--methods", "sp,egak", "--ranks", "2", "--out", str(out))
-    assert done.returncode == 2
-    assert "--ranks 2: method 'sp' (--methods) runs on one MPI rank only" in done.stderr
-    assert not out.exists()
     done = _compare("--methods", "egak", "--ranks", "0", "--out", str(out))
     assert done.returncode == 2 and "--ranks 0: must be at least 1" in done.stderr
     assert not out.exists()

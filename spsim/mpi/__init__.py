@@ -1,5 +1,6 @@
 """MPI domain decomposition: ``mpiexec -n N spsim run deck.toml`` runs one block of the
-grid per rank (method ``egak``; ``spsim.mpi.block``).
+grid per rank (``spsim.mpi.block``; the particles of ``sp`` and ``pic``:
+``spsim.mpi.particles``).
 
 This module reads only the launcher's environment, so that a serial run never imports
 mpi4py (nor anything else of this package): ``launched_ranks`` is 1 without mpiexec.

@@ -274,6 +274,8 @@ class Block:
         """Send ``up`` to the ``high`` neighbour and ``down`` to the ``low`` one (ranks, or
         None where there is none); returns what came from the low one and from the high
         one (None where there is none)."""
+        if low is None and high is None:
+            return None, None
         from mpi4py import MPI
 
         low = MPI.PROC_NULL if low is None else low

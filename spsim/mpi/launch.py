@@ -42,7 +42,7 @@ def simulate(
     comm, deck: Deck, deck_path: Path, out_dir: Path, progress: bool, overwrite: bool,
     restart: bool,
 ) -> None:  # fmt: skip
-    """``spsim.api.simulate`` on ``comm``'s ranks (method egak)."""
+    """``spsim.api.simulate`` on ``comm``'s ranks."""
     from spsim.mpi.block import Block, run_problems
 
     problems = run_problems(deck, comm.size)
