@@ -280,6 +280,37 @@ class Particles(Snapshot):
         return self.positions[:, 1]
 
 
+class BlockParticles(Particles):
+    """``Particles`` of an MPI run: each array the blocks' (their particles.rRRRR.h5)
+    one after the other, in rank order (the serial run's particles, in another order:
+    the same idents)."""
+
+    def __init__(self, paths: list[Path], step, names, time, cycle, count):
+        super().__init__(paths[0], step, names, time, cycle, count)
+        self.paths = paths
+
+    def _joined(self, name: str) -> np.ndarray:
+        parts = []
+        for path in self.paths:
+            with h5py.File(path, "r") as h5:
+                parts.append(h5[self.step][name][()])
+        return np.concatenate(parts)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name in self._names and name not in self._read:
+            self._read[name] = self._joined(name)
+        return super().__getitem__(name)
+
+    def load(self) -> BlockParticles:
+        for name in self._names:
+            self[name]
+        return self
+
+    @functools.cached_property
+    def positions(self) -> np.ndarray:
+        return self._joined("geometry").reshape(-1, 2)
+
+
 class Result:
     """A run's output folder: ``times``, ``fields(t)``, ``particles(t)``, ``history``,
     ``info`` (run.json), ``deck``."""
@@ -295,7 +326,12 @@ class Result:
         self._fields = (
             _BlockSeries(self.folder) if self.blocks else _Series(self.folder / "fields.h5")
         )
-        self._particles = _Series(self.folder / "particles.h5")
+        # particles.h5, else an MPI run's blocks' (every block file has every snapshot)
+        files = [self.folder / "particles.h5"]
+        if self.blocks and not files[0].exists():
+            files = sorted(self.folder.glob("particles.r[0-9][0-9][0-9][0-9].h5")) or files
+        self._particle_files = files
+        self._particles = _Series(files[0])
 
     def _check(self) -> None:
         folder = self.folder
@@ -396,7 +432,12 @@ class Result:
             group = h5[step]
             names = [n for n in group if n not in ("geometry", "connectivity", "cycle")]
             attrs = float(group.attrs["time"]), int(group.attrs["cycle"])
-            count = int(group.attrs["count"])
+        count = 0
+        for path in self._particle_files:
+            with h5py.File(path, "r") as h5:
+                count += int(h5[step].attrs["count"])
+        if len(self._particle_files) > 1:
+            return BlockParticles(self._particle_files, step, names, *attrs, count)
         return Particles(self._particles.path, step, names, *attrs, count)
 
     @functools.cached_property

@@ -382,6 +382,15 @@ def assert_particles_as_serial(serial_dir: Path, mpi_dir: Path, ranks: int) -> N
             assert np.array_equal(values, expected[name]), f"t = {t}: {name} differs"
     files = sorted(p.name for p in mpi_dir.glob("particles.r*.h5"))
     assert files == [f"particles.r{r:04d}.h5" for r in range(ranks)]
+    import spsim  # spsim.open reads them back as the serial particles (in rank order)
+
+    serial_result, result = spsim.open(serial_dir), spsim.open(mpi_dir)
+    assert np.array_equal(result.particle_times, serial_result.particle_times)
+    expected, read = serial_result.particles().load(), result.particles().load()
+    assert read.count == expected.count and sorted(read) == sorted(expected)
+    by_ident, serial_by_ident = np.argsort(read["ident"]), np.argsort(expected["ident"])
+    for name in expected:
+        assert np.array_equal(read[name][by_ident], expected[name][serial_by_ident]), name
     rows = np.genfromtxt(mpi_dir / "history.csv", delimiter=",", names=True)
     serial_rows = np.genfromtxt(serial_dir / "history.csv", delimiter=",", names=True)
     assert rows.dtype.names == serial_rows.dtype.names and rows.size == serial_rows.size
