@@ -11,8 +11,11 @@ in serial:
 * before the sweep each block receives ghost copies of the particles in the low
   neighbour's last ``LOW_LAYERS`` cells of each of its rows and in the high neighbour's
   first ``HIGH_LAYERS``, and takes the faces from ``LOW_LAYERS - 1`` before its first
-  (face g - 1 reads cell g - 1 as face g - 2 left it, which may have split it and
-  reads cell g - 3 for where its particles may go) to its last side;
+  to its last side: its first face g reads cell g - 1 as face g - 1 left it; face
+  g - 1 (whose new idents a particle crossing face g may carry, so its counts must be
+  the serial ones in every row) reads cell g - 2 as face g - 2 left it, and face g - 2
+  reads cell g - 3 for whether the particles it moves stay particles there.  Its last
+  side's face reads the high neighbour's first cell as it was (serial takes it first);
 * afterwards it keeps the particles in its own cells, every field as the face that moved
   them made it (the neighbour made the same), and drops the rest;
 * the face fluxes of the ghost faces (the momentum remap reads them) are exchanged, not
