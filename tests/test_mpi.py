@@ -495,6 +495,45 @@ def test_split_particles_cross_block_faces_as_in_serial(tmp_path, velocity):
 
 
 @needs_mpi
+def test_particles_xdmf_opens_in_paraview_as_the_serial_particles(serial_particles, tmp_path):
+    """Both ParaView readers read the 2 x 2 blocks' particles as one cloud per time: at
+    every time the serial run's particles (by ident)."""
+    pvpython = shutil.which("pvpython")
+    if pvpython is None:
+        pytest.skip("pvpython (ParaView) is not on PATH")
+    out = tmp_path / "run"
+    sets = [*CRUCIFORM_SET, "run.method=sp", "run.ranks=[2,2]"]
+    assert spsim_run(CRUCIFORM, sets, out, 4).returncode == 0
+    script = tmp_path / "read.py"
+    script.write_text(
+        "import json, sys\n"
+        "from paraview import simple\n"
+        "from paraview.vtk.util.numpy_support import vtk_to_numpy\n"
+        "result = {}\n"
+        "for name in ('XDMFReader', 'Xdmf3ReaderS'):\n"
+        "    key = 'FileNames' if name == 'XDMFReader' else 'FileName'\n"
+        "    reader = getattr(simple, name)(**{key: [sys.argv[1]]})\n"
+        "    merged = simple.MergeBlocks(Input=reader)\n"
+        "    result[name] = {}\n"
+        "    for time in reader.TimestepValues:\n"
+        "        merged.UpdatePipeline(time)\n"
+        "        data = merged.GetClientSideObject().GetOutputDataObject(0)\n"
+        "        ident = vtk_to_numpy(data.GetPointData().GetArray('ident'))\n"
+        "        result[name][repr(time)] = sorted(int(k) for k in ident)\n"
+        "json.dump(result, open(sys.argv[2], 'w'))\n"
+    )
+    got = tmp_path / "got.json"
+    done = subprocess.run([pvpython, str(script), str(out / "particles.xdmf"), str(got)],
+                          capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    expected = particle_snapshots(serial_particles("cruciform", "sp"))
+    for reader, steps in json.loads(got.read_text()).items():
+        assert [float(time) for time in steps] == [time for time, _, _ in expected], reader
+        for idents, (_, _, particles) in zip(steps.values(), expected, strict=True):
+            assert idents == particles["ident"].tolist(), reader
+
+
+@needs_mpi
 @pytest.mark.parametrize("method", ["sp", "pic"])
 def test_particle_restart_on_the_same_ranks_is_bit_identical(serial_particles, tmp_path,
                                                              method):  # fmt: skip
