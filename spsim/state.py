@@ -99,6 +99,7 @@ class RemapWork:
     received_energy: np.ndarray = field(init=False)
     gone: np.ndarray = field(init=False)
     fragment_scale: np.ndarray = field(init=False)
+    first_ident: np.ndarray = field(init=False)  # the particle transport's, per face
 
     def __post_init__(self) -> None:
         interfaces = self.nmat > 1
@@ -108,7 +109,7 @@ class RemapWork:
             "pure_material": interfaces, "mat_volume_flux": fragments,
             "received_mass": fragments, "received_energy": fragments, "gone": fragments,
             "fragment_scale": fragments, "particle_mass_flux": self.particles,
-            "particle_energy_flux": self.particles,
+            "particle_energy_flux": self.particles, "first_ident": self.particles,
         }  # fmt: skip
         # advect_materials' energy fluxes and advect_momentum's fluxes each live only
         # inside their kernel: they share one store
@@ -120,7 +121,8 @@ class RemapWork:
         if not interfaces:  # one material's mass flux is the cells'
             set_up.add("mass_flux")
         per_material = ("mat_", "normal_", "line_", "particle_", "received_", "gone")
-        dtypes = {"pure_material": np.int64, "gone": np.bool_, "particle_face": np.bool_}
+        dtypes = {"pure_material": np.int64, "first_ident": np.int64, "gone": np.bool_,
+                  "particle_face": np.bool_}  # fmt: skip
         for f in fields(self):
             if f.name in set_up:
                 continue
