@@ -635,6 +635,54 @@ def serial_sod_long(tmp_path_factory):
     return out
 
 
+# Imported by every rank's interpreter (sitecustomize): rank 1's third HDF5 write finds
+# the disk full, the fault an output folder on a rank's own disk meets.
+ONE_RANK_DISK_FULL = """
+import errno, os
+if os.environ.get("PMI_RANK") == "1":
+    import spsim.io.xdmf
+    from spsim.io.errors import OutputError
+    calls = []
+    def check_room(path, data_bytes, _check=spsim.io.xdmf.check_room):
+        calls.append(path)
+        if len(calls) == 3:
+            raise OutputError(path, OSError(errno.ENOSPC, "No space left on device"))
+        _check(path, data_bytes)
+    spsim.io.xdmf.check_room = check_room
+"""
+
+
+@needs_mpi
+def test_an_output_fault_on_one_rank_stops_every_rank_resumable(serial_sod_long, tmp_path):
+    """Rank 1 alone cannot write its block: it tells its fault once and aborts every
+    rank (exit 1); every block file left opens, and ``--restart`` from the last
+    checkpoint finishes the run bit-identical to the serial one."""
+    hook = tmp_path / "hook"
+    hook.mkdir()
+    (hook / "sitecustomize.py").write_text(ONE_RANK_DISK_FULL)
+    out = tmp_path / "run"
+    command = [MPIEXEC, "-n", "2", sys.executable, "-m", "spsim", "run", str(SOD), "--out",
+               str(out), "--quiet", "--set", SOD_LONG[0],
+               "--set", "output.checkpoint_every={cycles=10}"]  # fmt: skip
+    env = _env() | {"PYTHONPATH": os.pathsep.join(filter(None, [str(hook), os.environ.get(
+        "PYTHONPATH")]))}  # fmt: skip
+    failed = subprocess.run(command, capture_output=True, text=True, env=env, timeout=600)
+    assert failed.returncode == 1, failed.stderr
+    assert failed.stderr.count("error: rank 1: cannot write") == 1, failed.stderr
+    assert "No space left on device" in failed.stderr
+    blocks = sorted(out.glob("fields.r*.h5"))
+    assert len(blocks) == 2
+    for block in blocks:
+        with h5py.File(block, "r"):
+            pass
+    resumed = subprocess.run([*command, "--restart", str(out)], capture_output=True,
+                             text=True, env=_env(), timeout=600)  # fmt: skip
+    assert resumed.returncode == 0, resumed.stderr
+    info = json.loads((out / "run.json").read_text())
+    assert info["status"] == "ok" and info["restarted_from"].endswith(".ckpt")
+    assert_bit_identical(serial_sod_long, out, 2)
+
+
 def _descendants(pid: int) -> list[int]:
     """The processes below ``pid`` (from /proc)."""
     children: dict[int, list[int]] = {}
