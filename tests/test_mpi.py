@@ -494,6 +494,19 @@ def test_split_particles_cross_block_faces_as_in_serial(tmp_path, velocity):
         assert any({0, 3} <= blocks or {1, 2} <= blocks for blocks in spread)
 
 
+# The opening of a pvpython script reading sys.argv[1] with each of ParaView's XDMF
+# readers in turn (``reader``), its findings gathered in ``result``.
+PV_EACH_READER = (
+    "import json, sys\n"
+    "from paraview import simple\n"
+    "from paraview.vtk.util.numpy_support import vtk_to_numpy\n"
+    "result = {}\n"
+    "for name in ('XDMFReader', 'Xdmf3ReaderS'):\n"
+    "    key = 'FileNames' if name == 'XDMFReader' else 'FileName'\n"
+    "    reader = getattr(simple, name)(**{key: [sys.argv[1]]})\n"
+)
+
+
 @needs_mpi
 def test_particles_xdmf_opens_in_paraview_as_the_serial_particles(serial_particles, tmp_path):
     """Both ParaView readers read the 2 x 2 blocks' particles as one cloud per time: at
@@ -506,14 +519,7 @@ def test_particles_xdmf_opens_in_paraview_as_the_serial_particles(serial_particl
     assert spsim_run(CRUCIFORM, sets, out, 4).returncode == 0
     script = tmp_path / "read.py"
     script.write_text(
-        "import json, sys\n"
-        "from paraview import simple\n"
-        "from paraview.vtk.util.numpy_support import vtk_to_numpy\n"
-        "result = {}\n"
-        "for name in ('XDMFReader', 'Xdmf3ReaderS'):\n"
-        "    key = 'FileNames' if name == 'XDMFReader' else 'FileName'\n"
-        "    reader = getattr(simple, name)(**{key: [sys.argv[1]]})\n"
-        "    merged = simple.MergeBlocks(Input=reader)\n"
+        PV_EACH_READER + "    merged = simple.MergeBlocks(Input=reader)\n"
         "    result[name] = {}\n"
         "    for time in reader.TimestepValues:\n"
         "        merged.UpdatePipeline(time)\n"
@@ -565,14 +571,7 @@ def test_stitched_xdmf_opens_in_paraview_as_the_serial_grid(serial, tmp_path):
     assert done.returncode == 0, done.stderr
     script = tmp_path / "read.py"
     script.write_text(
-        "import json, sys\n"
-        "from paraview import simple\n"
-        "from paraview.vtk.util.numpy_support import vtk_to_numpy\n"
-        "result = {}\n"
-        "for name in ('XDMFReader', 'Xdmf3ReaderS'):\n"
-        "    key = 'FileNames' if name == 'XDMFReader' else 'FileName'\n"
-        "    reader = getattr(simple, name)(**{key: [sys.argv[1]]})\n"
-        "    times = list(reader.TimestepValues)\n"
+        PV_EACH_READER + "    times = list(reader.TimestepValues)\n"
         "    merged = simple.CellCenters(Input=simple.MergeBlocks(Input=reader))\n"
         "    merged.UpdatePipeline(times[-1])\n"
         "    data = merged.GetClientSideObject().GetOutputDataObject(0)\n"
