@@ -121,11 +121,16 @@ def closed_box(deck) -> bool:
 
 class RunChecks:
     """The invariants ``run.check`` verifies after every cycle; ``verify`` raises
-    ``InvariantViolation`` naming the check, the cell, the material and the figure."""
+    ``InvariantViolation`` naming the check, the cell, the material and the figure.
+
+    On several MPI ranks (``solver.block``) the bounds and masses are the whole grid's
+    and every check is agreed by all ranks: the block with the worst figure tells it,
+    every rank raises it (a ``StepFailure``: the run fails alike everywhere)."""
 
     def __init__(self, deck, solver):
         self.names = [material.name for material in deck.material]
         self.solver = solver
+        self.block = getattr(solver, "block", None)
         m, s = solver.mesh, solver.state
         cells = (slice(None), *m.interior)
         self.density_bounds = None
@@ -137,6 +142,9 @@ class RunChecks:
             rho = s.mat_density0[cells]
             low = np.where(held, rho, np.inf).min(axis=(1, 2))
             high = np.where(held, rho, -np.inf).max(axis=(1, 2))
+            if self.block is not None:
+                low = np.min(self.block.comm.allgather(low), axis=0)
+                high = np.max(self.block.comm.allgather(high), axis=0)
             for side in (deck.boundary.xmin, deck.boundary.xmax, deck.boundary.ymin,
                          deck.boundary.ymax):  # fmt: skip
                 if side.kind == "inflow":
@@ -151,49 +159,69 @@ class RunChecks:
             GHOSTS, m.nx, m.ny, m.volume, s.fraction, s.mat_density0, s.mat_energy0,
             s.xvel0, s.yvel0,
         )[3]  # fmt: skip
+        if self.block is not None:
+            (per_material,) = self.block.sum_in_rank_order(per_material)
         return per_material[:, 0]
 
-    def _fail(self, check: str, material: int, figure: str, i: int = -1, j: int = -1):
+    def _message(self, check: str, material: int, figure: str, i: int = -1, j: int = -1):
         place = ""
         if i >= 0:
             mesh = self.solver.mesh
             x = 0.5 * (mesh.x_all[i] + mesh.x_all[i + 1])
             y = 0.5 * (mesh.y_all[j] + mesh.y_all[j + 1])
-            place = f" in cell i = {i - GHOSTS}, j = {j - GHOSTS} (x = {x:.6g}, y = {y:.6g})"
-        raise InvariantViolation(
-            f"run.check: {check} violated{place}, material {self.names[material]}: {figure}"
-        )
+            i0, j0 = (self.block.i0, self.block.j0) if self.block is not None else (0, 0)
+            place = (f" in cell i = {i - GHOSTS + i0}, j = {j - GHOSTS + j0} "
+                     f"(x = {x:.6g}, y = {y:.6g})")  # fmt: skip
+        return f"run.check: {check} violated{place}, material {self.names[material]}: {figure}"
+
+    def _check(self, worst: float, message) -> None:
+        """Raise ``InvariantViolation`` with ``message()`` (this block's words) where
+        ``worst`` exceeds round-off: on several ranks, wherever the worst block's does."""
+        if self.block is None:
+            if worst > ROUND_OFF:
+                raise InvariantViolation(message())
+            return
+        comm = self.block.comm
+        found = comm.allgather(worst)
+        rank = int(np.argmax(found))
+        if found[rank] > ROUND_OFF:
+            raise InvariantViolation(comm.bcast(message() if comm.rank == rank else None, rank))
 
     def verify(self) -> None:
         solver = self.solver
         m, s = solver.mesh, solver.state
-        if solver.fills_cells and solver.fraction_sum_error > ROUND_OFF:
-            raise InvariantViolation(
+        if solver.fills_cells:  # the largest over the blocks already
+            self._check(solver.fraction_sum_error, lambda: (
                 f"run.check: fractions sum to one violated: the cleanup renormalised "
                 f"|sum(beta) - 1| = {solver.fraction_sum_error:.3g} > {ROUND_OFF:g}"
-            )
+            ))  # fmt: skip
         if solver.carried.any():
             worst, q, k, i, j = particle_invariants(solver)
-            if worst > ROUND_OFF:
-                figure = f"particles' {QUANTITIES[q]} differs from the cell's by {worst:.3g}"
-                self._fail("eqs. 8, 16 (particles hold their cell's material)", k, figure, i, j)
+            figure = f"particles' {QUANTITIES[q]} differs from the cell's by {worst:.3g}"
+            self._check(worst, lambda: self._message(
+                "eqs. 8, 16 (particles hold their cell's material)", k, figure, i, j
+            ))  # fmt: skip
         if self.density_bounds is not None:
             low, high = self.density_bounds
             worst, k, i, j = density_excursion(
                 GHOSTS, m.nx, m.ny, s.fraction, s.mat_density0, low, high
             )
-            if worst > ROUND_OFF:
+
+            def bounds_message():
                 rho = s.mat_density0[k, i, j]
                 figure = (
                     f"density {rho:.17g} outside [{low[k]:.17g}, {high[k]:.17g}] "
                     f"at fraction {s.fraction[k, i, j]:.3g} ({worst:.3g} of the cell)"
                 )
-                self._fail("density bounds of a pure translation", k, figure, i, j)
+                return self._message("density bounds of a pure translation", k, figure, i, j)
+
+            self._check(worst, bounds_message)
         if self.initial_mass is not None:
             change = np.abs(self._masses() - self.initial_mass)
             scale = np.where(self.initial_mass > 0.0, self.initial_mass, self.initial_mass.sum())
             relative = change / scale
             k = int(np.argmax(relative))
-            if relative[k] > ROUND_OFF:
-                figure = f"mass changed by {relative[k]:.3g} of {self.initial_mass[k]:.17g}"
-                self._fail("mass conservation in a closed box", k, figure)
+            figure = f"mass changed by {relative[k]:.3g} of {self.initial_mass[k]:.17g}"
+            self._check(relative[k], lambda: self._message(
+                "mass conservation in a closed box", k, figure
+            ))  # fmt: skip

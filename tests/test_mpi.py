@@ -623,6 +623,57 @@ def test_a_failed_step_stops_every_rank_with_exit_1(tmp_path):
     assert len(stitched(out)) >= 1
 
 
+# Rank 1's (sitecustomize): after the second cycle's remap, one of its particles' volume
+# is off by 1e-6, which breaks eq. 16 in that particle's cell.
+ONE_RANK_CORRUPT_PARTICLE = """
+import os
+if os.environ.get("PMI_RANK") == "1":
+    from spsim.methods import ParticleHydro
+    after_remap = ParticleHydro.after_remap
+    def corrupt(solver):
+        after_remap(solver)
+        if solver.state.cycle == 1:
+            solver.store.volume[0] *= 1.0 + 1e-6
+    ParticleHydro.after_remap = corrupt
+"""
+
+
+@needs_mpi
+@pytest.mark.parametrize(
+    ("deck", "sets"),
+    [(CRUCIFORM, [*CRUCIFORM_SET, "run.method=sp"]), (CRUCIFORM, CRUCIFORM_SET),
+     (SOD, [*SOD_SET, "run.method=pic"]), (SHELL, [*SHELL_SET, "run.method=sp"])],
+    ids=["test1-sp", "test1-egak", "sod-pic", "test4-sp"],
+)  # fmt: skip
+def test_run_check_holds_on_several_ranks(tmp_path, deck, sets):
+    """run.check on 4 ranks (2 x 2; Sod's 40 x 6 as 4 x 1): every invariant, with the
+    whole grid's bounds and masses, holds every cycle, as in serial."""
+    ranks = ["run.ranks=[4,1]"] if deck == SOD else ["run.ranks=[2,2]"]
+    done = spsim_run(deck, [*sets, *ranks, "run.check=true"], tmp_path / "run", 4)
+    assert done.returncode == 0, done.stderr
+
+
+@needs_mpi
+def test_run_check_on_one_rank_stops_every_rank(tmp_path):
+    """A particle corrupted on rank 1 only: every rank stops with exit 1 after that cycle,
+    the violation told once, naming the check and the cell in the whole grid's index
+    (one of rank 1's cells), as the serial check does."""
+    env = _with_sitecustomize(tmp_path, ONE_RANK_CORRUPT_PARTICLE)
+    deck = tmp_path / "split.toml"  # 12 x 12 cells, particles everywhere
+    deck.write_text(SPLIT_DECK % {"u": 1.0, "v": 0.0})
+    out = tmp_path / "run"
+    command = [MPIEXEC, "-n", "2", sys.executable, "-m", "spsim", "run", str(deck), "--out",
+               str(out), "--quiet", "--set", "run.check=true",
+               "--set", "run.ranks=[2,1]"]  # fmt: skip
+    done = subprocess.run(command, capture_output=True, text=True, env=env, timeout=600)
+    assert done.returncode == 1, done.stderr
+    assert done.stderr.count("eqs. 8, 16") == 1, done.stderr
+    info = json.loads((out / "run.json").read_text())
+    assert info["status"] == "failed" and "eqs. 8, 16" in info["message"]
+    i = int(info["message"].split("cell i = ")[1].split(",")[0])
+    assert 6 <= i < 12  # one of rank 1's cells (the 2 x 1 split's right half)
+
+
 SOD_LONG = ["mesh.cells=[200,6]"]  # 110 cycles to t_end: long enough to stop in
 
 
@@ -632,6 +683,16 @@ def serial_sod_long(tmp_path_factory):
     done = spsim_run(SOD, SOD_LONG, out)
     assert done.returncode == 0, done.stderr
     return out
+
+
+def _with_sitecustomize(tmp_path: Path, code: str) -> dict:
+    """The ranks' environment with ``code`` as the sitecustomize every rank's interpreter
+    imports at start (a fault injected into one rank: ``PMI_RANK``)."""
+    hook = tmp_path / "hook"
+    hook.mkdir()
+    (hook / "sitecustomize.py").write_text(code)
+    paths = [str(hook), *filter(None, [os.environ.get("PYTHONPATH")])]
+    return _env() | {"PYTHONPATH": os.pathsep.join(paths)}
 
 
 # Imported by every rank's interpreter (sitecustomize): rank 1's third HDF5 write finds
@@ -656,15 +717,11 @@ def test_an_output_fault_on_one_rank_stops_every_rank_resumable(serial_sod_long,
     """Rank 1 alone cannot write its block: it tells its fault once and aborts every
     rank (exit 1); every block file left opens, and ``--restart`` from the last
     checkpoint finishes the run bit-identical to the serial one."""
-    hook = tmp_path / "hook"
-    hook.mkdir()
-    (hook / "sitecustomize.py").write_text(ONE_RANK_DISK_FULL)
+    env = _with_sitecustomize(tmp_path, ONE_RANK_DISK_FULL)
     out = tmp_path / "run"
     command = [MPIEXEC, "-n", "2", sys.executable, "-m", "spsim", "run", str(SOD), "--out",
                str(out), "--quiet", "--set", SOD_LONG[0],
                "--set", "output.checkpoint_every={cycles=10}"]  # fmt: skip
-    env = _env() | {"PYTHONPATH": os.pathsep.join(filter(None, [str(hook), os.environ.get(
-        "PYTHONPATH")]))}  # fmt: skip
     failed = subprocess.run(command, capture_output=True, text=True, env=env, timeout=600)
     assert failed.returncode == 1, failed.stderr
     assert failed.stderr.count("error: rank 1: cannot write") == 1, failed.stderr

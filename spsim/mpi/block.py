@@ -46,8 +46,6 @@ from spsim.state import State
 def run_problems(deck, ranks: int) -> list[str]:
     """What keeps ``deck`` from running on ``ranks`` MPI ranks (every rank finds the same)."""
     problems = []
-    if deck.run.check:
-        problems.append("run.check: not available on several MPI ranks yet")
     if deck.run.ranks is not None:
         problem = layout_problem(ranks, deck.mesh.cells, deck.run.ranks)
         if problem:
