@@ -63,104 +63,122 @@ def advect_materials(
     too: the momentum sweep needs ``mass_flux``, their sum); interior cells are
     updated conservatively, material by material.
     """
-    # One body, compiled for each direction with (di, dj) constant: every index is then
-    # provably non-negative, so numba drops its wraparound test (see spsim.mesh).
-    if di == 1:
-        _advect_materials_along(
-            nx, ny, 1, 0, order, pre_vol, post_vol, fraction, mat_volume_flux, mat_density,
-            mat_energy, mat_mass_flux, mat_energy_flux, mass_flux, particle_face,
-            particle_mass_flux, particle_energy_flux,
-        )  # fmt: skip
-    else:
-        _advect_materials_along(
-            nx, ny, 0, 1, order, pre_vol, post_vol, fraction, mat_volume_flux, mat_density,
-            mat_energy, mat_mass_flux, mat_energy_flux, mass_flux, particle_face,
-            particle_mass_flux, particle_energy_flux,
-        )  # fmt: skip
+    # Each row's work is a kernel of its own, compiled for each direction with (di, dj)
+    # constant: every index along the row is then provably non-negative, so numba drops
+    # its wraparound test (see spsim.mesh).
+    for row in numba.prange(nx + 2 * GHOSTS - di):
+        if di == 1:
+            _material_fluxes_row(
+                1 + row, nx, ny, 1, 0, order, pre_vol, fraction, mat_volume_flux, mat_density,
+                mat_energy, mat_mass_flux, mat_energy_flux, mass_flux, particle_face,
+                particle_mass_flux, particle_energy_flux,
+            )  # fmt: skip
+        else:
+            _material_fluxes_row(
+                row, nx, ny, 0, 1, order, pre_vol, fraction, mat_volume_flux, mat_density,
+                mat_energy, mat_mass_flux, mat_energy_flux, mass_flux, particle_face,
+                particle_mass_flux, particle_energy_flux,
+            )  # fmt: skip
+    for row in numba.prange(nx):
+        if di == 1:
+            _update_materials_row(
+                GHOSTS + row, ny, 1, 0, pre_vol, post_vol, fraction, mat_volume_flux,
+                mat_density, mat_energy, mat_mass_flux, mat_energy_flux,
+            )  # fmt: skip
+        else:
+            _update_materials_row(
+                GHOSTS + row, ny, 0, 1, pre_vol, post_vol, fraction, mat_volume_flux,
+                mat_density, mat_energy, mat_mass_flux, mat_energy_flux,
+            )  # fmt: skip
 
 
-@numba.njit(cache=True, inline="always")
-def _advect_materials_along(
-    nx, ny, di, dj, order, pre_vol, post_vol, fraction, mat_volume_flux,
-    mat_density, mat_energy, mat_mass_flux, mat_energy_flux, mass_flux,
-    particle_face, particle_mass_flux, particle_energy_flux,
+@numba.njit(cache=True, error_model="numpy")
+def _material_fluxes_row(
+    i, nx, ny, di, dj, order, pre_vol, fraction, mat_volume_flux, mat_density, mat_energy,
+    mat_mass_flux, mat_energy_flux, mass_flux, particle_face, particle_mass_flux,
+    particle_energy_flux,
 ):  # fmt: skip
-    """``advect_materials`` along the constant direction (di, dj)."""
+    """``advect_materials``' fluxes through the faces of row i, along the constant
+    direction (di, dj)."""
     nmat = fraction.shape[0]
     ni = nx + 2 * GHOSTS
     nj = ny + 2 * GHOSTS
-    for row in numba.prange(ni - di):
-        i = di + row
-        for col in range(nj - dj):
-            j = dj + col
-            total_mass = 0.0
-            for m in range(nmat):
-                flux = mat_volume_flux[m, i, j]
-                if particle_face[m, i, j]:
-                    mat_mass_flux[m, i, j] = particle_mass_flux[m, i, j]
-                    mat_energy_flux[m, i, j] = particle_energy_flux[m, i, j]
-                    total_mass += particle_mass_flux[m, i, j]
-                    continue
-                if flux == 0.0:
-                    mat_mass_flux[m, i, j] = 0.0
-                    mat_energy_flux[m, i, j] = 0.0
-                    continue
-                # the cells along the sweep two before, before, at and after the face; the
-                # flux's sign picks donor (d), upwind (u) and downwind (w) by value
-                forward = flux > 0.0
-                b_i, b_j = max(i - 2 * di, 0), max(j - 2 * dj, 0)
-                p_i, p_j = i - di, j - dj
-                a_i, a_j = min(i + di, ni - 1), min(j + dj, nj - 1)
-                beta_b, beta_p = fraction[m, b_i, b_j], fraction[m, p_i, p_j]
-                beta_i, beta_a = fraction[m, i, j], fraction[m, a_i, a_j]
-                rho_b, rho_p = mat_density[m, b_i, b_j], mat_density[m, p_i, p_j]
-                rho_i, rho_a = mat_density[m, i, j], mat_density[m, a_i, a_j]
-                e_b, e_p = mat_energy[m, b_i, b_j], mat_energy[m, p_i, p_j]
-                e_i, e_a = mat_energy[m, i, j], mat_energy[m, a_i, a_j]
-                beta_d = beta_p if forward else beta_i
-                pure = (
-                    beta_d >= PURE
-                    and (beta_b if forward else beta_a) >= PURE
-                    and (beta_i if forward else beta_p) >= PURE
-                )
-                face_order = order if pure else 1
-                held = beta_d * (pre_vol[p_i, p_j] if forward else pre_vol[i, j])
-                sigma = min(abs(flux) / held, 1.0) if held > 0.0 else 0.0
-                rho_d = rho_p if forward else rho_i
-                rho_face = limited_face_value(
-                    rho_b if forward else rho_a, rho_d, rho_i if forward else rho_p,
-                    sigma, face_order,
-                )  # fmt: skip
-                mass = flux * rho_face
-                mat_mass_flux[m, i, j] = mass
-                total_mass += mass
-                donor_mass = rho_d * held
-                sigma_mass = min(abs(mass) / donor_mass, 1.0) if donor_mass > 0.0 else 0.0
-                e_face = limited_face_value(
-                    e_b if forward else e_a, e_p if forward else e_i, e_i if forward else e_p,
-                    sigma_mass, face_order,
-                )  # fmt: skip
-                mat_energy_flux[m, i, j] = mass * e_face
-            mass_flux[i, j] = total_mass
-    for row in numba.prange(nx):
-        i = GHOSTS + row
-        for col in range(ny):
-            j = GHOSTS + col
-            for m in range(nmat):
-                pre_volume = fraction[m, i, j] * pre_vol[i, j]
-                post_volume = (
-                    pre_volume + mat_volume_flux[m, i, j] - mat_volume_flux[m, i + di, j + dj]
-                )
-                pre_mass = mat_density[m, i, j] * pre_volume
-                post_mass = pre_mass + mat_mass_flux[m, i, j] - mat_mass_flux[m, i + di, j + dj]
-                post_energy = (
-                    mat_energy[m, i, j] * pre_mass
-                    + mat_energy_flux[m, i, j] - mat_energy_flux[m, i + di, j + dj]
-                )  # fmt: skip
-                set_material_state(
-                    m, i, j, post_volume, post_mass, post_energy, post_vol[i, j],
-                    fraction, mat_density, mat_energy,
-                )  # fmt: skip
+    for col in range(nj - dj):
+        j = dj + col
+        total_mass = 0.0
+        for m in range(nmat):
+            flux = mat_volume_flux[m, i, j]
+            if particle_face[m, i, j]:
+                mat_mass_flux[m, i, j] = particle_mass_flux[m, i, j]
+                mat_energy_flux[m, i, j] = particle_energy_flux[m, i, j]
+                total_mass += particle_mass_flux[m, i, j]
+                continue
+            if flux == 0.0:
+                mat_mass_flux[m, i, j] = 0.0
+                mat_energy_flux[m, i, j] = 0.0
+                continue
+            # the cells along the sweep two before, before, at and after the face; the
+            # flux's sign picks donor (d), upwind (u) and downwind (w) by value
+            forward = flux > 0.0
+            b_i, b_j = max(i - 2 * di, 0), max(j - 2 * dj, 0)
+            p_i, p_j = i - di, j - dj
+            a_i, a_j = min(i + di, ni - 1), min(j + dj, nj - 1)
+            beta_b, beta_p = fraction[m, b_i, b_j], fraction[m, p_i, p_j]
+            beta_i, beta_a = fraction[m, i, j], fraction[m, a_i, a_j]
+            rho_b, rho_p = mat_density[m, b_i, b_j], mat_density[m, p_i, p_j]
+            rho_i, rho_a = mat_density[m, i, j], mat_density[m, a_i, a_j]
+            e_b, e_p = mat_energy[m, b_i, b_j], mat_energy[m, p_i, p_j]
+            e_i, e_a = mat_energy[m, i, j], mat_energy[m, a_i, a_j]
+            beta_d = beta_p if forward else beta_i
+            pure = (
+                beta_d >= PURE
+                and (beta_b if forward else beta_a) >= PURE
+                and (beta_i if forward else beta_p) >= PURE
+            )
+            face_order = order if pure else 1
+            held = beta_d * (pre_vol[p_i, p_j] if forward else pre_vol[i, j])
+            sigma = min(abs(flux) / held, 1.0) if held > 0.0 else 0.0
+            rho_d = rho_p if forward else rho_i
+            rho_face = limited_face_value(
+                rho_b if forward else rho_a, rho_d, rho_i if forward else rho_p,
+                sigma, face_order,
+            )  # fmt: skip
+            mass = flux * rho_face
+            mat_mass_flux[m, i, j] = mass
+            total_mass += mass
+            donor_mass = rho_d * held
+            sigma_mass = min(abs(mass) / donor_mass, 1.0) if donor_mass > 0.0 else 0.0
+            e_face = limited_face_value(
+                e_b if forward else e_a, e_p if forward else e_i, e_i if forward else e_p,
+                sigma_mass, face_order,
+            )  # fmt: skip
+            mat_energy_flux[m, i, j] = mass * e_face
+        mass_flux[i, j] = total_mass
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _update_materials_row(
+    i, ny, di, dj, pre_vol, post_vol, fraction, mat_volume_flux, mat_density, mat_energy,
+    mat_mass_flux, mat_energy_flux,
+):  # fmt: skip
+    """``advect_materials``' conservative update of the interior cells of row i, along the
+    constant direction (di, dj)."""
+    nmat = fraction.shape[0]
+    for col in range(ny):
+        j = GHOSTS + col
+        for m in range(nmat):
+            pre_volume = fraction[m, i, j] * pre_vol[i, j]
+            post_volume = pre_volume + mat_volume_flux[m, i, j] - mat_volume_flux[m, i + di, j + dj]
+            pre_mass = mat_density[m, i, j] * pre_volume
+            post_mass = pre_mass + mat_mass_flux[m, i, j] - mat_mass_flux[m, i + di, j + dj]
+            post_energy = (
+                mat_energy[m, i, j] * pre_mass
+                + mat_energy_flux[m, i, j] - mat_energy_flux[m, i + di, j + dj]
+            )  # fmt: skip
+            set_material_state(
+                m, i, j, post_volume, post_mass, post_energy, post_vol[i, j],
+                fraction, mat_density, mat_energy,
+            )  # fmt: skip
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
@@ -193,75 +211,93 @@ def advect_momentum(
     (what it holds plus what is carried in minus what leaves, less what it
     keeps); ``deposit_kinetic_loss`` returns it to the cells as heat.
     """
-    if di == 1:
-        _advect_momentum_along(
-            nx, ny, 1, 0, order, mass_flux, node_mass_pre, xvel, yvel, node_flux,
-            momentum_flux_x, momentum_flux_y, kinetic_flux, kinetic_loss,
-        )  # fmt: skip
-    else:
-        _advect_momentum_along(
-            nx, ny, 0, 1, order, mass_flux, node_mass_pre, xvel, yvel, node_flux,
-            momentum_flux_x, momentum_flux_y, kinetic_flux, kinetic_loss,
-        )  # fmt: skip
-
-
-@numba.njit(cache=True, inline="always")
-def _advect_momentum_along(
-    nx, ny, di, dj, order, mass_flux, node_mass_pre, xvel, yvel,
-    node_flux, momentum_flux_x, momentum_flux_y, kinetic_flux, kinetic_loss,
-):  # fmt: skip
-    """``advect_momentum`` along the constant direction (di, dj)."""
     # dual faces from the ghost node before the first to the last boundary node
     for row in numba.prange(nx + 1 + di):
-        i = GHOSTS - di + row
-        for col in range(ny + 1 + dj):
-            j = GHOSTS - dj + col
-            flux = 0.25 * (
-                mass_flux[i, j] + mass_flux[i - dj, j - di]
-                + mass_flux[i + di, j + dj] + mass_flux[i + di - dj, j + dj - di]
+        if di == 1:
+            _momentum_fluxes_row(
+                GHOSTS - 1 + row, ny, 1, 0, order, mass_flux, node_mass_pre, xvel, yvel,
+                node_flux, momentum_flux_x, momentum_flux_y, kinetic_flux,
             )  # fmt: skip
-            node_flux[i, j] = flux
-            # the nodes along the sweep before, at, after and after next to the dual face;
-            # the flux's sign picks donor and neighbours by value, not by address
-            backward = flux < 0.0
-            u_before, u_at = xvel[i - di, j - dj], xvel[i, j]
-            u_after, u_next = xvel[i + di, j + dj], xvel[i + 2 * di, j + 2 * dj]
-            v_before, v_at = yvel[i - di, j - dj], yvel[i, j]
-            v_after, v_next = yvel[i + di, j + dj], yvel[i + 2 * di, j + 2 * dj]
-            donor_mass = node_mass_pre[i + di, j + dj] if backward else node_mass_pre[i, j]
-            sigma = min(abs(flux) / donor_mass, 1.0) if donor_mass > 0.0 else 0.0
-            u_face = limited_face_value(
-                u_next if backward else u_before, u_after if backward else u_at,
-                u_at if backward else u_after, sigma, order,
+        else:
+            _momentum_fluxes_row(
+                GHOSTS + row, ny, 0, 1, order, mass_flux, node_mass_pre, xvel, yvel,
+                node_flux, momentum_flux_x, momentum_flux_y, kinetic_flux,
             )  # fmt: skip
-            v_face = limited_face_value(
-                v_next if backward else v_before, v_after if backward else v_at,
-                v_at if backward else v_after, sigma, order,
-            )  # fmt: skip
-            momentum_flux_x[i, j] = flux * u_face
-            momentum_flux_y[i, j] = flux * v_face
-            kinetic_flux[i, j] = 0.5 * flux * (u_face * u_face + v_face * v_face)
     for row in numba.prange(nx + 1):
-        i = GHOSTS + row
-        for col in range(ny + 1):
-            j = GHOSTS + col
-            mass_pre = node_mass_pre[i, j]
-            mass_post = mass_pre + node_flux[i - di, j - dj] - node_flux[i, j]
-            if mass_post <= 0.0:  # no matter around the node (vacuum): at rest
-                xvel[i, j] = 0.0
-                yvel[i, j] = 0.0
-                kinetic_loss[i, j] = 0.0
-                continue
-            kinetic_pre = 0.5 * mass_pre * (xvel[i, j] ** 2 + yvel[i, j] ** 2)
-            kinetic_in = kinetic_flux[i - di, j - dj] - kinetic_flux[i, j]
-            xvel[i, j] = (
-                xvel[i, j] * mass_pre + momentum_flux_x[i - di, j - dj] - momentum_flux_x[i, j]
-            ) / mass_post
-            yvel[i, j] = (
-                yvel[i, j] * mass_pre + momentum_flux_y[i - di, j - dj] - momentum_flux_y[i, j]
-            ) / mass_post
-            kinetic_post = 0.5 * mass_post * (xvel[i, j] ** 2 + yvel[i, j] ** 2)
-            kinetic_loss[i, j] = (kinetic_pre + kinetic_in - kinetic_post) / mass_post
+        if di == 1:
+            _update_momentum_row(
+                GHOSTS + row, ny, 1, 0, node_mass_pre, xvel, yvel, node_flux, momentum_flux_x,
+                momentum_flux_y, kinetic_flux, kinetic_loss,
+            )  # fmt: skip
+        else:
+            _update_momentum_row(
+                GHOSTS + row, ny, 0, 1, node_mass_pre, xvel, yvel, node_flux, momentum_flux_x,
+                momentum_flux_y, kinetic_flux, kinetic_loss,
+            )  # fmt: skip
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _momentum_fluxes_row(
+    i, ny, di, dj, order, mass_flux, node_mass_pre, xvel, yvel,
+    node_flux, momentum_flux_x, momentum_flux_y, kinetic_flux,
+):  # fmt: skip
+    """``advect_momentum``'s fluxes through the dual faces of row i, along the constant
+    direction (di, dj)."""
+    for col in range(ny + 1 + dj):
+        j = GHOSTS - dj + col
+        flux = 0.25 * (
+            mass_flux[i, j] + mass_flux[i - dj, j - di]
+            + mass_flux[i + di, j + dj] + mass_flux[i + di - dj, j + dj - di]
+        )  # fmt: skip
+        node_flux[i, j] = flux
+        # the nodes along the sweep before, at, after and after next to the dual face;
+        # the flux's sign picks donor and neighbours by value, not by address
+        backward = flux < 0.0
+        u_before, u_at = xvel[i - di, j - dj], xvel[i, j]
+        u_after, u_next = xvel[i + di, j + dj], xvel[i + 2 * di, j + 2 * dj]
+        v_before, v_at = yvel[i - di, j - dj], yvel[i, j]
+        v_after, v_next = yvel[i + di, j + dj], yvel[i + 2 * di, j + 2 * dj]
+        donor_mass = node_mass_pre[i + di, j + dj] if backward else node_mass_pre[i, j]
+        sigma = min(abs(flux) / donor_mass, 1.0) if donor_mass > 0.0 else 0.0
+        u_face = limited_face_value(
+            u_next if backward else u_before, u_after if backward else u_at,
+            u_at if backward else u_after, sigma, order,
+        )  # fmt: skip
+        v_face = limited_face_value(
+            v_next if backward else v_before, v_after if backward else v_at,
+            v_at if backward else v_after, sigma, order,
+        )  # fmt: skip
+        momentum_flux_x[i, j] = flux * u_face
+        momentum_flux_y[i, j] = flux * v_face
+        kinetic_flux[i, j] = 0.5 * flux * (u_face * u_face + v_face * v_face)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _update_momentum_row(
+    i, ny, di, dj, node_mass_pre, xvel, yvel, node_flux, momentum_flux_x, momentum_flux_y,
+    kinetic_flux, kinetic_loss,
+):  # fmt: skip
+    """``advect_momentum``'s update of the nodes of row i, along the constant direction
+    (di, dj)."""
+    for col in range(ny + 1):
+        j = GHOSTS + col
+        mass_pre = node_mass_pre[i, j]
+        mass_post = mass_pre + node_flux[i - di, j - dj] - node_flux[i, j]
+        if mass_post <= 0.0:  # no matter around the node (vacuum): at rest
+            xvel[i, j] = 0.0
+            yvel[i, j] = 0.0
+            kinetic_loss[i, j] = 0.0
+            continue
+        kinetic_pre = 0.5 * mass_pre * (xvel[i, j] ** 2 + yvel[i, j] ** 2)
+        kinetic_in = kinetic_flux[i - di, j - dj] - kinetic_flux[i, j]
+        xvel[i, j] = (
+            xvel[i, j] * mass_pre + momentum_flux_x[i - di, j - dj] - momentum_flux_x[i, j]
+        ) / mass_post
+        yvel[i, j] = (
+            yvel[i, j] * mass_pre + momentum_flux_y[i - di, j - dj] - momentum_flux_y[i, j]
+        ) / mass_post
+        kinetic_post = 0.5 * mass_post * (xvel[i, j] ** 2 + yvel[i, j] ** 2)
+        kinetic_loss[i, j] = (kinetic_pre + kinetic_in - kinetic_post) / mass_post
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
