@@ -609,34 +609,38 @@ def combine_particles(
             for p in range(start, stop):
                 if cell_i[p] == REMOVED:
                     continue
+                # One merge per particle p, at one call site (each call of an inner
+                # function is a copy of it to compile): keep takes gone.
+                keep, gone, at_mother = -1, -1, False
                 small = volume[p] < small_volume[material[p]] * cell_volume_flat[cell]
                 scrap = volume[p] < SCRAP * cell_volume_flat[cell]
                 if mother[p] == CREATED or small:
                     q = partner(p, start, stop, cell)
                     if q >= 0 and (mother[p] == CREATED or scrap or joinable(p, q, cell)):
-                        merge(q, p, False, cell)
-                        merged = True
-                        continue
-                for q in range(p + 1, stop):
-                    if cell_i[q] == REMOVED or material[q] != material[p]:
-                        continue
-                    if not joinable(p, q, cell):
-                        continue
-                    q_of_p = daughter[q] and mother[q] == ident[p]
-                    p_of_q = daughter[p] and mother[p] == ident[q]
-                    sisters = daughter[p] and daughter[q] and mother[p] == mother[q]
-                    close2 = (merge_distance[material[p]] * cell_size) ** 2
-                    near = (x[q] - x[p]) ** 2 + (y[q] - y[p]) ** 2 < close2
-                    if q_of_p:
-                        merge(p, q, True, cell)
-                    elif p_of_q:
-                        merge(q, p, True, cell)
-                    elif sisters or near:
-                        merge(p, q, False, cell)
-                    else:
-                        continue
+                        keep, gone = q, p
+                if keep < 0:
+                    for q in range(p + 1, stop):
+                        if cell_i[q] == REMOVED or material[q] != material[p]:
+                            continue
+                        if not joinable(p, q, cell):
+                            continue
+                        q_of_p = daughter[q] and mother[q] == ident[p]
+                        p_of_q = daughter[p] and mother[p] == ident[q]
+                        sisters = daughter[p] and daughter[q] and mother[p] == mother[q]
+                        close2 = (merge_distance[material[p]] * cell_size) ** 2
+                        near = (x[q] - x[p]) ** 2 + (y[q] - y[p]) ** 2 < close2
+                        if q_of_p:
+                            keep, gone, at_mother = p, q, True
+                        elif p_of_q:
+                            keep, gone, at_mother = q, p, True
+                        elif sisters or near:
+                            keep, gone = p, q
+                        else:
+                            continue
+                        break
+                if keep >= 0:
+                    merge(keep, gone, at_mother, cell)
                     merged = True
-                    break
         if boxes:
             for k in range(max_per_cell.size):
                 if fraction_flat[k, cell] < PURE and not rebuild_on_line(start, stop, cell, k):
