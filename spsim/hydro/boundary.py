@@ -57,19 +57,27 @@ def _fill_side(field, start, far, step, mode, value, along_x, node):
 
 
 @numba.njit(cache=True)
+def _side_span(side, nx, ny, node):
+    """``_fill_side``'s start, far and step for a side of a cell field (``node=False``)
+    or a node field, and whether it is an x side."""
+    x_side = side < YMIN
+    last = GHOSTS + (nx if x_side else ny) - 1 + node
+    if side in (XMIN, YMIN):
+        return GHOSTS, last, -1, x_side
+    return last, GHOSTS, 1, x_side
+
+
+@numba.njit(cache=True)
 def fill_ghosts(field, nx, ny, node, modes, values):
     """Fill the ghost layers of a cell field (``node=False``) or a node field.
 
     The x sides are filled first over every row, then the y sides over every
-    column, so the corners take the y sides' values.
+    column, so the corners take the y sides' values.  (The sides are run-time
+    values: one compiled ``_fill_side`` serves every side and field.)
     """
-    g = GHOSTS
-    x_last = g + nx - 1 + node
-    y_last = g + ny - 1 + node
-    _fill_side(field, g, x_last, -1, modes[XMIN], values[XMIN], True, node)
-    _fill_side(field, x_last, g, 1, modes[XMAX], values[XMAX], True, node)
-    _fill_side(field, g, y_last, -1, modes[YMIN], values[YMIN], False, node)
-    _fill_side(field, y_last, g, 1, modes[YMAX], values[YMAX], False, node)
+    for side in range(4):
+        start, far, step, x_side = _side_span(side, nx, ny, node)
+        _fill_side(field, start, far, step, modes[side], values[side], x_side, node)
 
 
 @numba.njit(cache=True)
@@ -83,20 +91,16 @@ def fill_flux_ghosts(flux, nx, ny, di, modes, physical):
     sweep it mirrors or copies like the cells.  FIXED (inflow) sides keep the fluxes
     of their fixed ghost state.
     """
-    g = GHOSTS
-    if di == 1:
-        along = ((XMIN, g, g + nx, -1), (XMAX, g + nx, g, 1))
-        beside = ((YMIN, g, g + ny - 1, -1), (YMAX, g + ny - 1, g, 1))
-    else:
-        along = ((YMIN, g, g + ny, -1), (YMAX, g + ny, g, 1))
-        beside = ((XMIN, g, g + nx - 1, -1), (XMAX, g + nx - 1, g, 1))
-    for side, start, far, step in along:
-        if physical[side] and modes[side] != FIXED:
-            mode = ODD if modes[side] == MIRROR else COPY
-            _fill_side(flux, start, far, step, mode, 0.0, di == 1, True)
-    for side, start, far, step in beside:
-        if physical[side] and modes[side] != FIXED:
-            _fill_side(flux, start, far, step, modes[side], 0.0, di == 0, False)
+    for k in range(4):  # the two sides across the sweep first, then the two beside it
+        side = k if di == 1 else (k + 2) % 4
+        if not physical[side] or modes[side] == FIXED:
+            continue
+        across = k < 2  # face-centred there, like a node field
+        start, far, step, x_side = _side_span(side, nx, ny, across)
+        mode = modes[side]
+        if across:
+            mode = ODD if mode == MIRROR else COPY
+        _fill_side(flux, start, far, step, mode, 0.0, x_side, across)
 
 
 CELL_FIELDS = ("density", "energy", "pressure", "soundspeed", "viscosity")
