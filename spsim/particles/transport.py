@@ -396,14 +396,12 @@ def create(P, moved, tally, s, f, m, share, rho, e, n, next_ident):
 
 
 @numba.njit(cache=True, inline="always")
-def cross(P, moved, tally, s, f, p, ratio, inside, n, next_ident):
-    """Particle p's part beyond the face moves, its volume scaled by ``ratio`` (eq. 12);
-    the rest stays in the donor as a daughter, her box the part on the donor's side
-    (eq. 13).  Returns n, next_ident."""
+def cross(P, moved, tally, s, f, p, part, ratio, inside, n, next_ident):
+    """Particle p's part beyond the face (``part`` of it, `crossing_part`) moves, its
+    volume scaled by ``ratio`` (eq. 12); the rest stays in the donor as a daughter, her
+    box the part on the donor's side (eq. 13).  Returns n, next_ident."""
     along_x = s.di == 1
     face, sign = f.at, f.sign
-    cell_volume = s.pre_vol[P.cell_i[p], P.cell_j[p]]
-    part = crossing_part(P, p, face, sign, along_x, s.rz, cell_volume)
     low, high = box(P, p, along_x)
     stay = P.volume[p] * (1.0 - part * ratio)
     mover = p
@@ -445,7 +443,7 @@ def nearest_to_face(P, moved, f, only, start, stop, along_x):
     return best
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def make_up_from_nearest(P, moved, tally, s, f, missing, only, start, stop, n, next_ident):
     """delta V > 0: the donor's particles nearest the face (of material ``only``; -1: any)
     make up ``missing`` volume, the last one split: the slab of her box on the face side,
@@ -491,7 +489,7 @@ def make_up_from_nearest(P, moved, tally, s, f, missing, only, start, stop, n, n
     return missing, n, next_ident
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def cross_parts(P, moved, tally, s, f, target, only, start, stop, n, next_ident):
     """The crossing parts of the donor's particles (of material ``only``; -1: any) move,
     scaled by eq. 12 where together they exceed ``target`` (eq. 11).
@@ -503,9 +501,10 @@ def cross_parts(P, moved, tally, s, f, target, only, start, stop, n, next_ident)
         if moved[p] or (only >= 0 and P.material[p] != only):
             continue
         cell_volume = s.pre_vol[P.cell_i[p], P.cell_j[p]]
-        if crossing_part(P, p, f.at, f.sign, along_x, s.rz, cell_volume) > 0.0:
+        part = crossing_part(P, p, f.at, f.sign, along_x, s.rz, cell_volume)
+        if part > 0.0:
             inside = f.acceptor_inside and s.holds[P.material[p], f.a_i, f.a_j]
-            n, next_ident = cross(P, moved, tally, s, f, p, ratio, inside, n, next_ident)
+            n, next_ident = cross(P, moved, tally, s, f, p, part, ratio, inside, n, next_ident)
     return crossing * ratio, n, next_ident
 
 
