@@ -55,10 +55,11 @@ grid state (``Sweep``) and the face (``Face``): `crossing_part` (section 5.1),
 every face of a sweep.  The kernels on the path of every face and particle are inlined
 into `transport_faces` (``inline="always"``): called, each passes its tuples' some forty
 arrays as ~300 flattened arguments, and the transport took 20-30 ms a cycle at 128^2
-(scripts/bench.py) against the old single kernel's 2.4-4 ms; inlined, 4-5 ms.  The
+(scripts/bench.py) against the old single kernel's 2.4-4 ms; inlined, 4-5 ms (calling
+only `cross_parts` and `make_up_from_nearest`, once per face each, halved the compile
+time, 125 against 57 s of CPU, and took the transport from 3 to 12-14 ms a cycle).  The
 rarely taken ones (`create`, `shares_through_particles`, `fill_by_shares`) and the
-geometry of ``spsim.particles.pieces`` stay calls, which keeps the compile time near the
-old kernel's.
+geometry of ``spsim.particles.pieces`` stay calls.
 """
 
 from typing import NamedTuple
@@ -443,7 +444,7 @@ def nearest_to_face(P, moved, f, only, start, stop, along_x):
     return best
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def make_up_from_nearest(P, moved, tally, s, f, missing, only, start, stop, n, next_ident):
     """delta V > 0: the donor's particles nearest the face (of material ``only``; -1: any)
     make up ``missing`` volume, the last one split: the slab of her box on the face side,
@@ -489,7 +490,7 @@ def make_up_from_nearest(P, moved, tally, s, f, missing, only, start, stop, n, n
     return missing, n, next_ident
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def cross_parts(P, moved, tally, s, f, target, only, start, stop, n, next_ident):
     """The crossing parts of the donor's particles (of material ``only``; -1: any) move,
     scaled by eq. 12 where together they exceed ``target`` (eq. 11).
