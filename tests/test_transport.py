@@ -186,7 +186,7 @@ def test_cross_scales_the_part_and_leaves_a_daughter():
     p = particles(x=[0.9], y=[0.5], extent_x=[0.8], extent_y=[1.0], volume=[0.8], ident=[5])
     p.density[0], p.energy[0] = 2.0, 3.0
     moved, t = np.zeros(CAPACITY, dtype=np.bool_), tally()
-    n, next_ident = cross(p, moved, t, sweep(), RIGHT, 0, 0.5, True, 1, 6)
+    n, next_ident = cross(p, moved, t, sweep(), RIGHT, 0, 3 / 8, 0.5, True, 1, 6)
     assert (n, next_ident) == (2, 7)
     assert p.volume[0] == pytest.approx(0.65, 1e-15) and p.volume[1] == pytest.approx(0.15, 1e-14)
     assert (p.x[0], p.extent_x[0], p.x[1], p.extent_x[1]) == pytest.approx((0.75, 0.5, 1.15, 0.3))
@@ -200,7 +200,7 @@ def test_cross_scales_the_part_and_leaves_a_daughter():
 def test_cross_out_of_the_grid_leaves_an_ordinary_particle():
     p = particles(x=[0.9], y=[0.5], extent_x=[0.8], extent_y=[1.0], volume=[0.8])
     moved = np.zeros(CAPACITY, dtype=np.bool_)
-    cross(p, moved, tally(), sweep(), RIGHT, 0, 1.0, False, 1, 1)
+    cross(p, moved, tally(), sweep(), RIGHT, 0, 3 / 8, 1.0, False, 1, 1)  # 3/8 beyond
     assert p.volume[0] == pytest.approx(0.5, 1e-15) and p.cell_i[1] == REMOVED
     assert (p.mother[0], p.daughter[0]) == (-1, False)
 
