@@ -55,10 +55,11 @@ grid state (``Sweep``) and the face (``Face``): `crossing_part` (section 5.1),
 every face of a sweep.  The kernels on the path of every face and particle are inlined
 into `transport_faces` (``inline="always"``): called, each passes its tuples' some forty
 arrays as ~300 flattened arguments, and the transport took 20-30 ms a cycle at 128^2
-(scripts/bench.py) against the old single kernel's 2.4-4 ms; inlined, 4-5 ms.  The
+(scripts/bench.py) against the old single kernel's 2.4-4 ms; inlined, 4-5 ms (calling
+only `cross_parts` and `make_up_from_nearest`, once per face each, halved the compile
+time, 125 against 57 s of CPU, and took the transport from 3 to 12-14 ms a cycle).  The
 rarely taken ones (`create`, `shares_through_particles`, `fill_by_shares`) and the
-geometry of ``spsim.particles.pieces`` stay calls, which keeps the compile time near the
-old kernel's.
+geometry of ``spsim.particles.pieces`` stay calls.
 """
 
 from typing import NamedTuple
@@ -397,14 +398,12 @@ def create(P, moved, tally, s, f, m, share, rho, e, n, next_ident):
 
 
 @numba.njit(cache=True, inline="always")
-def cross(P, moved, tally, s, f, p, ratio, inside, n, next_ident):
-    """Particle p's part beyond the face moves, its volume scaled by ``ratio`` (eq. 12);
-    the rest stays in the donor as a daughter, her box the part on the donor's side
-    (eq. 13).  Returns n, next_ident."""
+def cross(P, moved, tally, s, f, p, part, ratio, inside, n, next_ident):
+    """Particle p's part beyond the face (``part`` of it, `crossing_part`) moves, its
+    volume scaled by ``ratio`` (eq. 12); the rest stays in the donor as a daughter, her
+    box the part on the donor's side (eq. 13).  Returns n, next_ident."""
     along_x = s.di == 1
     face, sign = f.at, f.sign
-    cell_volume = s.pre_vol[P.cell_i[p], P.cell_j[p]]
-    part = crossing_part(P, p, face, sign, along_x, s.rz, cell_volume)
     low, high = box(P, p, along_x)
     stay = P.volume[p] * (1.0 - part * ratio)
     mover = p
@@ -504,9 +503,10 @@ def cross_parts(P, moved, tally, s, f, target, only, start, stop, n, next_ident)
         if moved[p] or (only >= 0 and P.material[p] != only):
             continue
         cell_volume = s.pre_vol[P.cell_i[p], P.cell_j[p]]
-        if crossing_part(P, p, f.at, f.sign, along_x, s.rz, cell_volume) > 0.0:
+        part = crossing_part(P, p, f.at, f.sign, along_x, s.rz, cell_volume)
+        if part > 0.0:
             inside = f.acceptor_inside and s.holds[P.material[p], f.a_i, f.a_j]
-            n, next_ident = cross(P, moved, tally, s, f, p, ratio, inside, n, next_ident)
+            n, next_ident = cross(P, moved, tally, s, f, p, part, ratio, inside, n, next_ident)
     return crossing * ratio, n, next_ident
 
 
