@@ -130,6 +130,14 @@ class Vacuum:
         return 0.0
 
 
+def point_state(eos, rho: float, e: float) -> tuple[float, float]:
+    """Pressure and sound speed of one state (rho, e), by the EOS's grid kernel on 1 x 1
+    arrays: the signature the grid's own calls compile, so nothing compiles twice."""
+    pressure, soundspeed = np.zeros((1, 1)), np.zeros((1, 1))
+    eos.update(np.full((1, 1), float(rho)), np.full((1, 1), float(e)), pressure, soundspeed)
+    return float(pressure[0, 0]), float(soundspeed[0, 0])
+
+
 def eos_from_deck(model):
     """The EOS object of a deck's ``material.eos`` table."""
     if model.kind == "vacuum":

@@ -20,13 +20,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numba
-import numpy as np
 
 import spsim
 from spsim import stop as stops
 from spsim.checkpoint import Checkpoint, CheckpointWriter, OutputState, read_checkpoint, restore
 from spsim.deck import Deck, DeckError
-from spsim.eos import eos_from_deck
+from spsim.eos import eos_from_deck, point_state
 from spsim.hydro.boundary import Boundaries
 from spsim.invariants import RunChecks
 from spsim.io.errors import OutputError
@@ -83,9 +82,8 @@ def prepare(deck: Deck, deck_path: Path, block: "Block | None" = None) -> Simula
         eos = eos_list[index]
         rho = side.rho
         e = side.e if side.e is not None else eos.energy_from_pressure(rho, side.p)
-        p, c = np.zeros(1), np.zeros(1)
-        eos.update(np.array([rho]), np.array([e]), p, c)
-        return index, rho, e, float(p[0]), float(c[0])
+        p, c = point_state(eos, rho, e)
+        return index, rho, e, p, c
 
     boundaries = Boundaries(deck.boundary, len(names), inflow_state)
     try:

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from spsim.deck.models import Deck, Inflow, Location
-from spsim.eos import eos_from_deck
+from spsim.eos import eos_from_deck, point_state
 from spsim.mesh import GHOSTS
 
 # Float arrays of the mesh's index space, the set-up's and the first cycles' temporaries
@@ -105,17 +105,15 @@ def _mesh_problems(deck: Deck) -> list[tuple[Location, object, str]]:
 
 def _state_problem(eos, state) -> str | None:
     """Why a region's or inflow's (rho, e or p, u) state is unusable, or None."""
-    rho = np.array([state.rho])
     with np.errstate(all="ignore"):
         e = state.e if state.e is not None else eos.energy_from_pressure(state.rho, state.p)
-        p, c = np.zeros(1), np.zeros(1)
-        eos.update(rho, np.array([e], dtype=float), p, c)
+        p, c = point_state(eos, state.rho, e)
         velocity = np.array([*state.u, getattr(state, "u_radial", None) or 0.0])
         energy = float(state.rho * (e + 0.5 * velocity @ velocity))
     if not math.isfinite(e):
         return f"its specific internal energy is not finite ({e})"
-    if not (np.isfinite(p[0]) and np.isfinite(c[0])):
-        return f"its pressure ({p[0]}) or sound speed ({c[0]}) is not finite"
+    if not (math.isfinite(p) and math.isfinite(c)):
+        return f"its pressure ({p}) or sound speed ({c}) is not finite"
     if not math.isfinite(energy):
         return f"its energy per volume rho (e + u^2 / 2) is not finite ({energy})"
     return None
