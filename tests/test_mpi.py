@@ -507,6 +507,17 @@ PV_EACH_READER = (
 )
 
 
+def _read_in_paraview(tmp_path: Path, body: str, xdmf: Path) -> dict:
+    """What a pvpython script (``PV_EACH_READER`` then ``body``, which fills ``result``
+    and dumps it to sys.argv[2]) finds in ``xdmf`` with each XDMF reader."""
+    script, got = tmp_path / "read.py", tmp_path / "got.json"
+    script.write_text(PV_EACH_READER + body)
+    done = subprocess.run([shutil.which("pvpython"), str(script), str(xdmf), str(got)],
+                          capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    return json.loads(got.read_text())
+
+
 @needs_mpi
 def test_particles_xdmf_opens_in_paraview_as_the_serial_particles(serial_particles, tmp_path):
     """Both ParaView readers read the 2 x 2 blocks' particles as one cloud per time: at
@@ -517,23 +528,20 @@ def test_particles_xdmf_opens_in_paraview_as_the_serial_particles(serial_particl
     out = tmp_path / "run"
     sets = [*CRUCIFORM_SET, "run.method=sp", "run.ranks=[2,2]"]
     assert spsim_run(CRUCIFORM, sets, out, 4).returncode == 0
-    script = tmp_path / "read.py"
-    script.write_text(
-        PV_EACH_READER + "    merged = simple.MergeBlocks(Input=reader)\n"
+    found = _read_in_paraview(
+        tmp_path,
+        "    merged = simple.MergeBlocks(Input=reader)\n"
         "    result[name] = {}\n"
         "    for time in reader.TimestepValues:\n"
         "        merged.UpdatePipeline(time)\n"
         "        data = merged.GetClientSideObject().GetOutputDataObject(0)\n"
         "        ident = vtk_to_numpy(data.GetPointData().GetArray('ident'))\n"
         "        result[name][repr(time)] = sorted(int(k) for k in ident)\n"
-        "json.dump(result, open(sys.argv[2], 'w'))\n"
+        "json.dump(result, open(sys.argv[2], 'w'))\n",
+        out / "particles.xdmf",
     )
-    got = tmp_path / "got.json"
-    done = subprocess.run([pvpython, str(script), str(out / "particles.xdmf"), str(got)],
-                          capture_output=True, text=True, timeout=300)  # fmt: skip
-    assert done.returncode == 0, done.stderr
     expected = particle_snapshots(serial_particles("cruciform", "sp"))
-    for reader, steps in json.loads(got.read_text()).items():
+    for reader, steps in found.items():
         assert [float(time) for time in steps] == [time for time, _, _ in expected], reader
         for idents, (_, _, particles) in zip(steps.values(), expected, strict=True):
             assert idents == particles["ident"].tolist(), reader
@@ -569,9 +577,9 @@ def test_stitched_xdmf_opens_in_paraview_as_the_serial_grid(serial, tmp_path):
     out = tmp_path / "run"
     done = spsim_run(CRUCIFORM, [*CRUCIFORM_SET, "run.ranks=[2,2]"], out, 4)
     assert done.returncode == 0, done.stderr
-    script = tmp_path / "read.py"
-    script.write_text(
-        PV_EACH_READER + "    times = list(reader.TimestepValues)\n"
+    found = _read_in_paraview(
+        tmp_path,
+        "    times = list(reader.TimestepValues)\n"
         "    merged = simple.CellCenters(Input=simple.MergeBlocks(Input=reader))\n"
         "    merged.UpdatePipeline(times[-1])\n"
         "    data = merged.GetClientSideObject().GetOutputDataObject(0)\n"
@@ -579,18 +587,15 @@ def test_stitched_xdmf_opens_in_paraview_as_the_serial_grid(serial, tmp_path):
         "    density = vtk_to_numpy(data.GetPointData().GetArray('density'))\n"
         "    result[name] = {'times': times, 'x': points[:, 0].tolist(),\n"
         "                    'y': points[:, 1].tolist(), 'density': density.tolist()}\n"
-        "json.dump(result, open(sys.argv[2], 'w'))\n"
+        "json.dump(result, open(sys.argv[2], 'w'))\n",
+        out / "fields.xdmf",
     )
-    got = tmp_path / "got.json"
-    done = subprocess.run([pvpython, str(script), str(out / "fields.xdmf"), str(got)],
-                          capture_output=True, text=True, timeout=300)  # fmt: skip
-    assert done.returncode == 0, done.stderr
     with h5py.File(serial["cruciform"] / "fields.h5") as h5:
         steps = sorted(name for name in h5 if name.startswith("step_"))
         times = [float(h5[name].attrs["time"]) for name in steps]
         density = h5[steps[-1]]["density"][()]  # (ny, nx)
         x, y = h5["x"][()], h5["y"][()]
-    for reader, result in json.loads(got.read_text()).items():
+    for reader, result in found.items():
         assert result["times"] == pytest.approx(times, rel=1e-12), reader
         assert len(result["density"]) == density.size == 900, reader
         i = np.searchsorted(x, result["x"]) - 1
