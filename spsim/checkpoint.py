@@ -50,6 +50,9 @@ class OutputState:
     diagnostics: dict
     last_snapshot: float
     wall_seconds: float
+    # [px, py] of the MPI run that began the output (its block files' names have no
+    # layout: ``spsim.mpi.output.block_file``); None: a serial output
+    layout: list[int] | None = None
 
 
 @dataclass
@@ -264,6 +267,7 @@ def read_checkpoint(path: Path) -> Checkpoint:
             diagnostics=output["diagnostics"],
             last_snapshot=output["last_snapshot"],
             wall_seconds=output["wall_seconds"],
+            layout=output.get("layout", meta.get("ranks")),
         ),
         ranks=meta.get("ranks"),
     )
@@ -310,8 +314,12 @@ def restore(sim, checkpoint: Checkpoint) -> None:
     solver.limiting_cell = tuple(checkpoint.counters["limiting_cell"])
     if hasattr(solver, "floor_energy"):
         solver.floor_energy = checkpoint.counters["floor_energy"]
-        if block is not None:
+        if block is not None and checkpoint.ranks == list(block.layout):
             solver.floor_energy = checkpoint.counters["floor_energy_blocks"][block.rank]
+        elif block is not None:  # other blocks than the checkpoint's: rank 0 holds the sum
+            solver.floor_energy = solver.floor_energy if block.rank == 0 else 0.0
+    if block is not None:
+        block.first_layout = tuple(checkpoint.output.layout)
     if set(checkpoint.solver) != set(_solver_arrays(solver)):
         raise ValueError("its solver arrays are not this method's")
     for key, saved in checkpoint.solver.items():
@@ -334,8 +342,8 @@ def restore(sim, checkpoint: Checkpoint) -> None:
         store.restore(particles, int(counters["next_ident"]), int(counters["capacity"]))
 
 
-# What a restart may change: the run's length, its threads, how an MPI run's blocks are
-# asked for (the layout itself must be the checkpoint's) and the output.
+# What a restart may change: the run's length, its threads, an MPI run's blocks (any
+# layout of two ranks or more: the checkpoint holds the whole grid) and the output.
 RESTART_MAY_CHANGE = (
     ("run", "t_end"), ("run", "max_cycles"), ("run", "threads"), ("run", "ranks"), ("output",),
     ("compare",),
@@ -378,12 +386,11 @@ def _running_on(ranks) -> str:
 
 
 def _restart_as(ranks) -> str:
-    """How to run a restart of a checkpoint written on ``ranks`` (its output goes on
-    in the same files, so in the same layout)."""
+    """How to run a restart of a checkpoint written on ``ranks``: a serial output goes on
+    in fields.h5, an MPI run's in block files (on any number of ranks above one)."""
     if ranks is None:
         return "without mpiexec (or on one rank)"
-    return (f"with mpiexec -n {ranks[0] * ranks[1]} and run.ranks = [{ranks[0]}, {ranks[1]}] "
-            "(its output goes on in the same block files)")  # fmt: skip
+    return "with mpiexec on two ranks or more (its output goes on in block files)"
 
 
 class AlreadyFinished(Exception):
@@ -427,7 +434,7 @@ def resume_checkpoint(out_dir: Path, sim) -> Checkpoint | None:
         ])  # fmt: skip
     block = getattr(sim, "block", None)
     ranks = list(block.layout) if block is not None else None
-    if checkpoint.ranks != ranks:
+    if (checkpoint.ranks is None) != (ranks is None):
         raise DeckError([f"{where}: {_written_by(checkpoint.ranks)}; {_running_on(ranks)}: "
                          f"restart it {_restart_as(checkpoint.ranks)}"])  # fmt: skip
     if sim.deck.run.t_end < checkpoint.time:

@@ -64,13 +64,19 @@ class _Series:
         with self._file() as h5:
             return np.array([h5[step].attrs["time"] for step in self.steps], dtype=float)
 
-    def _file(self) -> h5py.File:
-        if self.path.with_name(self.path.name + ".journal").exists():
-            recover_abandoned(self.path.parent)  # what a run killed in a write left
+    def _file(self, path: Path | None = None) -> h5py.File:
+        """The series' file (or one of its files, ``path``) open to read."""
+        path = self.path if path is None else path
+        if path.with_name(path.name + ".journal").exists():
+            recover_abandoned(path.parent)  # what a run killed in a write left
         try:
-            return h5py.File(self.path, "r")
+            return h5py.File(path, "r")
         except OSError as error:
-            raise ResultError(f"{self.path}: cannot read ({error})") from None
+            raise ResultError(f"{path}: cannot read ({error})") from None
+
+    def files(self, step: str) -> list[Path]:
+        """The files holding snapshot ``step``."""
+        return [self.path]
 
     def step_at(self, time: float | None, what: str, index: int | None = None) -> str:
         """The snapshot ``index`` if given, else the one nearest ``time`` (None: the
@@ -94,9 +100,45 @@ class _Series:
         return self.steps[int(np.argmin(np.abs(times - time)))]
 
 
+class _BlockParticleSeries(_Series):
+    """The particles of an MPI run (``spsim.mpi.output``): each snapshot in the block
+    files of the layout that wrote it, particles[.PXxPY].rRRRR.h5, one per rank."""
+
+    def __init__(self, folder: Path):
+        self.paths = sorted(folder.glob("particles.*r[0-9][0-9][0-9][0-9].h5"))
+        self.path = self.paths[0]
+
+    @functools.cached_property
+    def _holding(self) -> dict[str, list[Path]]:
+        """Each snapshot's files, in rank order (the layouts' files are named alike)."""
+        held: dict[str, list[Path]] = {}
+        for path in self.paths:
+            with self._file(path) as h5:
+                for name in h5:
+                    if name.startswith("step_"):
+                        held.setdefault(name, []).append(path)
+        return held
+
+    @functools.cached_property
+    def steps(self) -> list[str]:
+        return sorted(self._holding, key=_step_index)
+
+    @functools.cached_property
+    def times(self) -> np.ndarray:
+        times = []
+        for step in self.steps:
+            with self._file(self._holding[step][0]) as h5:
+                times.append(h5[step].attrs["time"])
+        return np.array(times, dtype=float)
+
+    def files(self, step: str) -> list[Path]:
+        return self._holding[step]
+
+
 class _BlockSeries(_Series):
     """The fields of an MPI run (``spsim.mpi.output``): fields.xdmf's snapshots, each a
-    spatial collection of the ranks' blocks, in their block files fields.rRRRR.h5."""
+    spatial collection of the ranks' blocks, in their block files fields[.PXxPY].rRRRR.h5
+    (of the layout that wrote it)."""
 
     def __init__(self, folder: Path):
         self.path = folder / "fields.xdmf"
@@ -105,7 +147,7 @@ class _BlockSeries(_Series):
     @functools.cached_property
     def _snapshots(self) -> list[tuple[str, float, list[str]]]:
         """(step, time, the blocks' files) of each snapshot, from fields.xdmf."""
-        if any(self.folder.glob("fields.r*.h5.journal")):
+        if any(self.folder.glob("fields.*.h5.journal")):
             recover_abandoned(self.folder)  # what a run killed in a write left
         try:
             root = ET.parse(self.path).getroot()
@@ -326,12 +368,10 @@ class Result:
         self._fields = (
             _BlockSeries(self.folder) if self.blocks else _Series(self.folder / "fields.h5")
         )
-        # particles.h5, else an MPI run's blocks' (every block file has every snapshot)
-        files = [self.folder / "particles.h5"]
-        if self.blocks and not files[0].exists():
-            files = sorted(self.folder.glob("particles.r[0-9][0-9][0-9][0-9].h5")) or files
-        self._particle_files = files
-        self._particles = _Series(files[0])
+        # particles.h5, else an MPI run's blocks'
+        self._particles = _Series(self.folder / "particles.h5")
+        if self.blocks and any(self.folder.glob("particles.*r[0-9][0-9][0-9][0-9].h5")):
+            self._particles = _BlockParticleSeries(self.folder)
 
     def _check(self) -> None:
         folder = self.folder
@@ -428,17 +468,18 @@ class Result:
         if not self._particles.path.is_file():
             raise ResultError(f"{self.folder}: the run wrote no particles (no particles.h5)")
         step = self._particles.step_at(time, "particle", index)
-        with self._particles._file() as h5:
+        paths = self._particles.files(step)
+        with self._particles._file(paths[0]) as h5:
             group = h5[step]
             names = [n for n in group if n not in ("geometry", "connectivity", "cycle")]
             attrs = float(group.attrs["time"]), int(group.attrs["cycle"])
         count = 0
-        for path in self._particle_files:
-            with h5py.File(path, "r") as h5:
+        for path in paths:
+            with self._particles._file(path) as h5:
                 count += int(h5[step].attrs["count"])
-        if len(self._particle_files) > 1:
-            return BlockParticles(self._particle_files, step, names, *attrs, count)
-        return Particles(self._particles.path, step, names, *attrs, count)
+        if len(paths) > 1:
+            return BlockParticles(paths, step, names, *attrs, count)
+        return Particles(paths[0], step, names, *attrs, count)
 
     @functools.cached_property
     def history(self) -> dict[str, np.ndarray]:

@@ -409,6 +409,7 @@ class RunOutput:
             diagnostics=self.diagnostics.summary,
             last_snapshot=self.last_snapshot,
             wall_seconds=wall_seconds,
+            layout=list(self.sim.block.first_layout) if self.sim.block is not None else None,
         )
 
     def close(self) -> None:

@@ -815,6 +815,88 @@ def test_sigterm_stops_every_rank_readable_and_resumable(serial_sod_long, tmp_pa
 
 
 @needs_mpi
+def test_a_restart_on_other_ranks_goes_on_bit_identical(tmp_path):
+    """sp on 2 ranks as 1 x 2 blocks, stopped at run.max_cycles, goes on from its
+    checkpoint on 4 ranks (2 x 2); stopped again and its newest checkpoint removed, it
+    ends on 2 ranks as 2 x 1 from the one before.  Every snapshot, fields and particles
+    (stitched from the .xdmf files, and read back by spsim.open), is the uninterrupted
+    serial run's, bit for bit; each layout's snapshots are in its own block files, and
+    the last restart dropped the 2 x 2 files' snapshots after its checkpoint."""
+    import spsim
+
+    sets = ["mesh.cells=[30,30]", "run.t_end=2.0", "run.method=sp", "output.particles=true",
+            "output.every_cycles=2", "output.checkpoint_every={cycles=3}"]  # fmt: skip
+    serial_dir, out = tmp_path / "serial", tmp_path / "run"
+    done = spsim_run(CRUCIFORM, sets, serial_dir)
+    assert done.returncode == 0, done.stderr
+    first = spsim_run(CRUCIFORM, [*sets, "run.max_cycles=6", "run.ranks=[1,2]"], out, 2)
+    assert first.returncode == 1 and "run.max_cycles" in first.stderr, first.stderr
+    second = spsim_run(CRUCIFORM, [*sets, "run.max_cycles=12"], out, 4, ["--restart", str(out)])
+    assert second.returncode == 1 and "run.max_cycles" in second.stderr, second.stderr
+    newest = max((out / "checkpoints").iterdir())
+    assert newest.name == "cycle_000000012.ckpt"
+    newest.unlink()  # the last restart goes on from cycle 9
+    last = spsim_run(CRUCIFORM, [*sets, "run.ranks=[2,1]"], out, 2, ["--restart", str(out)])
+    assert last.returncode == 0, last.stderr
+    assert json.loads((out / "run.json").read_text())["restarted_from"].endswith("09.ckpt")
+
+    serial_result, result = spsim.open(serial_dir), spsim.open(out)
+    cycles = [serial_result.fields(index=k).cycle for k in range(len(serial_result.times))]
+    # the snapshots of cycles 0-6 on 1 x 2 blocks, 8 on 2 x 2, 10-16 on 2 x 1
+    blocks = {"": 2, "2x2.": 4, "2x1.": 2}
+    tags = ["" if c <= 6 else "2x2." if c <= 8 else "2x1." for c in cycles]
+    with h5py.File(serial_dir / "fields.h5") as h5:
+        steps = sorted(name for name in h5 if name.startswith("step_"))
+        snapshots = stitched(out)
+        assert len(snapshots) == len(steps) == len(cycles) == 9
+        for name, (t, whole, count), tag in zip(steps, snapshots, tags, strict=True):
+            assert count == blocks[tag] and t == h5[name].attrs["time"]
+            for field, array in whole.items():
+                assert np.array_equal(array, h5[name][field][()]), f"{name}/{field} differs"
+    for tag, count in blocks.items():
+        for rank in range(count):
+            with h5py.File(out / f"fields.{tag}r{rank:04d}.h5") as h5:
+                held = sorted(name for name in h5 if name.startswith("step_"))
+            assert held == [s for s, t in zip(steps, tags, strict=True) if t == tag], tag
+    serial, mpi = particle_snapshots(serial_dir), particle_snapshots(out)
+    assert len(mpi) == len(serial) == 9
+    for (t, _, expected), (t_mpi, _, arrays) in zip(serial, mpi, strict=True):
+        assert t_mpi == t and sorted(arrays) == sorted(expected)
+        for name, values in arrays.items():
+            assert np.array_equal(values, expected[name]), f"t = {t}: {name} differs"
+    assert np.array_equal(result.times, serial_result.times)
+    assert np.array_equal(result.particle_times, serial_result.particle_times)
+    for k in range(len(cycles)):
+        expected, read = serial_result.fields(index=k), result.fields(index=k)
+        assert read.cycle == expected.cycle
+        assert all(np.array_equal(read[n], expected[n]) for n in expected)
+        expected, read = serial_result.particles(index=k).load(), result.particles(index=k).load()
+        assert read.count == expected.count
+        by_ident, serial_by_ident = np.argsort(read["ident"]), np.argsort(expected["ident"])
+        for name in expected:
+            assert np.array_equal(read[name][by_ident], expected[name][serial_by_ident]), name
+    if shutil.which("pvpython") is None:
+        return
+    found = _read_in_paraview(  # ParaView opens the three layouts' snapshots as one series
+        tmp_path,
+        "    result[name] = []\n"
+        "    merged = simple.MergeBlocks(Input=reader)\n"
+        "    for time in reader.TimestepValues:\n"
+        "        merged.UpdatePipeline(time)\n"
+        "        data = merged.GetClientSideObject().GetOutputDataObject(0)\n"
+        "        density = vtk_to_numpy(data.GetCellData().GetArray('density'))\n"
+        "        result[name].append([time, len(density), sorted(density.tolist())])\n"
+        "json.dump(result, open(sys.argv[2], 'w'))\n",
+        out / "fields.xdmf",
+    )
+    for reader, steps in found.items():
+        assert [t for t, _, _ in steps] == pytest.approx(list(serial_result.times), rel=1e-12)
+        for k, (_, cells, density) in enumerate(steps):
+            expected = np.sort(serial_result.fields(index=k)["density"].ravel())
+            assert cells == 900 and np.array_equal(density, expected), (reader, k)
+
+
+@needs_mpi
 @pytest.mark.parametrize(
     ("name", "deck", "sets", "every", "stop"),
     [("cruciform", CRUCIFORM, CRUCIFORM_SET, 5, 12), ("shell", SHELL, SHELL_SET, 4, 10)],
@@ -824,8 +906,8 @@ def test_restart_on_the_same_ranks_is_bit_identical(serial, tmp_path, name, deck
                                                     stop):  # fmt: skip
     """A 2-rank run stopped at run.max_cycles, its newest checkpoint removed: --restart on
     2 ranks goes on from the one before (its later snapshots and history rows dropped) to
-    every field of the uninterrupted serial run, bit for bit; a restart serial or on 4
-    ranks is bad input naming the checkpoint's ranks, and touches nothing."""
+    every field of the uninterrupted serial run, bit for bit; a serial restart is bad
+    input naming the checkpoint's ranks, and touches nothing."""
     out = tmp_path / "run"
     sets = [*sets, f"output.checkpoint_every={{cycles={every}}}"]
     done = spsim_run(deck, [*sets, f"run.max_cycles={stop}"], out, 2)
@@ -842,13 +924,12 @@ def test_restart_on_the_same_ranks_is_bit_identical(serial, tmp_path, name, deck
         }
 
     before = contents()
-    for ranks, wanted in ((1, "this run is serial"), (4, "this run has 4 ranks")):
-        wrong = spsim_run(deck, sets, out, ranks, ["--restart", str(out)])
-        assert wrong.returncode == 2, wrong.stderr
-        assert wrong.stderr.count("error:") == 1
-        assert "written by 2 MPI ranks as 1 x 2 blocks" in wrong.stderr and wanted in wrong.stderr
-        assert "restart it with mpiexec -n 2 and run.ranks = [1, 2]" in wrong.stderr
-        assert contents() == before
+    wrong = spsim_run(deck, sets, out, 1, ["--restart", str(out)])
+    assert wrong.returncode == 2, wrong.stderr
+    assert wrong.stderr.count("error:") == 1
+    assert "written by 2 MPI ranks as 1 x 2 blocks; this run is serial" in wrong.stderr
+    assert "restart it with mpiexec on two ranks or more" in wrong.stderr
+    assert contents() == before
     resumed = spsim_run(deck, sets, out, 2, ["--restart", str(out)])
     assert resumed.returncode == 0, resumed.stderr
     info = json.loads((out / "run.json").read_text())

@@ -1,5 +1,5 @@
 """Reading a finished run's output folder: run.json, history.csv, fields.h5 (an MPI run's
-blocks: through ``spsim.results``), particles.h5 (an MPI run's: particles.rRRRR.h5).
+blocks: through ``spsim.results``), particles.h5 (an MPI run's blocks too).
 
 Cell fields come back in solver order [i, j] (shape (nx, ny)), as the run wrote them.
 """
@@ -70,18 +70,19 @@ class RunOutput:
     def particles(self, time: float | None = None) -> tuple[float, np.ndarray] | None:
         """Positions (n, 2) of the particles in the snapshot nearest ``time`` (absent: the
         last), with its time; None when the run wrote no particles."""
-        paths = [self.folder / "particles.h5"]  # serial, else an MPI run's blocks'
-        if not paths[0].is_file():
-            paths = sorted(self.folder.glob("particles.r[0-9][0-9][0-9][0-9].h5"))
-        if not paths:
+        if (blocks := self._blocks()) is not None:
+            times = blocks.particle_times
+            if times.size == 0:
+                return None
+            index = len(times) - 1 if time is None else int(np.argmin(np.abs(times - time)))
+            snapshot = blocks.particles(index=index)
+            return snapshot.time, snapshot.positions
+        path = self.folder / "particles.h5"
+        if not path.is_file():
             return None
-        found, parts = 0.0, []
-        for path in paths:
-            with h5py.File(path, "r") as h5:
-                step = _nearest_step(h5, time)
-                found = float(h5[step].attrs["time"])
-                parts.append(h5[step]["geometry"][()].reshape(-1, 2))
-        return found, np.concatenate(parts)
+        with h5py.File(path, "r") as h5:
+            step = _nearest_step(h5, time)
+            return float(h5[step].attrs["time"]), h5[step]["geometry"][()].reshape(-1, 2)
 
 
 def _steps(h5) -> list[str]:

@@ -66,13 +66,14 @@ class FieldWriter:
         h5_name: str = "fields.h5",
         xdmf_name: str = "fields.xdmf",
         resume: SeriesState | None = None,
+        new_file: bool = False,
     ) -> None:
         self._x = _coordinates("x_nodes", x_nodes)
         self._y = _coordinates("y_nodes", y_nodes)
         self._nx, self._ny = self._x.size - 1, self._y.size - 1
-        self._series = TemporalSeries(out_dir, h5_name, xdmf_name, "fields", resume)
+        self._series = TemporalSeries(out_dir, h5_name, xdmf_name, "fields", resume, new_file)
         self.h5_path, self.xdmf_path = self._series.h5_path, self._series.xdmf_path
-        if resume is None:
+        if self._series.created:
             check_room(self.h5_path, self._x.nbytes + self._y.nbytes)
             with writing(self.h5_path), changing(self.h5_path) as h5:
                 h5["x"] = self._x

@@ -62,8 +62,9 @@ class ParticleWriter:
         h5_name: str = "particles.h5",
         xdmf_name: str = "particles.xdmf",
         resume: SeriesState | None = None,
+        new_file: bool = False,
     ) -> None:
-        self._series = TemporalSeries(out_dir, h5_name, xdmf_name, "particles", resume)
+        self._series = TemporalSeries(out_dir, h5_name, xdmf_name, "particles", resume, new_file)
         self.h5_path, self.xdmf_path = self._series.h5_path, self._series.xdmf_path
 
     def state(self) -> SeriesState:

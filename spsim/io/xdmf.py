@@ -29,16 +29,53 @@ class SeriesState:
     times: list[float]
 
 
+def cut_back(h5_path: Path, kept: int) -> None:
+    """Drop a series file's snapshot groups after its first ``kept`` (``step_NNNNN``
+    with NNNNN >= kept): those written after the checkpoint a run resumes from."""
+    with writing(h5_path):
+        try:
+            check_room(h5_path, 0)
+            with changing(h5_path) as h5:
+                for name in [name for name in h5 if _later(name, kept)]:
+                    del h5[name]
+        except (KeyError, RuntimeError, ValueError, OSError):
+            _copy_kept_groups(h5_path, kept)  # a write cut short left the file damaged
+
+
+def _later(name: str, kept: int) -> bool:
+    """Whether HDF5 object ``name`` is a snapshot group after the first ``kept``."""
+    return name.startswith("step_") and int(name.removeprefix("step_")) >= kept
+
+
+def _copy_kept_groups(h5_path: Path, kept: int) -> None:
+    """Rewrite the HDF5 file with only the objects before snapshot ``kept``: a process
+    killed inside HDF5 can leave the records of a new group half written."""
+    tmp = h5_path.with_name(h5_path.name + ".tmp")
+    try:
+        with h5py.File(h5_path, "r") as old, h5py.File(tmp, "w") as new:
+            for name in old:
+                if not _later(name, kept):
+                    old.copy(old[name], new, name=name)
+    except (KeyError, RuntimeError, ValueError) as error:
+        tmp.unlink(missing_ok=True)
+        raise OSError(f"damaged before the checkpoint's last snapshot ({error})") from None
+    os.replace(tmp, h5_path)
+
+
 class TemporalSeries:
     """Snapshots at increasing times: HDF5 groups plus the XDMF grids that point into them."""
 
     def __init__(
-        self, out_dir: Path, h5_name: str, xdmf_name: str, name: str, resume: SeriesState | None
-    ) -> None:
+        self, out_dir: Path, h5_name: str, xdmf_name: str, name: str, resume: SeriesState | None,
+        new_file: bool = False,
+    ) -> None:  # fmt: skip
         self.h5_name = h5_name
         self.h5_path = Path(out_dir) / h5_name
         self.xdmf_path = Path(out_dir) / xdmf_name
         self.closed = False
+        # whether the HDF5 file is new: always without ``resume``; with it, ``new_file``
+        # (the block file of a layout a restart changed to: ``spsim.mpi.output``)
+        self.created = resume is None or new_file
         if resume is not None:
             self._resume(resume)
             return
@@ -70,35 +107,11 @@ class TemporalSeries:
             self.save()
         else:
             self.xdmf_path.unlink(missing_ok=True)
-        with writing(self.h5_path):
-            try:
-                self._drop_later_groups()
-            except (KeyError, RuntimeError, ValueError, OSError):
-                self._copy_kept_groups()  # a write cut short left the file damaged
-
-    def _later(self, name: str) -> bool:
-        """Whether HDF5 object ``name`` is a snapshot group after the resumed ones."""
-        return name.startswith("step_") and int(name.removeprefix("step_")) >= len(self.times)
-
-    def _drop_later_groups(self) -> None:
-        check_room(self.h5_path, 0)
-        with changing(self.h5_path) as h5:
-            for name in [name for name in h5 if self._later(name)]:
-                del h5[name]
-
-    def _copy_kept_groups(self) -> None:
-        """Rewrite the HDF5 file with only the objects before the resumed snapshot: a
-        process killed inside HDF5 can leave the records of a new group half written."""
-        tmp = self.h5_path.with_name(self.h5_path.name + ".tmp")
-        try:
-            with h5py.File(self.h5_path, "r") as old, h5py.File(tmp, "w") as new:
-                for name in old:
-                    if not self._later(name):
-                        old.copy(old[name], new, name=name)
-        except (KeyError, RuntimeError, ValueError) as error:
-            tmp.unlink(missing_ok=True)
-            raise OSError(f"damaged before the checkpoint's last snapshot ({error})") from None
-        os.replace(tmp, self.h5_path)
+        if self.created:
+            with writing(self.h5_path):
+                create_empty(self.h5_path)
+        else:
+            cut_back(self.h5_path, len(self.times))
 
     def write_group(
         self, time: float, cycle: int, datasets: Mapping[str, np.ndarray], **attrs

@@ -81,11 +81,21 @@ class Block:
         self.top = self.rank + px if self.cy < py - 1 else None
         # by side XMIN, XMAX, YMIN, YMAX: whether it is the grid's (a physical boundary)
         self.physical = [n is None for n in (self.left, self.right, self.bottom, self.top)]
+        # the blocks of the run that began the output (a restart may change them)
+        self.first_layout = self.layout
         self.exchanges = 0  # halo exchanges (messages to up to four neighbours each)
         self.sent_messages = 0  # halo messages sent, and their bytes
         self.sent_bytes = 0
         self.exchange_log: list | None = None  # spsim.mpi.halo: the exchanges asked for
         self.gathered_cleanups = 0  # cleanups done on rank 0 (fragments on a block side)
+
+    @property
+    def file_tag(self) -> str:
+        """What this layout's block files carry in their names (``block_file``): nothing
+        for the output's first layout, "PXxPY." for another one a restart changed to."""
+        if self.layout == self.first_layout:
+            return ""
+        return f"{self.layout[0]}x{self.layout[1]}."
 
     def block_of(self, rank: int) -> tuple[int, int, int, int]:
         """(i0, j0, nx, ny) of ``rank``'s block."""

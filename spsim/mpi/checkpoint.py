@@ -39,8 +39,10 @@ class BlockCheckpointWriter(CheckpointWriter):
     def __init__(self, block, out_dir: Path):
         out_dir = Path(out_dir)
         durable = [out_dir / "history.csv"]
-        durable += [out_dir / block_file(rank) for rank in range(block.size)]
-        durable += [out_dir / block_file(rank, "particles") for rank in range(block.size)]
+        for kind in ("fields", "particles"):
+            durable += [
+                out_dir / block_file(rank, kind, block.file_tag) for rank in range(block.size)
+            ]
         super().__init__(out_dir, durable)
         self.block = block
         self._sent: dict | None = None  # the checkpoint this rank sent its part of

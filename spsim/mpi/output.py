@@ -9,6 +9,11 @@ of the blocks' ``2DRectMesh`` grids, so ParaView opens the whole grid as one dat
 are in both blocks with the same values).  It is rewritten after each snapshot, once
 every rank has written its block, so it names only datasets that are there.
 
+A restart on other blocks than the output's first (another rank count or
+``run.ranks``) goes on in files named by its layout, ``fields.PXxPY.rRRRR.h5``
+(``Block.file_tag``): each time of fields.xdmf names its own blocks' files, so the
+series reads as one whatever the layouts it went through.
+
 Particles: rank ``r`` writes ``particles.rRRRR.h5``, laid out as the serial
 ``particles.h5`` for its block's particles; ``particles.xdmf`` is a temporal collection
 whose every time is a spatial collection of the blocks' ``Polyvertex`` grids, the blocks
@@ -24,7 +29,7 @@ from pathlib import Path
 from spsim.io.fields import FieldWriter
 from spsim.io.particles import ParticleWriter
 from spsim.io.runinfo import write_text_atomic
-from spsim.io.xdmf import SeriesState
+from spsim.io.xdmf import SeriesState, cut_back
 
 # The .xdmf of a block's own series, which is never written (fields.xdmf is the one).
 _EMPTY_SERIES = (
@@ -33,8 +38,31 @@ _EMPTY_SERIES = (
 )
 
 
-def block_file(rank: int, kind: str = "fields") -> str:
-    return f"{kind}.r{rank:04d}.h5"
+def block_file(rank: int, kind: str = "fields", tag: str = "") -> str:
+    """Rank ``rank``'s block file of ``kind`` (fields, particles) in the layout of ``tag``
+    (``Block.file_tag``: "" for the output's first)."""
+    return f"{kind}.{tag}r{rank:04d}.h5"
+
+
+def _block_series(block, out_dir: Path, kind: str, resume: SeriesState | None) -> dict:
+    """The writer's arguments for this rank's block file of ``kind``: its name, the
+    ``SeriesState`` it resumes from and whether the file is new.  A restart on another
+    layout than the output's first goes on in files of its own (the earlier snapshots
+    stay in theirs, which fields.xdmf names), new unless an earlier restart wrote that
+    layout.  Rank 0 drops the snapshots after ``resume`` from the other layouts' files."""
+    name = block_file(block.rank, kind, block.file_tag)
+    hidden = f".{name.removesuffix('.h5')}.xdmf"
+    if resume is None:
+        return {"h5_name": name, "xdmf_name": hidden}
+    block.comm.barrier()  # the .xdmf names no later snapshot
+    if block.rank == 0:
+        mine = {block_file(rank, kind, block.file_tag) for rank in range(block.size)}
+        for path in sorted(Path(out_dir).glob(f"{kind}.*r[0-9][0-9][0-9][0-9].h5")):
+            if path.name not in mine:
+                cut_back(path, len(resume.times))
+    new_file = block.file_tag != "" and not (Path(out_dir) / name).exists()
+    mine = SeriesState(_EMPTY_SERIES, list(resume.times))
+    return {"h5_name": name, "xdmf_name": hidden, "resume": mine, "new_file": new_file}
 
 
 class BlockFieldWriter(FieldWriter):
@@ -83,14 +111,9 @@ class BlockParticles:
                 self._save()
             else:
                 self.xdmf_path.unlink(missing_ok=True)
-        mine = None
-        if resume is not None:
-            block.comm.barrier()  # particles.xdmf names no later snapshot
-            mine = SeriesState(_EMPTY_SERIES, list(resume.times))
         self.writer = BlockParticleWriter(
-            block.rank, out_dir, h5_name=block_file(block.rank, "particles"),
-            xdmf_name=f".particles.r{block.rank:04d}.xdmf", resume=mine,
-        )  # fmt: skip
+            block.rank, out_dir, **_block_series(block, out_dir, "particles", resume)
+        )
 
     def state(self) -> SeriesState:
         """particles.xdmf as a checkpoint keeps it (rank 0's; the others' the times)."""
@@ -153,13 +176,8 @@ class BlockSnapshots:
                 self._save(root)
             self._xdmf = root
             self._series = root.find("Domain/Grid")
-        mine = None
-        if resume is not None:
-            block.comm.barrier()  # fields.xdmf names no later snapshot
-            mine = SeriesState(_EMPTY_SERIES, list(resume.times))
         self.fields = _Collective(self, BlockFieldWriter(
-            out_dir, mesh.x_nodes, mesh.y_nodes, h5_name=block_file(block.rank),
-            xdmf_name=f".fields.r{block.rank:04d}.xdmf", resume=mine,
+            out_dir, mesh.x_nodes, mesh.y_nodes, **_block_series(block, out_dir, "fields", resume)
         ))  # fmt: skip
 
     def state(self) -> SeriesState:
@@ -193,7 +211,7 @@ class BlockSnapshots:
         ET.SubElement(spatial, "Time", Value=repr(float(time)))
         for rank in range(block.size):
             _i0, _j0, nx, ny = block.block_of(rank)
-            h5 = block_file(rank)
+            h5 = block_file(rank, tag=block.file_tag)
             grid = ET.SubElement(spatial, "Grid", Name=f"block_{rank:04d}", GridType="Uniform")
             ET.SubElement(
                 grid, "Topology", TopologyType="2DRectMesh", Dimensions=f"{ny + 1} {nx + 1}"
