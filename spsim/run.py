@@ -469,7 +469,7 @@ def execute(
     reporter = RunProgress(progress, deck.run.t_end, deck.output.progress_every)
     reporter.compiling()
     started, first_cycle = time.perf_counter(), state.cycle
-    halo_since = (block.sent_messages, block.sent_bytes) if block is not None else None
+    halo_since = block.sent() if block is not None else None
     status, message, output_fault = "failed", "internal error", False
 
     durable = [out_dir / name for name in ("history.csv", "fields.h5", "particles.h5")]

@@ -401,6 +401,13 @@ def assert_particles_as_serial(serial_dir: Path, mpi_dir: Path, ranks: int) -> N
         scale = max(scale, momentum) if name.startswith("momentum") else scale
         assert np.allclose(rows[name], serial_rows[name], rtol=0, atol=1e-12 * scale), name
     assert np.array_equal(rows["particles"], serial_rows["particles"])
+    # each sweep's ghost copies: one message to each neighbour along it, counted
+    info = json.loads((mpi_dir / "run.json").read_text())
+    px, py = info["ranks"]
+    neighbours = [(r % px > 0) + (r % px < px - 1) + (r // px > 0) + (r // px < py - 1)
+                  for r in range(ranks)]  # fmt: skip
+    assert info["halo"]["particle_messages_per_cycle"] == [float(n) for n in neighbours]
+    assert sum(info["halo"]["particle_bytes_per_cycle"]) > 0
 
 
 @needs_mpi

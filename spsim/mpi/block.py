@@ -86,6 +86,8 @@ class Block:
         self.exchanges = 0  # halo exchanges (messages to up to four neighbours each)
         self.sent_messages = 0  # halo messages sent, and their bytes
         self.sent_bytes = 0
+        self.particle_messages = 0  # ghost particles' messages sent, and their arrays' bytes
+        self.particle_bytes = 0
         self.exchange_log: list | None = None  # spsim.mpi.halo: the exchanges asked for
         self.gathered_cleanups = 0  # cleanups done on rank 0 (fragments on a block side)
 
@@ -286,6 +288,10 @@ class Block:
             return None, None
         from mpi4py import MPI
 
+        for sent, neighbour in ((up, high), (down, low)):
+            if neighbour is not None:
+                self.particle_messages += 1
+                self.particle_bytes += sum(array.nbytes for array in (sent or {}).values())
         low = MPI.PROC_NULL if low is None else low
         high = MPI.PROC_NULL if high is None else high
         from_low = self.comm.sendrecv(up, dest=high, source=low)
@@ -366,16 +372,22 @@ class Block:
                 size += sum(view.size for view in send) * np.dtype(np.float64).itemsize
         return count, size
 
-    def halo_report(self, since: tuple[int, int], cycles: int) -> dict:
+    def sent(self) -> tuple[int, int, int, int]:
+        """The counts so far: halo messages and bytes, ghost particles' messages and
+        bytes (their arrays', as pickled with them)."""
+        return self.sent_messages, self.sent_bytes, self.particle_messages, self.particle_bytes
+
+    def halo_report(self, since: tuple[int, int, int, int], cycles: int) -> dict:
         """Every rank's halo messages and bytes per cycle since the counts ``since``
-        (collective: every rank calls it)."""
-        mine = (self.sent_messages - since[0], self.sent_bytes - since[1])
+        (``sent``), and with particles their ghost copies' (collective: every rank calls
+        it)."""
+        mine = [now - then for now, then in zip(self.sent(), since, strict=True)]
         counts = self.comm.allgather(mine)
         cycles = max(cycles, 1)
-        return {
-            "messages_per_cycle": [m / cycles for m, _ in counts],
-            "bytes_per_cycle": [b / cycles for _, b in counts],
-        }
+        names = ["messages_per_cycle", "bytes_per_cycle"]
+        if any(count[2] for count in counts):
+            names += ["particle_messages_per_cycle", "particle_bytes_per_cycle"]
+        return {name: [count[k] / cycles for count in counts] for k, name in enumerate(names)}
 
     # -- reductions --------------------------------------------------------------------
 

@@ -24,7 +24,8 @@ in serial:
 Idents are the serial run's: the transport gives them out face by face in row order,
 and a block's faces are a part of that order, so from every block's count of the idents
 given out at each of its faces (``first_ident``) the serial numbering follows
-(``SerialOrder``); the seeding's likewise, by material and cell.
+(``SerialOrder``: two reductions over the ranks of a count per face column); the
+seeding's likewise, by material and cell.
 """
 
 from __future__ import annotations
@@ -41,22 +42,23 @@ HIGH_LAYERS = 1
 
 
 class SerialOrder:
-    """Where each rank's idents fall in the serial numbering.  The serial code gives
+    """Where this rank's idents fall in the serial numbering.  The serial code gives
     them out in an order of groups (a face column, a material's cells of a column); in
     a group, the ranks' parts come in rank order.  ``owned[G]``: how many this rank
-    gives out in group G."""
+    gives out in group G.  Two reductions of one count per group: every rank's sum
+    (where each group starts) and the sum of the ranks before this one (where its part
+    starts in each group), so a rank sends and receives the same whatever the count of
+    ranks (a gather of every rank's counts would grow with it)."""
 
     def __init__(self, comm, owned: np.ndarray):
-        table = np.array(comm.allgather(owned.astype(np.int64)))
-        totals = table.sum(axis=0)
-        self.table = table
-        self.group_start = np.cumsum(totals) - totals
-        self.rank_start = np.cumsum(table, axis=0) - table
+        self.owned = np.ascontiguousarray(owned, dtype=np.int64)
+        totals, before = np.zeros_like(self.owned), np.zeros_like(self.owned)
+        comm.Allreduce(self.owned, totals)
+        comm.Exscan(self.owned, before)
+        if comm.rank == 0:
+            before[:] = 0  # MPI leaves rank 0's exclusive scan undefined
+        self.start = np.cumsum(totals) - totals + before  # per group, this rank's first
         self.total = int(totals.sum())
-
-    def start(self, rank, group):
-        """The serial position of ``rank``'s first ident in ``group`` (from the first)."""
-        return self.group_start[group] + self.rank_start[rank, group]
 
 
 def _runs(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -127,16 +129,18 @@ class BlockParticleHydro(BlockHydro, ParticleHydro):
         mine = owner == block.rank
         groups = block.global_shape[0] + 1
         order = SerialOrder(block.comm, np.bincount(column[mine], counts[mine], groups))
-        # A face's part of its owner's idents in its group: those of the owner's faces
-        # before it.  The faces of a run of one owner are the owner's in the group but
-        # for the low neighbour's, which are its last: counted back from its total.
+        # A face's place in its group: this rank's part starts at order.start.  The
+        # faces of a run of one owner are the owner's in the group: this rank's, those
+        # of the rank just before it there (the low neighbour; its last, so they end
+        # where this rank's part starts) or just after it (the high neighbour's first
+        # face, after this rank's part).
         given = np.cumsum(counts)
         run_first, run_last = _runs(column * block.size + owner)
         before = given - counts - (given - counts)[run_first]
         after = given[run_last] - given
-        low = owner < block.rank
-        before = np.where(low, order.table[owner, column] - counts - after, before)
-        face_start = first_ident + order.start(owner, column) + before
+        before = np.where(owner > block.rank, order.owned[column] + before, before)
+        before = np.where(owner < block.rank, -counts - after, before)
+        face_start = first_ident + order.start[column] + before
 
         def serial(idents):
             face = np.searchsorted(first, idents, "right") - 1
@@ -171,7 +175,7 @@ class BlockParticleHydro(BlockHydro, ParticleHydro):
 
         def serial(idents):
             k = idents - first
-            return first + order.start(block.rank, group[k]) + within[k]
+            return first + order.start[group[k]] + within[k]
 
         store.renumber(first, serial, first + order.total)
 
