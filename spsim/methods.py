@@ -251,6 +251,7 @@ class GridHydro:
         advect_momentum(
             nx, ny, di, dj, self.order, w.mass_flux, w.node_mass_pre, s.xvel1, s.yvel1,
             w.node_flux, w.momentum_flux_x, w.momentum_flux_y, w.kinetic_flux, w.kinetic_loss,
+            self._emptied_givers(di),
         )  # fmt: skip
         self._fill(("xvel", s.xvel1), ("yvel", s.yvel1))
         if self.conserve_total_energy:
@@ -268,6 +269,11 @@ class GridHydro:
     def _extend_into_void(self, xvel, yvel) -> None:
         m = self.mesh
         extend_velocity_into_void(m.nx, m.ny, self.state.density0, xvel, yvel)
+
+    def _emptied_givers(self, di: int) -> tuple[int, int]:
+        """The first and last node along a sweep whose energy, if the sweep empties it,
+        the nodes beside it take (``advect_momentum``): the grid's."""
+        return GHOSTS, GHOSTS + (self.mesh.nx if di == 1 else self.mesh.ny)
 
     def _fill_flux(self, flux, di: int) -> None:
         self.boundaries.fill_flux(flux, self.mesh.nx, self.mesh.ny, di)

@@ -149,11 +149,12 @@ def test_pic_runs_sods_tube():
 
 def test_pic_runs_the_converging_shell():
     """Test 4 (30^2, one particle per cell) under pic to t = 0.5, its invariants checked
-    every cycle: mass to round-off, no particle below its material's cold curve, and the
-    floor's energy a small part of the total (the total energy less the floor's is not
-    conserved to round-off: docs/sp-method.md).  Scaling the matter of a cell that two
-    shell particles overfill to fill it (P_c at twice rho0) stopped it at t = 0.22 with
-    e down to -1e120."""
+    every cycle: mass to round-off, no particle below its material's cold curve, the
+    floor's energy a small part of the total, and the total energy less the floor's to
+    round-off (nodes the particles leave empty give their kinetic energy to the nodes
+    their mass went to: without that it drifted by 5.7e-5 of it).  Scaling the matter of
+    a cell that two shell particles overfill to fill it (P_c at twice rho0) stopped it
+    at t = 0.22 with e down to -1e120."""
     deck = CONFIGS / "paper/test4_converging_shell.toml"
     overrides = ["mesh.cells=[30,30]", "run.method=pic"]
     start = history_row(run(deck, overrides, cycles=1))
@@ -162,6 +163,9 @@ def test_pic_runs_the_converging_shell():
     assert end["time"] == pytest.approx(0.5)
     assert end["mass"] == pytest.approx(start["mass"], rel=1e-12)
     assert 0.0 <= end["floor_energy"] < 0.01 * start["total_energy"]
+    assert end["total_energy"] - end["floor_energy"] == pytest.approx(
+        start["total_energy"] - start["floor_energy"], rel=1e-12
+    )
     store = sim.solver.store
     for k in np.flatnonzero(sim.solver.carried):
         mine = store.material == k

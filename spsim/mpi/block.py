@@ -423,6 +423,14 @@ class BlockHydro(GridHydro):
     def _fill(self, *pairs) -> None:
         self.block.fill(self.boundaries, pairs)
 
+    def _emptied_givers(self, di: int) -> tuple[int, int]:
+        """The block's nodes along the sweep, and beyond a side shared with another
+        block the neighbour's next (its energy, were it emptied, goes to this block's
+        side node too, as in serial)."""
+        low, high = (XMIN, XMAX) if di == 1 else (YMIN, YMAX)
+        first, last = super()._emptied_givers(di)
+        return first - (not self.block.physical[low]), last + (not self.block.physical[high])
+
     def _fill_flux(self, flux, di: int) -> None:
         self.block.fill_flux(self.boundaries, flux, di)
 

@@ -7,6 +7,7 @@ lies between node (i, j) and node (i + di, j + dj).
 """
 
 import numba
+import numpy as np
 
 from spsim.mesh import GHOSTS
 from spsim.remap.interfaces import PURE
@@ -197,10 +198,16 @@ def node_mass(density, volume, node_mass_out):
             )
 
 
+# A node whose mass after a sweep is under this part of the mass it held and took in has
+# been emptied (to round-off): it is set at rest, and the kinetic energy it held goes on
+# with the mass that left it.
+EMPTIED = 1e-12
+
+
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def advect_momentum(
     nx, ny, di, dj, order, mass_flux, node_mass_pre, xvel, yvel,
-    node_flux, momentum_flux_x, momentum_flux_y, kinetic_flux, kinetic_loss,
+    node_flux, momentum_flux_x, momentum_flux_y, kinetic_flux, kinetic_loss, givers,
 ):  # fmt: skip
     """Remap both velocity components on the dual grid from the cell mass fluxes.
 
@@ -209,13 +216,21 @@ def advect_momentum(
     masses do, and nodal momentum is conserved.  ``kinetic_loss`` receives,
     per unit node mass, the kinetic energy the remap takes out of each node
     (what it holds plus what is carried in minus what leaves, less what it
-    keeps); ``deposit_kinetic_loss`` returns it to the cells as heat.
+    keeps); ``deposit_kinetic_loss`` returns it to the cells as heat.  A node the
+    sweep empties (``EMPTIED``: its cells' matter all left) is at rest: the momentum
+    and kinetic energy it held and took in, less what its faces carried out, go to
+    the nodes its mass went to, in proportion (``emptied_nodes``,
+    ``take_from_emptied``), so both are conserved there too.  ``givers``: the first
+    and last node along the sweep that may give so, the grid's (and, on an MPI block's
+    side, the neighbour's next).
     """
-    # dual faces from the ghost node before the first to the last boundary node
-    for row in numba.prange(nx + 1 + di):
+    # dual faces along the sweep from the second ghost node before the first boundary
+    # node to the one after the last: the nodes' updates read the faces from the ghost
+    # node before, the balances of emptied nodes beside a block's side one further
+    for row in numba.prange(nx + 1 + 3 * di):
         if di == 1:
             _momentum_fluxes_row(
-                GHOSTS - 1 + row, ny, 1, 0, order, mass_flux, node_mass_pre, xvel, yvel,
+                GHOSTS - 2 + row, ny, 1, 0, order, mass_flux, node_mass_pre, xvel, yvel,
                 node_flux, momentum_flux_x, momentum_flux_y, kinetic_flux,
             )  # fmt: skip
         else:
@@ -223,17 +238,26 @@ def advect_momentum(
                 GHOSTS + row, ny, 0, 1, order, mass_flux, node_mass_pre, xvel, yvel,
                 node_flux, momentum_flux_x, momentum_flux_y, kinetic_flux,
             )  # fmt: skip
+    emptied = emptied_nodes(
+        nx, ny, di, dj, node_mass_pre, xvel, yvel, node_flux, momentum_flux_x, momentum_flux_y,
+        kinetic_flux, kinetic_loss, givers, False,
+    )  # fmt: skip
     for row in numba.prange(nx + 1):
         if di == 1:
             _update_momentum_row(
                 GHOSTS + row, ny, 1, 0, node_mass_pre, xvel, yvel, node_flux, momentum_flux_x,
-                momentum_flux_y, kinetic_flux, kinetic_loss,
+                momentum_flux_y, kinetic_flux, kinetic_loss, emptied > 0, givers,
             )  # fmt: skip
         else:
             _update_momentum_row(
                 GHOSTS + row, ny, 0, 1, node_mass_pre, xvel, yvel, node_flux, momentum_flux_x,
-                momentum_flux_y, kinetic_flux, kinetic_loss,
+                momentum_flux_y, kinetic_flux, kinetic_loss, emptied > 0, givers,
             )  # fmt: skip
+    if emptied > 0:
+        emptied_nodes(
+            nx, ny, di, dj, node_mass_pre, xvel, yvel, node_flux, momentum_flux_x,
+            momentum_flux_y, kinetic_flux, kinetic_loss, givers, True,
+        )  # fmt: skip
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -242,9 +266,10 @@ def _momentum_fluxes_row(
     node_flux, momentum_flux_x, momentum_flux_y, kinetic_flux,
 ):  # fmt: skip
     """``advect_momentum``'s fluxes through the dual faces of row i, along the constant
-    direction (di, dj)."""
-    for col in range(ny + 1 + dj):
-        j = GHOSTS - dj + col
+    direction (di, dj) (along the row: from the second ghost node before its first node
+    to the one after its last)."""
+    for col in range(ny + 1 + 3 * dj):
+        j = GHOSTS - 2 * dj + col
         flux = 0.25 * (
             mass_flux[i, j] + mass_flux[i - dj, j - di]
             + mass_flux[i + di, j + dj] + mass_flux[i + di - dj, j + dj - di]
@@ -272,30 +297,101 @@ def _momentum_fluxes_row(
         kinetic_flux[i, j] = 0.5 * flux * (u_face * u_face + v_face * v_face)
 
 
+@numba.njit(cache=True, inline="always")
+def mass_after(node_mass_pre, node_flux, i, j, di, dj):
+    """Node (i, j)'s mass after the sweep along (di, dj), and whether the sweep emptied
+    it (``EMPTIED``)."""
+    inflow, outflow = node_flux[i - di, j - dj], node_flux[i, j]
+    mass_pre = node_mass_pre[i, j]
+    mass_post = mass_pre + inflow - outflow
+    taken = mass_pre + max(inflow, 0.0) + max(-outflow, 0.0)
+    return mass_post, mass_post <= EMPTIED * taken
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def emptied_nodes(
+    nx, ny, di, dj, node_mass_pre, xvel, yvel, node_flux, momentum_flux_x, momentum_flux_y,
+    kinetic_flux, kinetic_loss, givers, clear,
+):  # fmt: skip
+    """The nodes ``givers[0]`` to ``givers[1]`` along the sweep (every one across it) that
+    the sweep empties: what each is left with, the momentum and the kinetic energy it
+    held plus what its faces carried in, less what they carried out, in its ``xvel``,
+    ``yvel`` and ``kinetic_loss`` (not per unit mass: it has none); with ``clear``, once
+    the nodes beside them took it (``take_from_emptied``), zero.  Returns how many."""
+    rows = givers[1] - givers[0] + 1 if di == 1 else nx + 1
+    counts = np.zeros(rows, np.int64)
+    for row in numba.prange(rows):
+        i = givers[0] + row if di == 1 else GHOSTS + row
+        first, last = (GHOSTS, GHOSTS + ny) if di == 1 else (givers[0], givers[1])
+        for j in range(first, last + 1):
+            if not mass_after(node_mass_pre, node_flux, i, j, di, dj)[1]:
+                continue
+            counts[row] += 1
+            if clear:
+                xvel[i, j], yvel[i, j], kinetic_loss[i, j] = 0.0, 0.0, 0.0
+                continue
+            mass_pre = node_mass_pre[i, j]
+            kinetic_pre = 0.5 * mass_pre * (xvel[i, j] ** 2 + yvel[i, j] ** 2)
+            kinetic_loss[i, j] = kinetic_pre + kinetic_flux[i - di, j - dj] - kinetic_flux[i, j]
+            xvel[i, j] = (
+                xvel[i, j] * mass_pre + momentum_flux_x[i - di, j - dj] - momentum_flux_x[i, j]
+            )  # fmt: skip
+            yvel[i, j] = (
+                yvel[i, j] * mass_pre + momentum_flux_y[i - di, j - dj] - momentum_flux_y[i, j]
+            )  # fmt: skip
+    return counts.sum()
+
+
+@numba.njit(cache=True, inline="always")
+def take_from_emptied(node_mass_pre, node_flux, xvel, yvel, kinetic_loss, i, j, di, dj, givers):
+    """The momentum (x, y) and kinetic energy node (i, j) takes from the emptied nodes
+    beside it along the sweep (``emptied_nodes``): of each, the part its mass going to
+    (i, j) is of all it gave."""
+    along = i if di == 1 else j
+    momentum_x = momentum_y = energy = 0.0
+    for side in (-1, 1):
+        a, b = i + side * di, j + side * dj
+        if not givers[0] <= along + side <= givers[1]:
+            continue
+        if not mass_after(node_mass_pre, node_flux, a, b, di, dj)[1]:
+            continue
+        to_low, to_high = max(-node_flux[a - di, b - dj], 0.0), max(node_flux[a, b], 0.0)
+        if to_low + to_high > 0.0:
+            part = (to_low if side == 1 else to_high) / (to_low + to_high)
+            momentum_x += part * xvel[a, b]
+            momentum_y += part * yvel[a, b]
+            energy += part * kinetic_loss[a, b]
+    return momentum_x, momentum_y, energy
+
+
 @numba.njit(cache=True, error_model="numpy")
 def _update_momentum_row(
     i, ny, di, dj, node_mass_pre, xvel, yvel, node_flux, momentum_flux_x, momentum_flux_y,
-    kinetic_flux, kinetic_loss,
+    kinetic_flux, kinetic_loss, any_emptied, givers,
 ):  # fmt: skip
     """``advect_momentum``'s update of the nodes of row i, along the constant direction
-    (di, dj)."""
+    (di, dj); with ``any_emptied``, the nodes beside emptied ones take what they held."""
     for col in range(ny + 1):
         j = GHOSTS + col
         mass_pre = node_mass_pre[i, j]
-        mass_post = mass_pre + node_flux[i - di, j - dj] - node_flux[i, j]
-        if mass_post <= 0.0:  # no matter around the node (vacuum): at rest
-            xvel[i, j] = 0.0
-            yvel[i, j] = 0.0
-            kinetic_loss[i, j] = 0.0
+        mass_post, emptied = mass_after(node_mass_pre, node_flux, i, j, di, dj)
+        if emptied:  # no matter around the node (vacuum): at rest
+            if not any_emptied:  # else its leftovers, given, then cleared
+                xvel[i, j], yvel[i, j], kinetic_loss[i, j] = 0.0, 0.0, 0.0
             continue
+        momentum_x = xvel[i, j] * mass_pre + momentum_flux_x[i - di, j - dj] - momentum_flux_x[i, j]
+        momentum_y = yvel[i, j] * mass_pre + momentum_flux_y[i - di, j - dj] - momentum_flux_y[i, j]
         kinetic_pre = 0.5 * mass_pre * (xvel[i, j] ** 2 + yvel[i, j] ** 2)
         kinetic_in = kinetic_flux[i - di, j - dj] - kinetic_flux[i, j]
-        xvel[i, j] = (
-            xvel[i, j] * mass_pre + momentum_flux_x[i - di, j - dj] - momentum_flux_x[i, j]
-        ) / mass_post
-        yvel[i, j] = (
-            yvel[i, j] * mass_pre + momentum_flux_y[i - di, j - dj] - momentum_flux_y[i, j]
-        ) / mass_post
+        if any_emptied:
+            taken_x, taken_y, taken_energy = take_from_emptied(
+                node_mass_pre, node_flux, xvel, yvel, kinetic_loss, i, j, di, dj, givers
+            )
+            momentum_x += taken_x
+            momentum_y += taken_y
+            kinetic_in += taken_energy
+        xvel[i, j] = momentum_x / mass_post
+        yvel[i, j] = momentum_y / mass_post
         kinetic_post = 0.5 * mass_post * (xvel[i, j] ** 2 + yvel[i, j] ** 2)
         kinetic_loss[i, j] = (kinetic_pre + kinetic_in - kinetic_post) / mass_post
 
