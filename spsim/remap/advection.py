@@ -199,8 +199,8 @@ def node_mass(density, volume, node_mass_out):
 
 
 # A node whose mass after a sweep is under this part of the mass it held and took in has
-# been emptied (to round-off): it is set at rest, and the kinetic energy it held goes on
-# with the mass that left it.
+# been emptied (to round-off): it is set at rest, and the momentum and kinetic energy it
+# held go on with the mass that left it.
 EMPTIED = 1e-12
 
 
@@ -219,10 +219,9 @@ def advect_momentum(
     keeps); ``deposit_kinetic_loss`` returns it to the cells as heat.  A node the
     sweep empties (``EMPTIED``: its cells' matter all left) is at rest: the momentum
     and kinetic energy it held and took in, less what its faces carried out, go to
-    the nodes its mass went to, in proportion (``emptied_nodes``,
-    ``take_from_emptied``), so both are conserved there too.  ``givers``: the first
-    and last node along the sweep that may give so, the grid's (and, on an MPI block's
-    side, the neighbour's next).
+    the nodes its mass went to, in proportion (``take_from_emptied``), so both are
+    conserved there too.  ``givers``: the first and last node along the sweep that may
+    give so, the grid's (and, on an MPI block's side, the neighbour's next).
     """
     # dual faces along the sweep from the second ghost node before the first boundary
     # node to the one after the last: the nodes' updates read the faces from the ghost
@@ -238,26 +237,37 @@ def advect_momentum(
                 GHOSTS + row, ny, 0, 1, order, mass_flux, node_mass_pre, xvel, yvel,
                 node_flux, momentum_flux_x, momentum_flux_y, kinetic_flux,
             )  # fmt: skip
-    emptied = emptied_nodes(
-        nx, ny, di, dj, node_mass_pre, xvel, yvel, node_flux, momentum_flux_x, momentum_flux_y,
-        kinetic_flux, kinetic_loss, givers, False,
-    )  # fmt: skip
+    emptied = np.zeros(nx + 1, np.int64)
     for row in numba.prange(nx + 1):
         if di == 1:
-            _update_momentum_row(
+            emptied[row] = _update_momentum_row(
                 GHOSTS + row, ny, 1, 0, node_mass_pre, xvel, yvel, node_flux, momentum_flux_x,
-                momentum_flux_y, kinetic_flux, kinetic_loss, emptied > 0, givers,
+                momentum_flux_y, kinetic_flux, kinetic_loss,
             )  # fmt: skip
         else:
-            _update_momentum_row(
+            emptied[row] = _update_momentum_row(
                 GHOSTS + row, ny, 0, 1, node_mass_pre, xvel, yvel, node_flux, momentum_flux_x,
-                momentum_flux_y, kinetic_flux, kinetic_loss, emptied > 0, givers,
+                momentum_flux_y, kinetic_flux, kinetic_loss,
             )  # fmt: skip
-    if emptied > 0:
-        emptied_nodes(
+    last = GHOSTS + (nx if di == 1 else ny)
+    beyond = 0  # the givers beyond the grid's nodes: a block's neighbours' next
+    for first_giver, last_giver in ((givers[0], GHOSTS - 1), (last + 1, givers[1])):
+        beyond += emptied_nodes(
             nx, ny, di, dj, node_mass_pre, xvel, yvel, node_flux, momentum_flux_x,
-            momentum_flux_y, kinetic_flux, kinetic_loss, givers, True,
+            momentum_flux_y, kinetic_flux, kinetic_loss, first_giver, last_giver, False,
         )  # fmt: skip
+    if emptied.sum() + beyond == 0:
+        return
+    for row in numba.prange(nx + 1):
+        for col in range(ny + 1):
+            take_from_emptied(
+                node_mass_pre, node_flux, xvel, yvel, kinetic_loss, GHOSTS + row,
+                GHOSTS + col, di, dj, givers,
+            )  # fmt: skip
+    emptied_nodes(
+        nx, ny, di, dj, node_mass_pre, xvel, yvel, node_flux, momentum_flux_x,
+        momentum_flux_y, kinetic_flux, kinetic_loss, givers[0], givers[1], True,
+    )  # fmt: skip
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -308,47 +318,57 @@ def mass_after(node_mass_pre, node_flux, i, j, di, dj):
     return mass_post, mass_post <= EMPTIED * taken
 
 
+@numba.njit(cache=True, inline="always")
+def keep_leftovers(
+    node_mass_pre, xvel, yvel, momentum_flux_x, momentum_flux_y, kinetic_flux, kinetic_loss,
+    i, j, di, dj,
+):  # fmt: skip
+    """An emptied node (i, j)'s leftovers, the momentum and the kinetic energy it held plus
+    what its faces carried in, less what they carried out, in its ``xvel``, ``yvel`` and
+    ``kinetic_loss`` (not per unit mass: it has none) for ``take_from_emptied``."""
+    mass_pre = node_mass_pre[i, j]
+    kinetic_pre = 0.5 * mass_pre * (xvel[i, j] ** 2 + yvel[i, j] ** 2)
+    kinetic_loss[i, j] = kinetic_pre + kinetic_flux[i - di, j - dj] - kinetic_flux[i, j]
+    xvel[i, j] = xvel[i, j] * mass_pre + momentum_flux_x[i - di, j - dj] - momentum_flux_x[i, j]
+    yvel[i, j] = yvel[i, j] * mass_pre + momentum_flux_y[i - di, j - dj] - momentum_flux_y[i, j]
+
+
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def emptied_nodes(
     nx, ny, di, dj, node_mass_pre, xvel, yvel, node_flux, momentum_flux_x, momentum_flux_y,
-    kinetic_flux, kinetic_loss, givers, clear,
+    kinetic_flux, kinetic_loss, first, last, clear,
 ):  # fmt: skip
-    """The nodes ``givers[0]`` to ``givers[1]`` along the sweep (every one across it) that
-    the sweep empties: what each is left with, the momentum and the kinetic energy it
-    held plus what its faces carried in, less what they carried out, in its ``xvel``,
-    ``yvel`` and ``kinetic_loss`` (not per unit mass: it has none); with ``clear``, once
-    the nodes beside them took it (``take_from_emptied``), zero.  Returns how many."""
-    rows = givers[1] - givers[0] + 1 if di == 1 else nx + 1
+    """The nodes ``first`` to ``last`` along the sweep (every one across it) that the
+    sweep empties: their leftovers kept (``keep_leftovers``), or with ``clear``, once
+    the nodes beside them took them, at rest and zero.  Returns how many."""
+    rows = max(last - first + 1, 0) if di == 1 else nx + 1
     counts = np.zeros(rows, np.int64)
     for row in numba.prange(rows):
-        i = givers[0] + row if di == 1 else GHOSTS + row
-        first, last = (GHOSTS, GHOSTS + ny) if di == 1 else (givers[0], givers[1])
-        for j in range(first, last + 1):
+        i = first + row if di == 1 else GHOSTS + row
+        low, high = (GHOSTS, GHOSTS + ny) if di == 1 else (first, last)
+        for j in range(low, high + 1):
             if not mass_after(node_mass_pre, node_flux, i, j, di, dj)[1]:
                 continue
             counts[row] += 1
             if clear:
                 xvel[i, j], yvel[i, j], kinetic_loss[i, j] = 0.0, 0.0, 0.0
-                continue
-            mass_pre = node_mass_pre[i, j]
-            kinetic_pre = 0.5 * mass_pre * (xvel[i, j] ** 2 + yvel[i, j] ** 2)
-            kinetic_loss[i, j] = kinetic_pre + kinetic_flux[i - di, j - dj] - kinetic_flux[i, j]
-            xvel[i, j] = (
-                xvel[i, j] * mass_pre + momentum_flux_x[i - di, j - dj] - momentum_flux_x[i, j]
-            )  # fmt: skip
-            yvel[i, j] = (
-                yvel[i, j] * mass_pre + momentum_flux_y[i - di, j - dj] - momentum_flux_y[i, j]
-            )  # fmt: skip
+            else:
+                keep_leftovers(
+                    node_mass_pre, xvel, yvel, momentum_flux_x, momentum_flux_y, kinetic_flux,
+                    kinetic_loss, i, j, di, dj,
+                )  # fmt: skip
     return counts.sum()
 
 
 @numba.njit(cache=True, inline="always")
 def take_from_emptied(node_mass_pre, node_flux, xvel, yvel, kinetic_loss, i, j, di, dj, givers):
-    """The momentum (x, y) and kinetic energy node (i, j) takes from the emptied nodes
-    beside it along the sweep (``emptied_nodes``): of each, the part its mass going to
-    (i, j) is of all it gave."""
+    """Node (i, j), if not emptied itself, takes the leftovers of the emptied nodes beside
+    it along the sweep (``keep_leftovers``): of each, the part its mass going to (i, j)
+    is of all it gave; its velocity and specific kinetic loss change by as much."""
+    mass_post, emptied = mass_after(node_mass_pre, node_flux, i, j, di, dj)
+    if emptied:
+        return
     along = i if di == 1 else j
-    momentum_x = momentum_y = energy = 0.0
     for side in (-1, 1):
         a, b = i + side * di, j + side * dj
         if not givers[0] <= along + side <= givers[1]:
@@ -356,44 +376,49 @@ def take_from_emptied(node_mass_pre, node_flux, xvel, yvel, kinetic_loss, i, j, 
         if not mass_after(node_mass_pre, node_flux, a, b, di, dj)[1]:
             continue
         to_low, to_high = max(-node_flux[a - di, b - dj], 0.0), max(node_flux[a, b], 0.0)
-        if to_low + to_high > 0.0:
-            part = (to_low if side == 1 else to_high) / (to_low + to_high)
-            momentum_x += part * xvel[a, b]
-            momentum_y += part * yvel[a, b]
-            energy += part * kinetic_loss[a, b]
-    return momentum_x, momentum_y, energy
+        if to_low + to_high <= 0.0:
+            continue
+        part = (to_low if side == 1 else to_high) / (to_low + to_high)
+        kinetic_before = 0.5 * mass_post * (xvel[i, j] ** 2 + yvel[i, j] ** 2)
+        xvel[i, j] += part * xvel[a, b] / mass_post
+        yvel[i, j] += part * yvel[a, b] / mass_post
+        kinetic_after = 0.5 * mass_post * (xvel[i, j] ** 2 + yvel[i, j] ** 2)
+        kinetic_loss[i, j] += (part * kinetic_loss[a, b] + kinetic_before - kinetic_after) / (
+            mass_post
+        )
 
 
 @numba.njit(cache=True, error_model="numpy")
 def _update_momentum_row(
     i, ny, di, dj, node_mass_pre, xvel, yvel, node_flux, momentum_flux_x, momentum_flux_y,
-    kinetic_flux, kinetic_loss, any_emptied, givers,
+    kinetic_flux, kinetic_loss,
 ):  # fmt: skip
     """``advect_momentum``'s update of the nodes of row i, along the constant direction
-    (di, dj); with ``any_emptied``, the nodes beside emptied ones take what they held."""
+    (di, dj); an emptied node keeps its leftovers (``keep_leftovers``).  Returns how
+    many it emptied."""
+    emptied_here = 0
     for col in range(ny + 1):
         j = GHOSTS + col
         mass_pre = node_mass_pre[i, j]
         mass_post, emptied = mass_after(node_mass_pre, node_flux, i, j, di, dj)
-        if emptied:  # no matter around the node (vacuum): at rest
-            if not any_emptied:  # else its leftovers, given, then cleared
-                xvel[i, j], yvel[i, j], kinetic_loss[i, j] = 0.0, 0.0, 0.0
+        if emptied:  # no matter around the node (vacuum)
+            emptied_here += 1
+            keep_leftovers(
+                node_mass_pre, xvel, yvel, momentum_flux_x, momentum_flux_y, kinetic_flux,
+                kinetic_loss, i, j, di, dj,
+            )  # fmt: skip
             continue
-        momentum_x = xvel[i, j] * mass_pre + momentum_flux_x[i - di, j - dj] - momentum_flux_x[i, j]
-        momentum_y = yvel[i, j] * mass_pre + momentum_flux_y[i - di, j - dj] - momentum_flux_y[i, j]
         kinetic_pre = 0.5 * mass_pre * (xvel[i, j] ** 2 + yvel[i, j] ** 2)
         kinetic_in = kinetic_flux[i - di, j - dj] - kinetic_flux[i, j]
-        if any_emptied:
-            taken_x, taken_y, taken_energy = take_from_emptied(
-                node_mass_pre, node_flux, xvel, yvel, kinetic_loss, i, j, di, dj, givers
-            )
-            momentum_x += taken_x
-            momentum_y += taken_y
-            kinetic_in += taken_energy
-        xvel[i, j] = momentum_x / mass_post
-        yvel[i, j] = momentum_y / mass_post
+        xvel[i, j] = (
+            xvel[i, j] * mass_pre + momentum_flux_x[i - di, j - dj] - momentum_flux_x[i, j]
+        ) / mass_post
+        yvel[i, j] = (
+            yvel[i, j] * mass_pre + momentum_flux_y[i - di, j - dj] - momentum_flux_y[i, j]
+        ) / mass_post
         kinetic_post = 0.5 * mass_post * (xvel[i, j] ** 2 + yvel[i, j] ** 2)
         kinetic_loss[i, j] = (kinetic_pre + kinetic_in - kinetic_post) / mass_post
+    return emptied_here
 
 
 @numba.njit(cache=True, inline="always")
