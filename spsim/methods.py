@@ -276,10 +276,19 @@ class GridHydro:
         """``clean_fragments`` of the materials ``clean`` in cells of ``volume``."""
         m, s, w = self.mesh, self.state, self.work
         return clean_fragments(
-            GHOSTS, m.nx, m.ny, self.fraction_cutoff, volume, s.fraction, s.mat_density1,
-            s.mat_energy1, s.xvel1, s.yvel1, clean, self.fills_cells, w.received_mass,
-            w.received_energy, w.gone, w.fragment_scale,
+            m.nx, m.ny, self._grid_cells(), self.fraction_cutoff, volume, s.fraction,
+            s.mat_density1, s.mat_energy1, s.xvel1, s.yvel1, clean, self.fills_cells,
+            (w.fragment_direction, w.mat_mass_flux, w.mat_energy_flux),
+            (w.received_mass, w.received_energy, w.gone, w.fragment_scale), self._share,
         )  # fmt: skip
+
+    def _grid_cells(self) -> tuple[int, int, int, int]:
+        """The grid's cells in the index space, (i_lo, i_hi, j_lo, j_hi): the interior."""
+        m = self.mesh
+        return GHOSTS, GHOSTS + m.nx, GHOSTS, GHOSTS + m.ny
+
+    def _share(self, *pairs) -> None:
+        """The ghosts of the named fields that are cells of the grid (none in serial)."""
 
     # Hooks of the particle pipelines; the grid-only pipeline has no particles.
     def after_lagrange(self, dt: float) -> None:

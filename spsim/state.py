@@ -67,8 +67,10 @@ class RemapWork:
     dtype, so every kernel keeps one signature): with one material there are no
     interfaces to reconstruct and no fragments to clean, and the grid-only pipeline has
     no particle fluxes; one material's mass flux is the cells' (``advect_materials``
-    writes the same value to both); and the fluxes that live inside one kernel share a
-    store.
+    writes the same value to both); the fluxes that live inside one kernel share a
+    store; and the fragment cleanup, after a sweep's advection or after the remap,
+    records its fragments' masses and energies in the material mass and energy fluxes,
+    free by then (``clean_fragments``' records).
     """
 
     nmat: int
@@ -99,6 +101,7 @@ class RemapWork:
     received_energy: np.ndarray = field(init=False)
     gone: np.ndarray = field(init=False)
     fragment_scale: np.ndarray = field(init=False)
+    fragment_direction: np.ndarray = field(init=False)  # per (material, cell): -1 or 0-3
     first_ident: np.ndarray = field(init=False)  # the particle transport's, per face
 
     def __post_init__(self) -> None:
@@ -108,8 +111,9 @@ class RemapWork:
             "normal_x": interfaces, "normal_y": interfaces, "line_d": interfaces,
             "pure_material": interfaces, "mat_volume_flux": fragments,
             "received_mass": fragments, "received_energy": fragments, "gone": fragments,
-            "fragment_scale": fragments, "particle_mass_flux": self.particles,
-            "particle_energy_flux": self.particles, "first_ident": self.particles,
+            "fragment_scale": fragments, "fragment_direction": interfaces,
+            "particle_mass_flux": self.particles, "particle_energy_flux": self.particles,
+            "first_ident": self.particles,
         }  # fmt: skip
         # advect_materials' energy fluxes and advect_momentum's fluxes each live only
         # inside their kernel: they share one store
@@ -120,9 +124,10 @@ class RemapWork:
                   "momentum_flux_y", "kinetic_flux", "mat_energy_flux"}  # fmt: skip
         if not interfaces:  # one material's mass flux is the cells'
             set_up.add("mass_flux")
-        per_material = ("mat_", "normal_", "line_", "particle_", "received_", "gone")
+        per_material = ("mat_", "normal_", "line_", "particle_", "received_", "gone",
+                        "fragment_direction")  # fmt: skip
         dtypes = {"pure_material": np.int64, "first_ident": np.int64, "gone": np.bool_,
-                  "particle_face": np.bool_}  # fmt: skip
+                  "particle_face": np.bool_, "fragment_direction": np.int8}  # fmt: skip
         for f in fields(self):
             if f.name in set_up:
                 continue

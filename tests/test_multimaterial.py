@@ -355,6 +355,96 @@ def test_round_off_of_a_material_takes_no_part_in_its_cell():
     assert summed[0, 0] == pytest.approx(-2.0e-7)
 
 
+def cleanup_work(nmat, shape):
+    """``clean_fragments``' records and outputs for a grid of ``shape``."""
+    cells = (nmat, *shape)
+    records = (np.zeros(cells, np.int8), np.zeros(cells), np.zeros(cells))
+    return records, (np.zeros(cells), np.zeros(cells), np.zeros(cells, np.bool_), np.zeros(shape))
+
+
+def test_fragments_are_cleaned_from_the_state_before_the_cleanup():
+    """clean_fragments on a hand-built 3 x 3 grid of materials A, B, C (cutoff 0.01, at
+    rest, every material cleaned), cells named by (x, y), the ghosts all C:
+
+        (0, 2) B      (1, 2) C            (2, 2) B .5, C .5
+        (0, 1) L      (1, 1) T            (2, 1) R
+        (0, 0) B .998, C .002  (1, 0) B   (2, 0) B
+
+    L's and R's fragments of A (.005, .003) both join T (A .6); T is a donor too, of
+    its C (.004) to (1, 2); R's second fragment, C .002 (.002 / .997 once its A has
+    gone), joins (2, 2) and not T, whose C is a fragment itself; (0, 0)'s C has no
+    neighbour holding C in the grid (the ghosts are not) and stays.  Every choice is
+    made from the fractions before the cleanup, whatever order the cells take.
+    """
+    g, n = GHOSTS, 3
+    shape = (n + 2 * g + 1, n + 2 * g + 1)
+    A, B, C = range(3)
+    fraction = np.zeros((3, *shape))
+    fraction[C] = 1.0
+    density = np.zeros((3, *shape))
+    density[A], density[B], density[C] = 2.0, 1.0, 3.0
+    energy = np.ones((3, *shape))
+
+    def cell(x, y):
+        return g + x, g + y
+
+    def paint(at, a=0.0, c=0.0, e_a=1.0, e_c=1.0):
+        fraction[:, at[0], at[1]] = a, 1.0 - a - c, c
+        energy[A][at], energy[C][at] = e_a, e_c
+
+    for at in [(x, y) for x in range(3) for y in range(3)]:
+        paint(cell(*at))
+    L, T, R, top, corner = cell(0, 1), cell(1, 1), cell(2, 1), cell(1, 2), cell(0, 0)
+    paint(L, a=0.005, e_a=10.0)
+    paint(R, a=0.003, c=0.002, e_a=20.0, e_c=6.0)
+    paint(T, a=0.6, c=0.004, e_c=4.0)
+    paint(top, c=1.0, e_c=2.0)
+    paint(cell(2, 2), c=0.5, e_c=3.0)
+    paint(corner, c=0.002)
+    volume = np.ones(shape)
+    interior = (slice(None), slice(g, g + n), slice(g, g + n))
+    before = [(fraction * density)[interior].sum(axis=(1, 2)),
+              (fraction * density * energy)[interior].sum(axis=(1, 2))]  # fmt: skip
+    records, outputs = cleanup_work(3, shape)
+    xvel = np.zeros(shape)
+    clean_fragments(
+        n, n, (g, g + n, g, g + n), 0.01, volume, fraction, density, energy, xvel, xvel,
+        np.ones(3, np.bool_), True, records, outputs,
+    )  # fmt: skip
+    received_mass, received_energy, gone, scale = outputs
+    after = [(fraction * density)[interior].sum(axis=(1, 2)),
+             (fraction * density * energy)[interior].sum(axis=(1, 2))]  # fmt: skip
+    assert after[0] == pytest.approx(before[0], rel=1e-15)
+    assert after[1] == pytest.approx(before[1], rel=1e-15)
+    # T: A takes 0.01 (energy 0.1) from L and 0.006 (0.12) from R into its 1.2
+    assert received_mass[A][T] == pytest.approx(0.016, rel=1e-14)
+    assert received_energy[A][T] == pytest.approx(0.22, rel=1e-14)
+    assert energy[A][T] == pytest.approx(1.42 / 1.216, rel=1e-14)
+    assert density[A][T] == pytest.approx(1.216 / (0.6 / 0.996), rel=1e-14)
+    # ... and gives its C (0.012, energy 0.048) to the top cell, its A and B filling it
+    assert gone[C][T] and fraction[C][T] == 0.0 and scale[T] == pytest.approx(0.996, rel=1e-15)
+    assert fraction[A][T] == pytest.approx(0.6 / 0.996, rel=1e-15)
+    assert fraction[B][T] == pytest.approx(0.396 / 0.996, rel=1e-14)
+    assert density[B][T] == pytest.approx(0.996, rel=1e-15)
+    assert received_mass[C][top] == pytest.approx(0.012, rel=1e-14)
+    assert energy[C][top] == pytest.approx(6.048 / 3.012, rel=1e-14)
+    assert density[C][top] == pytest.approx(3.012, rel=1e-14)
+    # R: both fragments go, B fills it; its C joins (2, 2), not T
+    assert gone[A][R] and gone[C][R] and not gone[B][R]
+    assert fraction[B][R] == pytest.approx(1.0, rel=1e-15)
+    assert scale[R] == pytest.approx(0.995, rel=1e-14)
+    assert received_mass[C][cell(2, 2)] == pytest.approx(0.006, rel=1e-14)
+    assert energy[C][cell(2, 2)] == pytest.approx(4.536 / 1.506, rel=1e-14)
+    assert received_mass[C][T] == 0.0
+    # the corner's fragment stays; nothing else moved
+    assert (
+        fraction[C][corner] == pytest.approx(0.002, rel=1e-12)
+        and not gone[:, corner[0], corner[1]].any()
+    )
+    assert gone.sum() == 4 and np.count_nonzero(received_mass) == 3
+    assert (scale[corner] == 1.0) and (scale[0] == 1.0).all()
+
+
 def test_a_fragment_moved_between_moving_cells_keeps_the_total_energy():
     """clean_fragments on a hand-built 3 x 3 grid: a fragment (beta 1e-10, but dense, as a
     squeezed particle's can be) joins its neighbour, whose nodes move faster.  Its mass
@@ -376,10 +466,9 @@ def test_a_fragment_moved_between_moving_cells_keeps_the_total_energy():
     xvel[g + 3 : g + 5, :] = 3.0  # the neighbour's far nodes move
     yvel = np.zeros(shape)
     before = conserved_totals(g, n, n, volume, fraction, density, energy, xvel, yvel)
-    work = [np.zeros((2, *shape)) for _ in range(2)]
     clean_fragments(
-        g, n, n, 1e-9, volume, fraction, density, energy, xvel, yvel, np.array([False, True]),
-        True, *work, np.zeros((2, *shape), np.bool_), np.ones(shape),
+        n, n, (g, g + n, g, g + n), 1e-9, volume, fraction, density, energy, xvel, yvel,
+        np.array([False, True]), True, *cleanup_work(2, shape),
     )  # fmt: skip
     after = conserved_totals(g, n, n, volume, fraction, density, energy, xvel, yvel)
     assert fraction[1][a] == 0.0

@@ -4,7 +4,8 @@ The interior cells split into ``px x py`` blocks (``spsim.mpi.layout``), rank
 ``r`` holding block ``(r % px, r // px)`` with the ``GHOSTS`` ghost layers the kernels
 read, in the serial code's index space (``spsim.mesh``; its mesh arrays are the whole
 grid's there, ``build_mesh(block=...)``).  The serial code fills ghosts at one place,
-``GridHydro._fill`` (and ``Boundaries.fill_flux`` for the sweep's mass fluxes);
+``GridHydro._fill`` (and ``Boundaries.fill_flux`` for the sweep's mass fluxes, and
+``GridHydro._share``, a no-op, for the fragment cleanup's neighbours' cells);
 ``BlockHydro`` fills the same fields there: the physical boundaries on the block's sides
 that are the grid's, then the neighbours' cells on the others (as CloverLeaf's
 ``update_halo``: the x sides, then the y sides over the whole width, so the corners
@@ -15,8 +16,9 @@ serial run's, as long as each block is at least ``GHOSTS`` cells each way.
 
 Reductions: the time step is the smallest of the blocks' with the serial tie-break
 (the first cell in the whole grid's row order); the smallest volume ratio and the
-largest fraction-sum error are exact (min and max); the fragment cleanup, a
-sequential sweep whose moves cross block sides, is exact too (``_clean_fragments_of``).
+largest fraction-sum error are exact (min and max).  The fragment cleanup reads its
+neighbours' cells only through the ghosts, which hold the neighbouring blocks' fractions
+and then their fragments' choices (``clean_fragments``' ``share``), so it is exact too.
 History totals are the blocks' sums added in rank order: the same on every rank, but
 not the serial sums' round-off (``sum_in_rank_order``).
 """
@@ -38,7 +40,6 @@ from spsim.hydro.boundary import (
 from spsim.mesh import GHOSTS, build_mesh
 from spsim.methods import GridHydro
 from spsim.mpi.layout import choose_layout, layout_problem, split
-from spsim.remap.cleanup import clean_fragments
 from spsim.setup import UncoveredCells, initial_state
 from spsim.state import State
 
@@ -85,7 +86,6 @@ class Block:
         self.sent_messages = 0  # halo messages sent, and their bytes
         self.sent_bytes = 0
         self.exchange_log: list | None = None  # spsim.mpi.halo: the exchanges asked for
-        self.gathered_cleanups = 0  # cleanups done on rank 0 (fragments on a block side)
 
     def block_of(self, rank: int) -> tuple[int, int, int, int]:
         """(i0, j0, nx, ny) of ``rank``'s block."""
@@ -298,7 +298,7 @@ class Block:
         self.exchanges += 1
         requests, received = [], []
         for neighbour, tag_send, tag_recv, send, recv in messages:
-            buffer = np.concatenate([view.ravel() for view in send])
+            buffer = np.concatenate([view.ravel() for view in send], dtype=np.float64)
             into = np.empty_like(buffer)
             requests.append(self.comm.Isend(buffer, dest=neighbour, tag=tag_send))
             requests.append(self.comm.Irecv(into, source=neighbour, tag=tag_recv))
@@ -433,84 +433,14 @@ class BlockHydro(GridHydro):
         return float(np.min(np.array(self.block.comm.allgather(ratio))))
 
     def _clean_fragments_of(self, volume, clean) -> float:
-        """The serial cleanup, exactly.  It visits the cells in row order and moves a
-        fragment into a face neighbour, in place, so where a fragment lies in a cell
-        on a block side the whole grid's cleanup is done on rank 0 (gathered and
-        scattered back); elsewhere every move stays inside its block, moves in
-        different blocks touch no common cell, and each block cleans its own."""
-        block = self.block
-        on_side = self._fragment_on_side(clean)
-        if not any(block.comm.allgather(on_side)):
-            error = super()._clean_fragments_of(volume, clean)
-            return max(block.comm.allgather(error))
-        block.gathered_cleanups += 1
-        return self._clean_on_rank_zero(volume, clean)
+        error = super()._clean_fragments_of(volume, clean)
+        return max(self.block.comm.allgather(error))
 
-    def _fragment_on_side(self, clean) -> bool:
-        """Whether a cell next to a side shared with another block may hold a fragment
-        of a ``clean`` material (a volume fraction in (0, cutoff), after the cleanup's
-        renormalisation; generously)."""
-        g, nx, ny, s = GHOSTS, self.block.nx, self.block.ny, self.state
-        strips = []
-        left, right, bottom, top = (not p for p in self.block.physical)
-        if left:
-            strips.append((slice(g, g + 1), slice(g, g + ny)))
-        if right:
-            strips.append((slice(g + nx - 1, g + nx), slice(g, g + ny)))
-        if bottom:
-            strips.append((slice(g, g + nx), slice(g, g + 1)))
-        if top:
-            strips.append((slice(g, g + nx), slice(g + ny - 1, g + ny)))
-        for strip in strips:
-            beta = s.fraction[(slice(None), *strip)]
-            total = beta.sum(axis=0)
-            scaled = beta / np.where(total > 0.0, total, 1.0)
-            fragment = (beta > 0.0) & (scaled < self.fraction_cutoff * 1.001 + 1e-300)
-            if fragment[clean].any():
-                return True
-        return False
+    def _grid_cells(self) -> tuple[int, int, int, int]:
+        # the block's cells and, beyond a side shared with another block, its ghosts
+        g, block = GHOSTS, self.block
+        left, right, bottom, top = (not physical for physical in block.physical)
+        return g - left, g + block.nx + right, g - bottom, g + block.ny + top
 
-    def _clean_on_rank_zero(self, volume, clean) -> float:
-        """The whole grid's cleanup on rank 0; the blocks get their cells' fractions,
-        densities and energies back, and what the cleanup records for the particles
-        (the work arrays' received masses and energies, emptied fragments, scales)."""
-        block, s, w, g = self.block, self.state, self.work, GHOSTS
-        cells = (slice(None), slice(g, g + block.nx), slice(g, g + block.ny))
-        records = (w.received_mass, w.received_energy, w.gone, w.fragment_scale)
-        mine = [a[cells].copy() for a in (s.fraction, s.mat_density1, s.mat_energy1)]
-        mine.append(volume[cells[1:]].copy())
-        nodes = (slice(g, g + block.nx + 1), slice(g, g + block.ny + 1))  # the cells' corners
-        mine += [s.xvel1[nodes].copy(), s.yvel1[nodes].copy()]
-        parts = block.comm.gather(mine, root=0)
-        back, error = None, 0.0
-        if block.rank == 0:
-            nx_all, ny_all = block.global_shape
-            nmat = s.fraction.shape[0]
-            shape = (nx_all + 2 * g + 1, ny_all + 2 * g + 1)
-            arrays = [np.zeros((nmat, *shape)) for _ in range(3)] + [np.ones(shape)]
-            velocities = [np.zeros(shape) for _ in range(2)]
-            where = []
-            for rank, part in enumerate(parts):
-                i0, j0, nx, ny = block.block_of(rank)
-                at = (slice(g + i0, g + i0 + nx), slice(g + j0, g + j0 + ny))
-                where.append(at)
-                for array, values in zip(arrays, part[:4], strict=True):
-                    array[(Ellipsis, *at)] = values
-                corners = (slice(g + i0, g + i0 + nx + 1), slice(g + j0, g + j0 + ny + 1))
-                for array, values in zip(velocities, part[4:], strict=True):
-                    array[corners] = values
-            fraction, density, energy, volumes = arrays
-            work = [np.zeros((nmat, *shape)) for _ in range(2)]
-            work += [np.zeros((nmat, *shape), np.bool_), np.ones(shape)]
-            error = clean_fragments(
-                g, nx_all, ny_all, self.fraction_cutoff, volumes, fraction, density, energy,
-                *velocities, clean, self.fills_cells, *work,
-            )  # fmt: skip
-            back = [[a[(Ellipsis, *at)] for a in arrays[:3] + work] for at in where]
-        mine = block.comm.scatter(back, root=0)
-        for record in records:
-            record[...] = 0.0 if record is not w.fragment_scale else 1.0
-        targets = (s.fraction, s.mat_density1, s.mat_energy1, *records)
-        for array, values in zip(targets, mine, strict=True):
-            array[(Ellipsis, *cells[1:])] = values
-        return block.comm.bcast(error, root=0)
+    def _share(self, *pairs) -> None:
+        self.block.fill(self.boundaries, pairs, physical=False)

@@ -76,7 +76,6 @@ def exchange_log(deck, cycles: int = 2) -> tuple[list, int | None]:
     block.exchange_log = None
     if any(log != logs[0] for log in logs):
         raise RuntimeError("the cycles ask for different exchanges: no per-cycle count")
-    # the collectives: alike every cycle but where a cleanup is done on rank 0
     return logs[0], calls[0] if len(set(calls)) == 1 else None
 
 

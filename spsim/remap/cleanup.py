@@ -1,85 +1,203 @@
-"""Removal of tiny material fragments (DESIGN.md, "Remap")."""
+"""Removal of tiny material fragments (DESIGN.md, "Remap").
+
+A fragment of material m is a cell's fraction 0 < beta < cutoff.  Its mass and
+internal energy join material m in the face neighbour holding most of it (more than
+``cutoff``), so every material's mass is conserved; its volume goes to the other
+materials of its cell, whose densities drop to keep their masses.  The cleanup is in
+gather form, three kernels that each write only their own cells:
+
+1. ``renormalise_fractions``: the fractions of every cell sum to one;
+2. ``choose_receivers``: every fragment picks its receiver from these fractions, the
+   cleanup's starting state (read only), and records its mass and the energy it brings;
+3. ``take_fragments``: every cell lets its own fragments go, then takes in the ones its
+   neighbours chose it for, in a fixed order.
+
+No cell's choice depends on another's move, so the result does not depend on the
+order the cells are visited in: the same for any thread count, and for blocks of the
+grid whose ghosts hold their neighbours' fractions before step 2 and their records
+before step 3 (``clean_fragments``'s ``share``).
+"""
 
 import numba
+import numpy as np
 
+from spsim.mesh import GHOSTS
 from spsim.totals import cell_speed_squared
 
 
 @numba.njit(cache=True)
-def clean_fragments(
-    g, nx, ny, cutoff, volume, fraction, mat_density, mat_energy, xvel, yvel, clean,
-    renormalise, received_mass, received_energy, gone, volume_scale,
-):  # fmt: skip
-    """Move fragments (0 < beta < cutoff) of the materials ``clean[m]`` into the face
-    neighbour holding most of that material.
+def _neighbour(i, j, d):
+    """Face neighbour ``d`` of cell (i, j): 0 at -x, 1 at +x, 2 at -y, 3 at +y (the
+    neighbour ``d ^ 1`` of that cell is (i, j))."""
+    return i + (d == 1) - (d == 0), j + (d == 3) - (d == 2)
 
-    The fragment's mass and internal energy join the same material in the
-    neighbour with the largest fraction (at least ``cutoff``), so every
-    material's mass is conserved; its volume goes to the other materials of its
-    cell, whose densities drop to keep their masses.  The mass now moves with the
-    neighbour's nodes (``xvel``, ``yvel``), so the kinetic energy its cells' masses
-    give the nodes changes (``cell_speed_squared``): the internal energy it brings
-    changes by as much the other way, and the total energy is conserved.
-    Fragments with no such neighbour stay.  What the particles of a carried
-    material must follow is recorded: ``received_mass`` / ``received_energy``
-    per (material, cell) taken in, ``gone`` per (material, cell) emptied, and
-    ``volume_scale`` per cell, the factor the other materials' volumes were
-    divided by (``absorb_fragments``).  With ``renormalise`` (every method but pic,
-    whose particles need not fill their cells: ``fill_cell``) fractions are also
-    renormalised to sum to one (round-off of the sweep), masses kept; returns the
-    largest |sum(beta) - 1| so absorbed, the sweep's departure from the materials
-    filling the cell.
-    """
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def renormalise_fractions(nx, ny, fraction, mat_density):
+    """Scale every cell's fractions to sum to one, densities the other way (masses
+    kept); returns the largest |sum(beta) - 1| scaled away."""
     nmat = fraction.shape[0]
-    received_mass[...] = 0.0
-    received_energy[...] = 0.0
-    gone[...] = False
-    volume_scale[...] = 1.0
-    sum_error = 0.0
-    for i in range(g, g + nx):
-        for j in range(g, g + ny):
+    row_error = np.zeros(nx)  # per row, then over the rows: thread-independent
+    for row in numba.prange(nx):
+        i = GHOSTS + row
+        largest = 0.0
+        for col in range(ny):
+            j = GHOSTS + col
             total = 0.0
             for m in range(nmat):
                 total += fraction[m, i, j]
-            if renormalise and total > 0.0 and total != 1.0:
-                sum_error = max(sum_error, abs(total - 1.0))
+            if total > 0.0 and total != 1.0:
+                largest = max(largest, abs(total - 1.0))
                 for m in range(nmat):
                     fraction[m, i, j] /= total
                     mat_density[m, i, j] *= total
+        row_error[row] = largest
+    return row_error.max()
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def choose_receivers(
+    nx, ny, inside, cutoff, volume, fraction, mat_density, mat_energy, xvel, yvel, clean,
+    direction, fragment_mass, fragment_energy,
+):  # fmt: skip
+    """Each fragment's receiver, mass and energy, from the fractions as they are.
+
+    In cell order within a cell, the material order: material m of a cell is a
+    fragment if ``clean[m]`` and its fraction, once the cell's earlier fragments are
+    gone (divided by ``rest``, the part of the cell they leave), is in (0, cutoff).
+    Its receiver is the face neighbour with the largest fraction of m above
+    ``cutoff`` (the first in ``_neighbour``'s order on a tie) among the cells
+    ``inside`` = (i_lo, i_hi, j_lo, j_hi) of the grid: ``direction[m, i, j]`` is its
+    ``_neighbour`` index, -1 for none (the fragment stays).  The mass then moves with
+    the receiver's nodes, so the kinetic energy the cells' masses give the nodes
+    changes (``cell_speed_squared``): ``fragment_energy`` is its internal energy less
+    that gain, and the total energy is conserved.
+    """
+    nmat = fraction.shape[0]
+    i_lo, i_hi, j_lo, j_hi = inside
+    for row in numba.prange(nx):
+        i = GHOSTS + row
+        for col in range(ny):
+            j = GHOSTS + col
+            rest = 1.0
             for m in range(nmat):
-                beta = fraction[m, i, j]
+                direction[m, i, j] = -1
+                beta = fraction[m, i, j] / rest
                 if not clean[m] or beta <= 0.0 or beta >= cutoff or beta >= 1.0:
                     continue
-                best_i, best_j, best = -1, -1, cutoff
-                for a, b in ((i - 1, j), (i + 1, j), (i, j - 1), (i, j + 1)):
-                    inside = g <= a < g + nx and g <= b < g + ny
-                    if inside and fraction[m, a, b] > best:
-                        best_i, best_j, best = a, b, fraction[m, a, b]
-                if best_i < 0:
+                best, chosen = cutoff, -1
+                for d in range(4):
+                    a, b = _neighbour(i, j, d)
+                    if i_lo <= a < i_hi and j_lo <= b < j_hi and fraction[m, a, b] > best:
+                        best, chosen = fraction[m, a, b], d
+                if chosen < 0:
                     continue
-                mass = beta * volume[i, j] * mat_density[m, i, j]
+                a, b = _neighbour(i, j, chosen)
+                mass = fraction[m, i, j] * volume[i, j] * mat_density[m, i, j]
                 kinetic_gain = 0.125 * mass * (
-                    cell_speed_squared(xvel, yvel, best_i, best_j)
-                    - cell_speed_squared(xvel, yvel, i, j)
+                    cell_speed_squared(xvel, yvel, a, b) - cell_speed_squared(xvel, yvel, i, j)
                 )  # fmt: skip
-                energy = mass * mat_energy[m, i, j] - kinetic_gain
-                held_volume = best * volume[best_i, best_j]
-                held_mass = held_volume * mat_density[m, best_i, best_j]
+                direction[m, i, j] = chosen
+                fragment_mass[m, i, j] = mass
+                fragment_energy[m, i, j] = mass * mat_energy[m, i, j] - kinetic_gain
+                rest *= 1.0 - beta
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def take_fragments(
+    nx, ny, inside, volume, fraction, mat_density, mat_energy, direction, fragment_mass,
+    fragment_energy, received_mass, received_energy, gone, volume_scale,
+):  # fmt: skip
+    """Apply ``choose_receivers``' records, each cell writing only its own state.
+
+    The cell's fragments go (``gone``), its other materials filling their volume: their
+    fractions divided by ``rest``, the part of the cell the fragments leave, their
+    densities multiplied by it (``volume_scale``).  Then, material by material, it takes
+    in the fragments its neighbours inside the grid (``inside``) chose it for, in
+    ``_neighbour``'s order, into the volume the material holds: mass and energy join
+    (``received_mass``, ``received_energy``), the density rises.  Cells outside the
+    nx x ny interior get no change (``gone`` false, ``received_*`` 0, scale 1).
+    """
+    nmat, ni, nj = fraction.shape
+    i_lo, i_hi, j_lo, j_hi = inside
+    for i in numba.prange(ni):
+        for j in range(nj):
+            if not (GHOSTS <= i < GHOSTS + nx and GHOSTS <= j < GHOSTS + ny):
+                volume_scale[i, j] = 1.0
+                for m in range(nmat):
+                    gone[m, i, j] = False
+                    received_mass[m, i, j] = 0.0
+                    received_energy[m, i, j] = 0.0
+                continue
+            rest = 1.0
+            for m in range(nmat):
+                if direction[m, i, j] >= 0:
+                    rest *= 1.0 - fraction[m, i, j] / rest  # as choose_receivers
+            volume_scale[i, j] = rest
+            for m in range(nmat):
+                gone[m, i, j] = direction[m, i, j] >= 0
+                if gone[m, i, j]:
+                    fraction[m, i, j] = 0.0
+                    mat_density[m, i, j] = 0.0
+                    mat_energy[m, i, j] = 0.0
+                elif fraction[m, i, j] > 0.0:
+                    fraction[m, i, j] /= rest
+                    mat_density[m, i, j] *= rest
+            for m in range(nmat):
+                taken, mass, energy = False, 0.0, 0.0
+                for d in range(4):
+                    a, b = _neighbour(i, j, d)
+                    if i_lo <= a < i_hi and j_lo <= b < j_hi and direction[m, a, b] == d ^ 1:
+                        taken = True
+                        mass += fragment_mass[m, a, b]
+                        energy += fragment_energy[m, a, b]
+                received_mass[m, i, j] = mass
+                received_energy[m, i, j] = energy
+                if not taken:
+                    continue
+                held_volume = fraction[m, i, j] * volume[i, j]
+                held_mass = held_volume * mat_density[m, i, j]
                 if held_mass + mass > 0.0:
-                    mat_energy[m, best_i, best_j] = (
-                        held_mass * mat_energy[m, best_i, best_j] + energy
-                    ) / (held_mass + mass)
-                mat_density[m, best_i, best_j] = (held_mass + mass) / held_volume
-                received_mass[m, best_i, best_j] += mass
-                received_energy[m, best_i, best_j] += energy
-                gone[m, i, j] = True
-                rest = 1.0 - beta
-                volume_scale[i, j] *= rest
-                fraction[m, i, j] = 0.0
-                mat_density[m, i, j] = 0.0
-                mat_energy[m, i, j] = 0.0
-                for k in range(nmat):
-                    if fraction[k, i, j] > 0.0:
-                        fraction[k, i, j] /= rest
-                        mat_density[k, i, j] *= rest
+                    mat_energy[m, i, j] = (held_mass * mat_energy[m, i, j] + energy) / (
+                        held_mass + mass
+                    )
+                mat_density[m, i, j] = (held_mass + mass) / held_volume
+
+
+def _no_exchange(*pairs) -> None:
+    """A grid without blocks: its ghosts are no one's cells."""
+
+
+def clean_fragments(
+    nx, ny, inside, cutoff, volume, fraction, mat_density, mat_energy, xvel, yvel, clean,
+    renormalise, records, outputs, share=_no_exchange,
+) -> float:  # fmt: skip
+    """Move the fragments of the materials ``clean`` into their neighbours (the three
+    steps above) in the nx x ny cells of ``volume``; returns the largest |sum(beta) - 1|
+    renormalised away (0 without ``renormalise``: pic's particles need not fill their
+    cells, ``fill_cell``).
+
+    ``records``: the (direction, mass, energy) scratch of ``choose_receivers``.
+    ``outputs``: what the particles of a carried material must follow
+    (``absorb_fragments``): ``received_mass`` / ``received_energy`` per (material,
+    cell) taken in, ``gone`` per (material, cell) emptied, and ``volume_scale`` per
+    cell, the factor the other materials' volumes were divided by.  ``share(*pairs)``
+    fills the ghosts ``inside`` the grid with the neighbours' cells of the named
+    fields (a block of an MPI run): the fractions before step 2, the records before 3.
+    """
+    sum_error = renormalise_fractions(nx, ny, fraction, mat_density) if renormalise else 0.0
+    share(("fraction", fraction))
+    direction, fragment_mass, fragment_energy = records
+    choose_receivers(
+        nx, ny, inside, cutoff, volume, fraction, mat_density, mat_energy, xvel, yvel, clean,
+        direction, fragment_mass, fragment_energy,
+    )  # fmt: skip
+    share(
+        ("fragment_direction", direction), ("fragment_mass", fragment_mass),
+        ("fragment_energy", fragment_energy),
+    )  # fmt: skip
+    take_fragments(
+        nx, ny, inside, volume, fraction, mat_density, mat_energy, direction, fragment_mass,
+        fragment_energy, *outputs,
+    )  # fmt: skip
     return sum_error
