@@ -32,6 +32,13 @@ def _neighbour(i, j, d):
     return i + (d == 1) - (d == 0), j + (d == 3) - (d == 2)
 
 
+@numba.njit(cache=True)
+def _rest_after(rest, beta_held):
+    """The part of a cell left once a fragment holding ``beta_held`` of it goes, of the
+    ``rest`` the earlier ones left (the fragment's fraction is ``beta_held / rest``)."""
+    return rest * (1.0 - beta_held / rest)
+
+
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def renormalise_fractions(nx, ny, fraction, mat_density):
     """Scale every cell's fractions to sum to one, densities the other way (masses
@@ -77,13 +84,20 @@ def choose_receivers(
     i_lo, i_hi, j_lo, j_hi = inside
     for row in numba.prange(nx):
         i = GHOSTS + row
+        maybe = np.zeros(ny, dtype=np.bool_)  # a fraction in (0, cutoff): needed, rest <= 1
+        for m in range(nmat):
+            for col in range(ny):
+                j = GHOSTS + col
+                direction[m, i, j] = -1
+                maybe[col] |= clean[m] & (fraction[m, i, j] > 0.0) & (fraction[m, i, j] < cutoff)
         for col in range(ny):
+            if not maybe[col]:
+                continue
             j = GHOSTS + col
             rest = 1.0
             for m in range(nmat):
-                direction[m, i, j] = -1
-                beta = fraction[m, i, j] / rest
-                if not clean[m] or beta <= 0.0 or beta >= cutoff or beta >= 1.0:
+                # beta = fraction / rest, once the earlier fragments are gone
+                if not clean[m] or not 0.0 < fraction[m, i, j] < cutoff * rest:
                     continue
                 best, chosen = cutoff, -1
                 for d in range(4):
@@ -100,7 +114,7 @@ def choose_receivers(
                 direction[m, i, j] = chosen
                 fragment_mass[m, i, j] = mass
                 fragment_energy[m, i, j] = mass * mat_energy[m, i, j] - kinetic_gain
-                rest *= 1.0 - beta
+                rest = _rest_after(rest, fraction[m, i, j])
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
@@ -120,48 +134,76 @@ def take_fragments(
     """
     nmat, ni, nj = fraction.shape
     i_lo, i_hi, j_lo, j_hi = inside
-    for i in numba.prange(ni):
-        for j in range(nj):
-            if not (GHOSTS <= i < GHOSTS + nx and GHOSTS <= j < GHOSTS + ny):
-                volume_scale[i, j] = 1.0
-                for m in range(nmat):
-                    gone[m, i, j] = False
-                    received_mass[m, i, j] = 0.0
-                    received_energy[m, i, j] = 0.0
-                continue
-            rest = 1.0
-            for m in range(nmat):
+    for i in numba.prange(ni):  # no change first, which the cells outside the interior keep
+        _no_change(i, 0, nj, received_mass, received_energy, gone, volume_scale)
+    for row in numba.prange(nx):
+        i = GHOSTS + row
+        # the row's fragments go, material by material (each cell's in material order)
+        left = np.zeros(ny, dtype=np.bool_)
+        for m in range(nmat):
+            for col in range(ny):
+                j = GHOSTS + col
                 if direction[m, i, j] >= 0:
-                    rest *= 1.0 - fraction[m, i, j] / rest  # as choose_receivers
-            volume_scale[i, j] = rest
-            for m in range(nmat):
-                gone[m, i, j] = direction[m, i, j] >= 0
-                if gone[m, i, j]:
-                    fraction[m, i, j] = 0.0
-                    mat_density[m, i, j] = 0.0
-                    mat_energy[m, i, j] = 0.0
-                elif fraction[m, i, j] > 0.0:
-                    fraction[m, i, j] /= rest
-                    mat_density[m, i, j] *= rest
-            for m in range(nmat):
-                taken, mass, energy = False, 0.0, 0.0
-                for d in range(4):
-                    a, b = _neighbour(i, j, d)
-                    if i_lo <= a < i_hi and j_lo <= b < j_hi and direction[m, a, b] == d ^ 1:
-                        taken = True
-                        mass += fragment_mass[m, a, b]
-                        energy += fragment_energy[m, a, b]
-                received_mass[m, i, j] = mass
-                received_energy[m, i, j] = energy
-                if not taken:
-                    continue
-                held_volume = fraction[m, i, j] * volume[i, j]
-                held_mass = held_volume * mat_density[m, i, j]
-                if held_mass + mass > 0.0:
-                    mat_energy[m, i, j] = (held_mass * mat_energy[m, i, j] + energy) / (
-                        held_mass + mass
-                    )
-                mat_density[m, i, j] = (held_mass + mass) / held_volume
+                    gone[m, i, j] = True
+                    volume_scale[i, j] = _rest_after(volume_scale[i, j], fraction[m, i, j])
+                    left[col] = True
+                    fraction[m, i, j] = mat_density[m, i, j] = mat_energy[m, i, j] = 0.0
+        for col in range(ny):
+            j = GHOSTS + col
+            if left[col]:
+                rest = volume_scale[i, j]
+                for m in range(nmat):
+                    if fraction[m, i, j] > 0.0:
+                        fraction[m, i, j] /= rest
+                        mat_density[m, i, j] *= rest
+        # then the fragments its neighbours chose it for come in
+        west, east = i - 1 >= i_lo, i + 1 < i_hi
+        for m in range(nmat):
+            for col in range(ny):
+                j = GHOSTS + col
+                south, north = j - 1 >= j_lo, j + 1 < j_hi
+                taken = west & (direction[m, i - 1, j] == 1)
+                taken |= east & (direction[m, i + 1, j] == 0)
+                taken |= south & (direction[m, i, j - 1] == 3)
+                taken |= north & (direction[m, i, j + 1] == 2)
+                if taken:
+                    _take_in(i, j, m, inside, volume, fraction, mat_density, mat_energy,
+                             direction, fragment_mass, fragment_energy, received_mass,
+                             received_energy)  # fmt: skip
+
+
+@numba.njit(cache=True)
+def _no_change(i, j0, j1, received_mass, received_energy, gone, volume_scale):
+    """``take_fragments``' outputs of the cells j0 <= j < j1 of row i: no change."""
+    for j in range(j0, j1):
+        volume_scale[i, j] = 1.0
+    for m in range(gone.shape[0]):
+        for j in range(j0, j1):
+            gone[m, i, j] = False
+            received_mass[m, i, j] = received_energy[m, i, j] = 0.0
+
+
+@numba.njit(cache=True)
+def _take_in(
+    i, j, m, inside, volume, fraction, mat_density, mat_energy, direction, fragment_mass,
+    fragment_energy, received_mass, received_energy,
+):  # fmt: skip
+    """Cell (i, j) takes in the fragments of material m its neighbours ``inside`` the grid
+    chose it for, in ``_neighbour``'s order, into the volume the material holds."""
+    i_lo, i_hi, j_lo, j_hi = inside
+    mass, energy = 0.0, 0.0
+    for d in range(4):
+        a, b = _neighbour(i, j, d)
+        if i_lo <= a < i_hi and j_lo <= b < j_hi and direction[m, a, b] == d ^ 1:
+            mass += fragment_mass[m, a, b]
+            energy += fragment_energy[m, a, b]
+    received_mass[m, i, j] = mass
+    received_energy[m, i, j] = energy
+    held_volume = fraction[m, i, j] * volume[i, j]
+    held_mass = held_volume * mat_density[m, i, j]
+    if held_mass + mass > 0.0:
+        mat_energy[m, i, j] = (held_mass * mat_energy[m, i, j] + energy) / (held_mass + mass)
+    mat_density[m, i, j] = (held_mass + mass) / held_volume
 
 
 def _no_exchange(*pairs) -> None:
