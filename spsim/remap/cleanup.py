@@ -69,9 +69,9 @@ def choose_receivers(
 ):  # fmt: skip
     """Each fragment's receiver, mass and energy, from the fractions as they are.
 
-    In cell order within a cell, the material order: material m of a cell is a
-    fragment if ``clean[m]`` and its fraction, once the cell's earlier fragments are
-    gone (divided by ``rest``, the part of the cell they leave), is in (0, cutoff).
+    Within a cell, in material order: material m is a fragment if ``clean[m]`` and
+    its fraction, once the cell's earlier fragments are gone (divided by ``rest``, the
+    part of the cell they leave), is in (0, cutoff).
     Its receiver is the face neighbour with the largest fraction of m above
     ``cutoff`` (the first in ``_neighbour``'s order on a tie) among the cells
     ``inside`` = (i_lo, i_hi, j_lo, j_hi) of the grid: ``direction[m, i, j]`` is its
@@ -84,7 +84,7 @@ def choose_receivers(
     i_lo, i_hi, j_lo, j_hi = inside
     for row in numba.prange(nx):
         i = GHOSTS + row
-        maybe = np.zeros(ny, dtype=np.bool_)  # a fraction in (0, cutoff): needed, rest <= 1
+        maybe = np.zeros(ny, dtype=np.bool_)  # a fraction in (0, cutoff), as a fragment has
         for m in range(nmat):
             for col in range(ny):
                 j = GHOSTS + col
