@@ -63,3 +63,49 @@ def digests():
 def test_results_do_not_depend_on_the_thread_count(digests, deck, method):
     one, two, four = digests[f"{deck} {method}"]
     assert one == two == four
+
+
+# The fragment cleanup on a grid full of fragments (a fifth of the fractions under the
+# cutoff, the sums off by round-off): every output at 1, 2 and 4 threads, as digests.
+CLEANUP_SCRIPT = """
+import hashlib, json
+import numba, numpy as np
+from spsim.mesh import GHOSTS as g
+from spsim.remap.cleanup import clean_fragments
+n, nmat = 40, 3
+shape, cells = (n + 2 * g + 1, n + 2 * g + 1), (nmat, n + 2 * g + 1, n + 2 * g + 1)
+rng = np.random.default_rng(7)
+fraction = rng.random(cells)
+fraction[rng.random(cells) < 0.2] = 1e-10
+fraction /= fraction.sum(axis=0) * (1.0 + 1e-15)
+density, energy = 1.0 + rng.random(cells), rng.random(cells)
+xvel, yvel, volume = rng.random(shape), rng.random(shape), 0.5 + rng.random(shape)
+digests = []
+for threads in (1, 2, 4):
+    numba.set_num_threads(threads)
+    state = [fraction.copy(), density.copy(), energy.copy()]
+    records = (np.zeros(cells, np.int8), np.zeros(cells), np.zeros(cells))
+    outputs = (np.zeros(cells), np.zeros(cells), np.zeros(cells, np.bool_), np.zeros(shape))
+    error = clean_fragments(
+        n, n, (g, g + n, g, g + n), 1e-9, volume, *state, xvel, yvel,
+        np.ones(nmat, np.bool_), True, records, outputs,
+    )
+    h = hashlib.sha256(repr(error).encode())
+    for array in (*state, *outputs):
+        h.update(np.ascontiguousarray(array).tobytes())
+    digests.append((h.hexdigest(), int(outputs[2].sum())))
+print(json.dumps(digests))
+"""
+
+
+def test_the_fragment_cleanup_does_not_depend_on_the_thread_count():
+    """Every output of the cleanup (fractions, densities, energies, what the particles
+    follow) bit-identical at 1, 2 and 4 threads, with hundreds of fragments moved."""
+    env = {**os.environ, "NUMBA_NUM_THREADS": "4"}
+    done = subprocess.run(
+        [sys.executable, "-c", CLEANUP_SCRIPT], env=env, capture_output=True, text=True,
+        check=True,
+    )  # fmt: skip
+    digests = json.loads(done.stdout.strip().splitlines()[-1])
+    assert digests[0][1] > 100
+    assert digests[0] == digests[1] == digests[2]
