@@ -407,6 +407,32 @@ def _finished(out_dir: Path, deck: dict) -> bool:
         return False
 
 
+def _may_start_over(out_dir: Path, deck: dict) -> None:
+    """A ``--restart`` that finds no checkpoint starts over (a batch job requeued before
+    its first checkpoint) only for the run the folder holds: ``DeckError`` if run.json
+    records another deck, ``FolderError`` if it records that run finished (its results
+    would be lost; with a longer run.t_end there is nothing to go on from)."""
+    try:
+        info = json.loads((Path(out_dir) / "run.json").read_text())
+        recorded, status = info["resolved_deck"], info["status"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return  # no run recorded (it stopped before run.json was written)
+    where = f"--restart {out_dir}"
+    changes = deck_changes(recorded, deck)
+    if changes:
+        raise DeckError([
+            f"{where}: no checkpoint, and the deck differs from the run the folder holds at "
+            f"{', '.join(changes)}: starting over would replace that run (use --overwrite "
+            "without --restart to do so)"
+        ])  # fmt: skip
+    if status == "ok":
+        raise FolderError(
+            f"{where}: the run the folder holds finished (status ok) and left no checkpoint "
+            "to go on from (output.checkpoint_every); starting over would replace it (use "
+            "--overwrite without --restart to do so)"
+        )
+
+
 def resume_checkpoint(out_dir: Path, sim) -> Checkpoint | None:
     """Restore the newest good checkpoint of ``out_dir`` (locked by this process) into
     ``sim``; with none, empty the folder (an spsim folder, or empty) for a start from
@@ -421,6 +447,7 @@ def resume_checkpoint(out_dir: Path, sim) -> Checkpoint | None:
         print(f"warning: {warning}", file=sys.stderr)
     if checkpoint is None:
         check_contents(out_dir, overwrite=True)
+        _may_start_over(out_dir, sim.deck.model_dump(mode="json"))
         print(f"warning: no checkpoint in {out_dir}: starting from t = 0", file=sys.stderr)
         empty_folder(out_dir)
         return None
@@ -442,6 +469,20 @@ def resume_checkpoint(out_dir: Path, sim) -> Checkpoint | None:
             f"{where}: run.t_end = {sim.deck.run.t_end}: the checkpoint is already at "
             f"t = {checkpoint.time!r}"
         ])  # fmt: skip
+    max_cycles = sim.deck.run.max_cycles
+    if max_cycles is not None and max_cycles <= checkpoint.cycle:
+        raise DeckError([
+            f"{where}: run.max_cycles = {max_cycles}: the checkpoint is already at cycle "
+            f"{checkpoint.cycle}"
+        ])  # fmt: skip
+    history = Path(out_dir) / "history.csv"
+    held = history.stat().st_size if history.is_file() else None
+    if held is None or held < checkpoint.output.history_size:
+        found = "is missing" if held is None else f"holds {held} bytes"
+        raise FolderError(
+            f"{where}: {history} {found}, the checkpoint's {checkpoint.output.history_size}: "
+            "the output cannot go on from it (start over without --restart, with --overwrite)"
+        )
     try:
         restore(sim, checkpoint)
     except ValueError as error:

@@ -116,6 +116,7 @@ def _write(result: Result, fmt: str, work: Path) -> None:
     import meshio
 
     name, ext, pvd = FORMATS[fmt]
+    result = Result(result.folder.resolve())  # read from its place while in ``work``
     times = result.times
     points, quads = grid_mesh(result.fields(times[0]))
     grid_times, cloud_times = [], []

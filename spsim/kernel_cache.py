@@ -6,12 +6,17 @@ import os
 from pathlib import Path
 
 
-def kernels_cached() -> bool:
+def kernels_cached(pattern: str = "*.nbi") -> bool:
     """Whether numba's cache (``NUMBA_CACHE_DIR``, else beside the package's modules)
-    holds any compiled kernel."""
+    holds a compiled kernel's index file matching ``pattern`` (default: any)."""
     cache = os.environ.get("NUMBA_CACHE_DIR") or Path(__file__).parent
-    return any(Path(cache).rglob("*.nbi"))
+    return any(Path(cache).rglob(pattern))
 
+
+# The particle methods' own kernels (sp, pic), the transport's the longest to compile: a
+# first particle run after grid-only runs compiles them.
+PARTICLE_KERNELS = "transport.transport_faces-*.nbi"
 
 # Taken when spsim is imported (``spsim/__init__.py``), before any kernel compiles.
 CACHED_AT_IMPORT = kernels_cached()
+PARTICLES_CACHED_AT_IMPORT = kernels_cached(PARTICLE_KERNELS)

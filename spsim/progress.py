@@ -61,10 +61,15 @@ class RunProgress:
             flush=True,
         )
 
-    def compiling(self) -> None:
+    def compiling(self, particles: bool = False) -> None:
         """Say so before the first cycle where numba had no cached kernels when spsim was
-        imported (a fresh install): the run then compiles them, for a minute or more."""
-        if not self.quiet and not kernel_cache.CACHED_AT_IMPORT:
+        imported (a fresh install), or, for a run with ``particles``, none of the
+        particle methods' (their first run after grid-only ones): the run then compiles
+        them, for a minute or more."""
+        cached = kernel_cache.CACHED_AT_IMPORT
+        if particles:
+            cached = cached and kernel_cache.PARTICLES_CACHED_AT_IMPORT
+        if not self.quiet and not cached:
             print("spsim: compiling kernels, first run only (numba caches them)",
                   file=self.stream, flush=True)  # fmt: skip
 

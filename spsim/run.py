@@ -467,7 +467,7 @@ def execute(
     output = None
     checkpoints = CheckpointSchedule(deck.output.checkpoint_every, state.time)
     reporter = RunProgress(progress, deck.run.t_end, deck.output.progress_every)
-    reporter.compiling()
+    reporter.compiling(carries_particles(deck))
     started, first_cycle = time.perf_counter(), state.cycle
     halo_since = block.sent() if block is not None else None
     status, message, output_fault = "failed", "internal error", False

@@ -66,6 +66,17 @@ def assert_cloud(mesh: meshio.Mesh, particles) -> None:
         np.testing.assert_array_equal(mesh.point_data[name], particles[name], name)
 
 
+def test_export_of_a_folder_named_relative_to_the_current_one(runs, tmp_path, monkeypatch):
+    """``spsim export DIR --format xdmf`` with DIR relative: the xdmf writer works inside
+    its output folder, and still reads the run where DIR says (it read DIR from there)."""
+    result = runs[RUNS[0]]
+    monkeypatch.chdir(result.folder.parent)
+    cli = invoke("export", result.folder.name, "--format", "xdmf", "--out", tmp_path / "x")
+    assert cli.exit_code == 0, cli.output
+    with meshio.xdmf.TimeSeriesReader(tmp_path / "x" / "fields.xdmf") as reader:
+        assert reader.num_steps == len(result.times)
+
+
 @pytest.mark.parametrize("fmt", list(FORMATS))
 @pytest.mark.parametrize("name", RUNS)
 def test_export_reads_back_with_the_runs_arrays(runs, name, fmt, tmp_path):

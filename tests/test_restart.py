@@ -302,6 +302,61 @@ def test_restart_refuses_a_changed_deck(tmp_path):
     assert longer.returncode == 1 and "max_cycles = 8" in longer.stderr
 
 
+def folder_contents(folder: Path) -> dict:
+    """Every file's bytes, but the lock's (each run takes it)."""
+    return {p: p.read_bytes() for p in folder.rglob("*") if p.is_file() and p.stem != ".spsim"}
+
+
+def test_a_restart_that_cannot_go_on_touches_nothing(tmp_path):
+    """Bad input, exit 2, the folder as it was: a run.max_cycles the checkpoint already
+    reached; a history.csv shorter than the checkpoint's (or gone)."""
+    out = tmp_path / "o"
+    args = [
+        CONFIGS / "sod.toml",
+        *TINY_SOD,
+        "--quiet",
+        "--set",
+        "output.checkpoint_every={cycles=2}",
+    ]
+    assert spsim("run", *args, "--set", "run.max_cycles=5", "--out", out).returncode == 1
+    before = folder_contents(out)
+    again = spsim("run", *args, "--set", "run.max_cycles=5", "--restart", out)
+    assert again.returncode == 2, again.stderr
+    assert "run.max_cycles = 5: the checkpoint is already at cycle 5" in again.stderr
+    assert folder_contents(out) == before
+    (out / "history.csv").unlink()
+    before = folder_contents(out)
+    missing = spsim("run", *args, "--restart", out)
+    assert missing.returncode == 2, missing.stderr
+    assert "history.csv is missing" in missing.stderr and "Traceback" not in missing.stderr
+    assert folder_contents(out) == before
+
+
+def test_a_restart_with_no_checkpoint_starts_over_only_the_run_the_folder_holds(tmp_path):
+    """No checkpoint (none asked for): --restart starts over only for the run the folder
+    holds, unfinished; a finished run, or another deck's, would be replaced: exit 2,
+    the folder as it was.  The same unfinished run starts from t = 0."""
+    out = tmp_path / "o"
+    args = [CONFIGS / "sod.toml", *TINY_SOD, "--quiet"]
+    assert spsim("run", *args, "--set", "run.t_end=0.01", "--out", out).returncode == 0
+    before = folder_contents(out)
+    for change, wanted in (
+        (["--set", "run.cfl=0.2"], "differs from the run the folder holds at run.cfl"),
+        (["--set", "run.t_end=0.02"], "finished (status ok) and left no checkpoint"),
+    ):
+        refused = spsim("run", *args, "--set", "run.t_end=0.01", *change, "--restart", out)
+        assert refused.returncode == 2, refused.stderr
+        assert wanted in refused.stderr
+        assert folder_contents(out) == before
+    stopped = tmp_path / "stopped"
+    assert spsim("run", *args, "--set", "run.max_cycles=3", "--out", stopped).returncode == 1
+    for checkpoint in (stopped / "checkpoints").iterdir():  # as if killed before any
+        checkpoint.unlink()
+    over = spsim("run", *args, "--restart", stopped)
+    assert over.returncode == 0, over.stderr
+    assert "no checkpoint" in over.stderr and "starting from t = 0" in over.stderr
+
+
 def test_a_corrupt_checkpoint_falls_back_to_the_one_before(tmp_path):
     args = [CONFIGS / "sod.toml", *TINY_SOD, "--quiet", "--set", "output.every_cycles=1"]
     reference = tmp_path / "reference"

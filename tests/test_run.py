@@ -253,7 +253,16 @@ def test_the_eta_leaves_out_the_first_cycle(monkeypatch, tmp_path):
     monkeypatch.setattr(spsim.kernel_cache, "CACHED_AT_IMPORT", True)
     reporter.compiling()
     assert len(stream.getvalue().splitlines()) == 3
+    # the grid's kernels cached, not the particle methods': a first sp or pic run says so
+    monkeypatch.setattr(spsim.kernel_cache, "PARTICLES_CACHED_AT_IMPORT", False)
+    reporter.compiling(particles=False)
+    assert len(stream.getvalue().splitlines()) == 3
+    reporter.compiling(particles=True)
+    assert len(stream.getvalue().splitlines()) == 4
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
     assert not spsim.kernel_cache.kernels_cached()
     (tmp_path / "kernel.nbi").touch()
     assert spsim.kernel_cache.kernels_cached()
+    assert not spsim.kernel_cache.kernels_cached(spsim.kernel_cache.PARTICLE_KERNELS)
+    (tmp_path / "transport.transport_faces-688.py311.nbi").touch()
+    assert spsim.kernel_cache.kernels_cached(spsim.kernel_cache.PARTICLE_KERNELS)
