@@ -52,14 +52,13 @@ grid state (``Sweep``) and the face (``Face``): `crossing_part` (section 5.1),
 `make_up_from_nearest` (section 5.1), `free_volumes`, `fill_by_shares` and
 `free_materials_give` (section 6), `create` (fig. 6b), `move_whole` (PIC);
 `through_face` takes them in section 6's order for one face, `transport_faces` for
-every face of a sweep.  The kernels on the path of every face and particle are inlined
-into `transport_faces` (``inline="always"``): called, each passes its tuples' some forty
-arrays as ~300 flattened arguments, and the transport took 20-30 ms a cycle at 128^2
-(scripts/bench.py) against the old single kernel's 2.4-4 ms; inlined, 4-5 ms (calling
-only `cross_parts` and `make_up_from_nearest`, once per face each, halved the compile
-time, 125 against 57 s of CPU, and took the transport from 3 to 12-14 ms a cycle).  The
-rarely taken ones (`create`, `shares_through_particles`, `fill_by_shares`) and the
-geometry of ``spsim.particles.pieces`` stay calls.
+every face of a sweep.  Each is compiled once and called: `transport_faces` passes the
+store's, the sweep's and the face's sums' tuples on `by_reference`, as their addresses.
+Passed by value, a call flattens their some forty arrays into ~300 arguments (the
+transport took 20-30 ms a cycle at 128^2, scripts/bench.py, against 3.3 ms with every
+kernel on the path of every face and particle inlined into `transport_faces`, whose cold
+compile was 73 s of CPU); by reference it takes 2.9-3.0 ms, and compiles in 13 s.  Only
+the accessors of a particle's box are inlined.
 """
 
 from typing import NamedTuple
@@ -67,7 +66,10 @@ from typing import NamedTuple
 import numba
 import numpy as np
 from numba.core import cgutils, types
-from numba.extending import intrinsic
+from numba.core.datamodel import models
+from numba.core.imputils import impl_ret_borrowed
+from numba.core.typing.templates import AttributeTemplate
+from numba.extending import infer_getattr, intrinsic, lower_getattr_generic, register_model
 
 from spsim.particles.pieces import piece_measure, slab_line, slab_measure, slab_width
 
@@ -96,24 +98,80 @@ def slab_volume(low, high, radial):
     return 0.5 * (high * high - low * low)
 
 
+def unowned(context, builder, kind, value):
+    """Tuple ``value`` of numba type ``kind`` with its arrays' memory-info pointers null:
+    views of arrays someone else keeps alive, bound and passed on with no reference
+    counting (an atomic increment and decrement per array and call: with a tuple of
+    twenty arrays that made the transport ten times slower)."""
+    for k, member in enumerate(kind):
+        if isinstance(member, types.Array):
+            array = context.make_array(member)(context, builder, builder.extract_value(value, k))
+            array.meminfo = cgutils.get_null_value(array.meminfo.type)
+            array.parent = cgutils.get_null_value(array.parent.type)
+            value = builder.insert_value(value, array._getvalue(), k)
+    return value
+
+
 @intrinsic
 def borrowed(typingctx, values):
-    """The tuple ``values`` with its arrays' memory-info pointers null: views of arrays
-    the caller keeps alive, which the kernels then pass on and bind with no reference
-    counting (an atomic increment and decrement per array, per call: with a tuple of
-    twenty arrays that made the transport ten times slower)."""
+    """The tuple ``values`` with its arrays not reference counted (`unowned`): views of
+    arrays the caller keeps alive."""
 
     def codegen(context, builder, signature, args):
-        (value,) = args
-        for k, kind in enumerate(signature.args[0]):
-            if isinstance(kind, types.Array):
-                array = context.make_array(kind)(context, builder, builder.extract_value(value, k))
-                array.meminfo = cgutils.get_null_value(array.meminfo.type)
-                array.parent = cgutils.get_null_value(array.parent.type)
-                value = builder.insert_value(value, array._getvalue(), k)
-        return value
+        return unowned(context, builder, signature.args[0], args[0])
 
     return values(values), codegen
+
+
+class Reference(types.Type):
+    """The numba type of `by_reference`'s value: the address of a named tuple, read
+    field by field like the tuple."""
+
+    def __init__(self, target):
+        self.target = target
+        super().__init__(name=f"Reference({target})")
+
+
+@register_model(Reference)
+class ReferenceModel(models.PrimitiveModel):
+    def __init__(self, dmm, fe_type):
+        super().__init__(dmm, fe_type, dmm.lookup(fe_type.target).get_data_type().as_pointer())
+
+
+@infer_getattr
+class ReferenceFields(AttributeTemplate):
+    key = Reference
+
+    def generic_resolve(self, reference, attr):
+        if attr in reference.target.fields:
+            return reference.target.types[reference.target.fields.index(attr)]
+
+
+@lower_getattr_generic(Reference)
+def reference_field(context, builder, kind, address, attr):
+    k = kind.target.fields.index(attr)
+    member = kind.target.types[k]
+    value = context.data_model_manager[member].load_from_data_pointer(
+        builder, cgutils.gep_inbounds(builder, address, 0, k)
+    )
+    return impl_ret_borrowed(context, builder, member, value)
+
+
+@intrinsic
+def by_reference(typingctx, values):
+    """The named tuple ``values`` (of arrays the caller keeps alive, not reference
+    counted: `unowned`) as its address in the caller's frame, which a kernel passes on
+    as one argument where the tuple is one per array's pointer, shape and strides (the
+    transport's tuples are ~300): its fields read as the tuple's."""
+
+    def codegen(context, builder, signature, args):
+        kind = signature.args[0]
+        model = context.data_model_manager[kind]
+        address = cgutils.alloca_once(builder, model.get_data_type())
+        builder.store(model.as_data(builder, unowned(context, builder, kind, args[0])), address)
+        return address
+
+    return Reference(values)(values), codegen
 
 
 class Sweep(NamedTuple):
@@ -197,7 +255,7 @@ def is_cut(P, p):
     return P.cut_s[p] != 0.0 or P.cut_t[p] != 0.0 or P.cut_d[p] != 0.0
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def cut_box(P, p, along_x, low, high):
     """Particle p's box cut to [low, high] along the sweep, its line with it; a piece that
     fills its new box (to ``WHOLE``) becomes that box, and one of no width a point."""
@@ -223,7 +281,7 @@ def piece_between(P, p, low, high, along_x, rz):
     )  # fmt: skip
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def crossing_part(P, p, face, sign, along_x, rz, cell_volume):
     """The fraction of particle p's volume beyond the face at ``face``, on the side
     ``sign`` points to (section 5.1): its piece's part there (a box of no width: all or
@@ -257,7 +315,7 @@ def crossing_part(P, p, face, sign, along_x, rz, cell_volume):
     return part
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def crossing_volume(P, moved, s, f, only, start, stop):
     """Eq. 11: S, the crossing volume of the donor's particles (of material ``only``; -1:
     any) not yet moved, particles start .. stop - 1."""
@@ -278,7 +336,7 @@ def crossing_scale(target, crossing):
     return min(target / crossing, 1.0) if crossing > 0.0 else 1.0
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def boxes_hold_volumes(P, moved, start, stop, cell_volume, rz):
     """Whether each of the donor's particles holds its box's volume (to ``EXACT`` of the
     cell's): then the boxes are where the material is, and the particle-free materials
@@ -296,7 +354,7 @@ def boxes_hold_volumes(P, moved, start, stop, cell_volume, rz):
     return True
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def split_off(P, p, n, next_ident, piece, ci, cj):
     """Split volume ``piece`` off particle p into a new daughter (slot n) in cell (ci, cj),
     with p's box for now: same state, and she remembers the original mother (section
@@ -341,7 +399,7 @@ def swap(P, a, b):
     P.ident[a], P.ident[b] = P.ident[b], P.ident[a]
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def move_across(P, moved, tally, p, a_i, a_j, inside):
     """Particle p crosses into cell (a_i, a_j), or leaves the grid (``inside`` false):
     its logical cell changes, its true position stays (section 5.2); tally what it
@@ -397,7 +455,7 @@ def create(P, moved, tally, s, f, m, share, rho, e, n, next_ident):
     return n + 1, next_ident + 1
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def cross(P, moved, tally, s, f, p, part, ratio, inside, n, next_ident):
     """Particle p's part beyond the face (``part`` of it, `crossing_part`) moves, its
     volume scaled by ``ratio`` (eq. 12); the rest stays in the donor as a daughter, her
@@ -429,7 +487,7 @@ def cross(P, moved, tally, s, f, p, part, ratio, inside, n, next_ident):
     return n, next_ident
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def nearest_to_face(P, moved, f, only, start, stop, along_x):
     """The donor's particle (of material ``only``; -1: any) not yet moved whose box is
     nearest the face, the first of equals; -1 if there is none."""
@@ -445,7 +503,7 @@ def nearest_to_face(P, moved, f, only, start, stop, along_x):
     return best
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def make_up_from_nearest(P, moved, tally, s, f, missing, only, start, stop, n, next_ident):
     """delta V > 0: the donor's particles nearest the face (of material ``only``; -1: any)
     make up ``missing`` volume, the last one split: the slab of her box on the face side,
@@ -491,7 +549,7 @@ def make_up_from_nearest(P, moved, tally, s, f, missing, only, start, stop, n, n
     return missing, n, next_ident
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def cross_parts(P, moved, tally, s, f, target, only, start, stop, n, next_ident):
     """The crossing parts of the donor's particles (of material ``only``; -1: any) move,
     scaled by eq. 12 where together they exceed ``target`` (eq. 11).
@@ -510,7 +568,7 @@ def cross_parts(P, moved, tally, s, f, target, only, start, stop, n, next_ident)
     return crossing * ratio, n, next_ident
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def move_whole(P, moved, tally, s, f, start, stop):
     """PIC: the donor's particles whose centres are beyond the face cross whole."""
     along_x = s.di == 1
@@ -554,7 +612,7 @@ def fill_by_shares(volume, free, share):
             share[m] += taken * (free[m] - share[m]) / room
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def free_volumes(s, f, free):
     """The donor's particle-free materials (section 6): ``free.volume``, what it still
     holds of each (less what left by its low face in this sweep), ``free.share`` their
@@ -572,7 +630,7 @@ def free_volumes(s, f, free):
         free.share[m] = abs(s.mat_volume_flux[m, i, j])
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def free_materials_give(P, moved, tally, s, f, share, n, next_ident):
     """The donor's particle-free materials give ``share`` (section 6); a carried one
     becomes a particle if the acceptor holds it with particles (fig. 6b), else its flux
@@ -615,7 +673,7 @@ def shares_through_particles(P, moved, tally, free, s, f, start, stop, n, next_i
     return n, next_ident
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def through_face(P, moved, tally, free, s, f, n, next_ident):
     """Interior donor (d_i, d_j) gives its flux through the face: sections 5.1, 6, 7 (see
     the module's docstring).  A carried material the donor holds without particles is
@@ -705,20 +763,19 @@ def transport_faces(s, faces, cells, P, moved, n, next_ident):
     sorted by cell (``s.offsets``), with room for one new particle per particle and per
     face and material after ``n``; ``moved`` as long.  Returns the new ``n`` and
     ``next_ident``."""
-    s, P, (moved,) = borrowed(s), borrowed(P), borrowed((moved,))  # the caller holds them
+    s, P, (moved,) = by_reference(s), by_reference(P), borrowed((moved,))  # the caller holds them
     nmat = s.mat_volume_flux.shape[0]
     for p in range(n):
         moved[p] = False
-    tally = Tally(np.zeros(nmat), np.zeros(nmat), np.zeros(nmat))
-    free = Free(np.zeros(nmat), np.zeros(nmat), np.zeros(nmat))
+    sums = np.zeros((6, nmat))  # a face's Tally, then its Free
+    tally = by_reference(Tally(sums[0], sums[1], sums[2]))
+    free = by_reference(Free(sums[3], sums[4], sums[5]))
     for i in range(faces[0], faces[1]):
         for j in range(faces[2], faces[3]):
             s.first_ident[i, j] = next_ident
             for m in range(nmat):
                 s.particle_face[m, i, j] = s.carried[m]
-            tally.volume[:] = 0.0
-            tally.mass[:] = 0.0
-            tally.energy[:] = 0.0
+            sums[:3] = 0.0  # the tally
             f, donor_inside = face_of(s, cells, i, j)
             if s.volume_flux[i, j] == 0.0:
                 pass
