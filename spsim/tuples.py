@@ -1,0 +1,85 @@
+"""Named tuples of arrays handed to kernels without reference counting: `borrowed`
+passes one by value (numba flattens it into one argument per array's pointer, shape
+and strides), `by_reference` by its address (one argument)."""
+
+from numba.core import cgutils, types
+from numba.core.datamodel import models
+from numba.core.imputils import impl_ret_borrowed
+from numba.core.typing.templates import AttributeTemplate
+from numba.extending import infer_getattr, intrinsic, lower_getattr_generic, register_model
+
+
+def unowned(context, builder, kind, value):
+    """Tuple ``value`` of numba type ``kind`` with its arrays' memory-info pointers null:
+    views of arrays someone else keeps alive, bound and passed on with no reference
+    counting (an atomic increment and decrement per array and call: with a tuple of
+    twenty arrays that made the transport ten times slower)."""
+    for k, member in enumerate(kind):
+        if isinstance(member, types.Array):
+            array = context.make_array(member)(context, builder, builder.extract_value(value, k))
+            array.meminfo = cgutils.get_null_value(array.meminfo.type)
+            array.parent = cgutils.get_null_value(array.parent.type)
+            value = builder.insert_value(value, array._getvalue(), k)
+    return value
+
+
+@intrinsic
+def borrowed(typingctx, values):
+    """The tuple ``values`` with its arrays not reference counted (`unowned`): views of
+    arrays the caller keeps alive."""
+
+    def codegen(context, builder, signature, args):
+        return unowned(context, builder, signature.args[0], args[0])
+
+    return values(values), codegen
+
+
+class Reference(types.Type):
+    """The numba type of `by_reference`'s value: the address of a named tuple, read
+    field by field like the tuple."""
+
+    def __init__(self, target):
+        self.target = target
+        super().__init__(name=f"Reference({target})")
+
+
+@register_model(Reference)
+class ReferenceModel(models.PrimitiveModel):
+    def __init__(self, dmm, fe_type):
+        super().__init__(dmm, fe_type, dmm.lookup(fe_type.target).get_data_type().as_pointer())
+
+
+@infer_getattr
+class ReferenceFields(AttributeTemplate):
+    key = Reference
+
+    def generic_resolve(self, reference, attr):
+        if attr in reference.target.fields:
+            return reference.target.types[reference.target.fields.index(attr)]
+
+
+@lower_getattr_generic(Reference)
+def reference_field(context, builder, kind, address, attr):
+    k = kind.target.fields.index(attr)
+    member = kind.target.types[k]
+    value = context.data_model_manager[member].load_from_data_pointer(
+        builder, cgutils.gep_inbounds(builder, address, 0, k)
+    )
+    return impl_ret_borrowed(context, builder, member, value)
+
+
+@intrinsic
+def by_reference(typingctx, values):
+    """The named tuple ``values`` (of arrays the caller keeps alive, not reference
+    counted: `unowned`) as its address in the caller's frame, which a kernel passes on
+    as one argument where the tuple is one per array's pointer, shape and strides (the
+    transport's tuples are ~300): its fields read as the tuple's."""
+
+    def codegen(context, builder, signature, args):
+        kind = signature.args[0]
+        model = context.data_model_manager[kind]
+        address = cgutils.alloca_once(builder, model.get_data_type())
+        builder.store(model.as_data(builder, unowned(context, builder, kind, args[0])), address)
+        return address
+
+    return Reference(values)(values), codegen
