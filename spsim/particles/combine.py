@@ -28,6 +28,8 @@ one particle, the cell cut by that line (``fit_material``): the transport
 takes a piece for where its material is.
 """
 
+from typing import NamedTuple
+
 import numba
 import numpy as np
 
@@ -43,6 +45,7 @@ from spsim.particles.pieces import (
 from spsim.particles.transport import CREATED, EXACT, REMOVED, WHOLE
 from spsim.remap.interfaces import PURE
 from spsim.setup import SUBSAMPLES
+from spsim.tuples import by_reference
 
 # Two boxes "fill" their bounding box when it exceeds their areas by at most this part.
 BOX_FILL = 1e-9
@@ -249,6 +252,411 @@ def cell_side_line(members, n, x, y, extent_x, extent_y, cut_s, cut_t, cut_d, vo
     return True, a, b, c
 
 
+class Combination(NamedTuple):
+    """What the combination's steps read and write: the grid's (see `combine_particles`),
+    then the particles' fields (``spsim.particles.store.FIELDS``, less ``cell_j``)."""
+
+    boxes: bool
+    rz: bool
+    nj: int
+    x_all: np.ndarray
+    y_all: np.ndarray
+    cell_volume_flat: np.ndarray
+    fraction_flat: np.ndarray
+    cell_size: float
+    x: np.ndarray
+    y: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    extent_x: np.ndarray
+    extent_y: np.ndarray
+    cut_s: np.ndarray
+    cut_t: np.ndarray
+    cut_d: np.ndarray
+    material: np.ndarray
+    cell_i: np.ndarray
+    density: np.ndarray
+    energy: np.ndarray
+    volume: np.ndarray
+    mother: np.ndarray
+    daughter: np.ndarray
+    ident: np.ndarray
+    x0: np.ndarray
+    y0: np.ndarray
+    peak_pressure: np.ndarray
+
+
+@numba.njit(cache=True, inline="always")
+def sides(C, p):
+    """Particle p's box: low_x, high_x, low_y, high_y."""
+    return (
+        C.x[p] - 0.5 * C.extent_x[p], C.x[p] + 0.5 * C.extent_x[p],
+        C.y[p] - 0.5 * C.extent_y[p], C.y[p] + 0.5 * C.extent_y[p],
+    )  # fmt: skip
+
+
+@numba.njit(cache=True, inline="always")
+def set_box(C, p, low_x, high_x, low_y, high_y):
+    """Particle p's box becomes [low_x, high_x] x [low_y, high_y]."""
+    C.x[p], C.y[p] = 0.5 * (low_x + high_x), 0.5 * (low_y + high_y)
+    C.extent_x[p], C.extent_y[p] = high_x - low_x, high_y - low_y
+
+
+@numba.njit(cache=True, inline="always")
+def union_box(C, p, q):
+    """The bounding box of particles p's and q's boxes: low_x, high_x, low_y, high_y."""
+    p_low_x, p_high_x, p_low_y, p_high_y = sides(C, p)
+    q_low_x, q_high_x, q_low_y, q_high_y = sides(C, q)
+    return (
+        min(p_low_x, q_low_x), max(p_high_x, q_high_x),
+        min(p_low_y, q_low_y), max(p_high_y, q_high_y),
+    )  # fmt: skip
+
+
+@numba.njit(cache=True, inline="always")
+def box_volume(C, low_x, high_x, low_y, high_y):
+    """A box's volume per radian in rz (y the radius), its area in planar."""
+    return box_measure(low_x, high_x, low_y, high_y, C.rz)
+
+
+@numba.njit(cache=True, inline="always")
+def is_cut(C, p):
+    """Whether a line cuts particle p's box (not one of its sides)."""
+    low_x, high_x, low_y, high_y = sides(C, p)
+    return is_cut_piece(low_x, high_x, low_y, high_y, C.cut_s[p], C.cut_t[p])
+
+
+@numba.njit(cache=True, inline="always")
+def holds_box(C, p):
+    """Whether particle p holds its piece's volume (its piece is where its material
+    is, not a curved piece the box and line approximate)."""
+    low_x, high_x, low_y, high_y = sides(C, p)
+    held = piece_measure(low_x, high_x, low_y, high_y, C.cut_s[p], C.cut_t[p], C.cut_d[p], C.rz)
+    return C.volume[p] >= (1.0 - EXACT) * held
+
+
+@numba.njit(cache=True)
+def one_line(C, p, q):
+    """Whether p's and q's pieces are their boxes cut by one line (or by none)."""
+    if not is_cut(C, p) and not is_cut(C, q):
+        return True
+    if not is_cut(C, p):
+        p, q = q, p
+    p_low_x, p_high_x, p_low_y, p_high_y = sides(C, p)
+    q_low_x, q_high_x, q_low_y, q_high_y = sides(C, q)
+    return same_line(
+        p_low_x, p_high_x, p_low_y, p_high_y, C.cut_s[p], C.cut_t[p], C.cut_d[p],
+        q_low_x, q_high_x, q_low_y, q_high_y, C.cut_s[q], C.cut_t[q], C.cut_d[q], C.cell_size,
+    )  # fmt: skip
+
+
+@numba.njit(cache=True)
+def joinable(C, p, q, cell):
+    """Whether p and q together fill their bounding box, cut by one line (the pieces a
+    split cut apart, back together), or their material its cell, or both are
+    approximate (curved) pieces."""
+    if not C.boxes or C.fraction_flat[C.material[p], cell] >= PURE:
+        return True
+    if not holds_box(C, p) and not holds_box(C, q):  # both approximate: nothing exact lost
+        return True
+    low_x, high_x, low_y, high_y = union_box(C, p, q)
+    area = C.extent_x[p] * C.extent_y[p] + C.extent_x[q] * C.extent_y[q]
+    if (high_x - low_x) * (high_y - low_y) > (1.0 + BOX_FILL) * area:
+        return False
+    return one_line(C, p, q)
+
+
+@numba.njit(cache=True)
+def join_boxes(C, keep, gone, cell):
+    """``keep`` takes the union of the two pieces (``joinable``): the bounding box of
+    their boxes within the cell, cut by their line (``joined_line``)."""
+    i, j = cell // C.nj, cell % C.nj
+    approximate = not holds_box(C, keep) and not holds_box(C, gone)
+    pure = C.fraction_flat[C.material[keep], cell] >= PURE
+    cut = is_cut(C, keep) or is_cut(C, gone)
+    k_low_x, k_high_x, k_low_y, k_high_y = sides(C, keep)
+    g_low_x, g_high_x, g_low_y, g_high_y = sides(C, gone)
+    low_x = max(min(k_low_x, g_low_x), C.x_all[i])
+    high_x = min(max(k_high_x, g_high_x), C.x_all[i + 1])
+    low_y = max(min(k_low_y, g_low_y), C.y_all[j])
+    high_y = min(max(k_high_y, g_high_y), C.y_all[j + 1])
+    a, b, c = 0.0, 0.0, 0.0
+    if cut and not pure:
+        a, b, c = joined_line(
+            k_low_x, k_high_x, k_low_y, k_high_y, C.cut_s[keep], C.cut_t[keep], C.cut_d[keep],
+            C.volume[keep], g_low_x, g_high_x, g_low_y, g_high_y, C.cut_s[gone], C.cut_t[gone],
+            C.cut_d[gone], C.volume[gone], low_x, high_x, low_y, high_y, approximate, C.rz,
+        )  # fmt: skip
+    set_box(C, keep, low_x, high_x, low_y, high_y)
+    C.cut_s[keep], C.cut_t[keep], C.cut_d[keep] = a, b, c
+
+
+@numba.njit(cache=True)
+def merge_state(C, keep, gone, at_mother):
+    """Combine particle ``gone``'s state, volume and lineage into ``keep`` (eq. 18)
+    and remove ``gone``; their places are the caller's."""
+    m_keep = C.density[keep] * C.volume[keep]
+    m_gone = C.density[gone] * C.volume[gone]
+    mass = m_keep + m_gone
+    w = m_gone / mass if mass > 0.0 else 0.5
+    C.u[keep] += (C.u[gone] - C.u[keep]) * w
+    C.v[keep] += (C.v[gone] - C.v[keep]) * w
+    C.energy[keep] = (
+        (C.energy[keep] * m_keep + C.energy[gone] * m_gone) / mass if mass > 0.0 else 0.0
+    )
+    new_volume = C.volume[keep] + C.volume[gone]
+    C.density[keep] = mass / new_volume if new_volume > 0.0 else C.density[keep]
+    C.volume[keep] = new_volume
+    C.peak_pressure[keep] = max(C.peak_pressure[keep], C.peak_pressure[gone])
+    if not at_mother and m_gone > m_keep:
+        C.ident[keep], C.mother[keep], C.daughter[keep] = (
+            C.ident[gone],
+            C.mother[gone],
+            C.daughter[gone],
+        )
+        C.x0[keep], C.y0[keep] = C.x0[gone], C.y0[gone]
+    if C.mother[keep] == CREATED:
+        C.mother[keep] = -1
+    C.cell_i[gone] = REMOVED
+
+
+@numba.njit(cache=True)
+def join_members(C, members, n):
+    """The heaviest of ``members[:n]`` takes the others' state, volume and lineage
+    (eq. 18); returns it."""
+    keep = members[0]
+    for c in range(n):
+        if C.density[members[c]] * C.volume[members[c]] > C.density[keep] * C.volume[keep]:
+            keep = members[c]
+    for c in range(n):
+        if members[c] != keep:
+            merge_state(C, keep, members[c], False)
+    return keep
+
+
+@numba.njit(cache=True)
+def merge(C, keep, gone, at_mother, cell):
+    """Combine particle ``gone`` into ``keep`` (eq. 18), ``keep`` taking the place
+    and piece of both."""
+    m_keep = C.density[keep] * C.volume[keep]
+    m_gone = C.density[gone] * C.volume[gone]
+    w = m_gone / (m_keep + m_gone) if m_keep + m_gone > 0.0 else 0.5
+    if not C.boxes:
+        if not at_mother:
+            C.x[keep] += (C.x[gone] - C.x[keep]) * w
+            C.y[keep] += (C.y[gone] - C.y[keep]) * w
+    elif joinable(C, keep, gone, cell):  # the union is their bounding box, in the cell
+        join_boxes(C, keep, gone, cell)
+    elif min(C.volume[keep], C.volume[gone]) <= EXACT * C.cell_volume_flat[cell]:
+        if C.volume[gone] > C.volume[keep]:  # beside round-off, the larger piece holds both
+            C.x[keep], C.y[keep] = C.x[gone], C.y[gone]
+            C.extent_x[keep], C.extent_y[keep] = C.extent_x[gone], C.extent_y[gone]
+            C.cut_s[keep], C.cut_t[keep], C.cut_d[keep] = (
+                C.cut_s[gone],
+                C.cut_t[gone],
+                C.cut_d[gone],
+            )
+    else:  # a lossy join: one piece of their volume and centroid
+        i, j = cell // C.nj, cell % C.nj
+        k_low_x, k_high_x, k_low_y, k_high_y = sides(C, keep)
+        g_low_x, g_high_x, g_low_y, g_high_y = sides(C, gone)
+        low_x, high_x, low_y, high_y, a, b, c = fitted_piece(
+            k_low_x, k_high_x, k_low_y, k_high_y, C.cut_s[keep], C.cut_t[keep], C.cut_d[keep],
+            C.volume[keep], g_low_x, g_high_x, g_low_y, g_high_y, C.cut_s[gone], C.cut_t[gone],
+            C.cut_d[gone], C.volume[gone], C.x_all[i], C.x_all[i + 1], C.y_all[j],
+            C.y_all[j + 1], C.rz,
+        )  # fmt: skip
+        set_box(C, keep, low_x, high_x, low_y, high_y)
+        C.cut_s[keep], C.cut_t[keep], C.cut_d[keep] = a, b, c
+    merge_state(C, keep, gone, at_mother)
+
+
+@numba.njit(cache=True)
+def partner(C, p, start, stop, cell):
+    """The particle of p's material in p's cell to take p: the nearest it is joinable
+    with, else the nearest (-1 if none)."""
+    best = -1
+    best_d2 = 0.0
+    best_joinable = False
+    for q in range(start, stop):
+        if q == p or C.cell_i[q] == REMOVED or C.material[q] != C.material[p]:
+            continue
+        d2 = (C.x[q] - C.x[p]) ** 2 + (C.y[q] - C.y[p]) ** 2
+        fits = joinable(C, p, q, cell)
+        if best < 0 or (fits and not best_joinable) or (fits == best_joinable and d2 < best_d2):
+            best, best_d2, best_joinable = q, d2, fits
+    return best
+
+
+@numba.njit(cache=True)
+def sorted_edges(C, edges, n, low, high):
+    """Sort ``edges[:n]`` (cut to [low, high]), dropping near-duplicates; their count."""
+    tolerance = BOX_FILL * C.cell_size
+    for a in range(n):
+        edges[a] = min(max(edges[a], low), high)
+    edges[:n].sort()
+    count = 1
+    for a in range(1, n):
+        if edges[a] > edges[count - 1] + tolerance:
+            edges[count] = edges[a]
+            count += 1
+    return count
+
+
+@numba.njit(cache=True)
+def edge_range(C, edges, count, centre, extent):
+    """The sub-rectangle index range [first, last) a box of this centre and extent
+    spans between ``edges[:count + 1]`` (which hold its sides)."""
+    tolerance = BOX_FILL * C.cell_size
+    first = np.searchsorted(edges[: count + 1], centre - 0.5 * extent - tolerance)
+    last = np.searchsorted(edges[: count + 1], centre + 0.5 * extent - tolerance)
+    return first, last
+
+
+@numba.njit(cache=True)
+def rebuild_on_line(C, members, start, stop, cell, k):
+    """Material k's pieces in the cell, some cut, that fill the cell's side of one line
+    (``cell_side_line``: the pieces of one straight interface that the transport cut
+    apart, a staircase no two of which make a box) become one particle, the cell cut
+    by that line, of their combined state (eq. 18).  Returns whether they did."""
+    n = 0
+    cut = False
+    for p in range(start, stop):
+        if C.cell_i[p] != REMOVED and C.material[p] == k:
+            if not holds_box(C, p):
+                return False
+            cut = cut or is_cut(C, p)
+            members[n] = p
+            n += 1
+    if n < 2 or not cut:
+        return False
+    i, j = cell // C.nj, cell % C.nj
+    fills, a, b, c = cell_side_line(
+        members, n, C.x, C.y, C.extent_x, C.extent_y, C.cut_s, C.cut_t, C.cut_d, C.volume,
+        C.x_all[i], C.x_all[i + 1], C.y_all[j], C.y_all[j + 1], C.cell_size, C.rz,
+    )  # fmt: skip
+    if not fills:
+        return False
+    keep = join_members(C, members, n)
+    set_box(C, keep, C.x_all[i], C.x_all[i + 1], C.y_all[j], C.y_all[j + 1])
+    C.cut_s[keep], C.cut_t[keep], C.cut_d[keep] = a, b, c
+    return True
+
+
+@numba.njit(cache=True)
+def rebuild(C, members, edges_x, edges_y, covered, start, stop, cell, k):
+    """Material k's pieces in the cell, three or more of which no two make a box (a
+    staircase at a re-entrant corner of the material): where they do not overlap
+    and their union is one box, or two that one straight cut parts (an L), they
+    become one particle per box, of their combined state (eq. 18), the volume
+    shared by the boxes' volumes."""
+    n = 0
+    for p in range(start, stop):
+        if C.cell_i[p] != REMOVED and C.material[p] == k:
+            if is_cut(C, p):
+                return  # a piece of a slanted interface: not a staircase of boxes
+            members[n] = p
+            n += 1
+    if n < 3:
+        return
+    i, j = cell // C.nj, cell % C.nj
+    for a in range(n):
+        edges_x[2 * a], edges_x[2 * a + 1], edges_y[2 * a], edges_y[2 * a + 1] = sides(
+            C, members[a]
+        )
+    columns = sorted_edges(C, edges_x, 2 * n, C.x_all[i], C.x_all[i + 1]) - 1
+    rows = sorted_edges(C, edges_y, 2 * n, C.y_all[j], C.y_all[j + 1]) - 1
+    covered[:columns, :rows] = False
+    for c in range(n):  # each piece covers its sub-rectangles; two covering one overlap
+        p = members[c]
+        a0, a1 = edge_range(C, edges_x, columns, C.x[p], C.extent_x[p])
+        b0, b1 = edge_range(C, edges_y, rows, C.y[p], C.extent_y[p])
+        for a in range(a0, a1):
+            for b in range(b0, b1):
+                if covered[a, b]:
+                    return  # the pieces overlap (boxes bounding a curved material)
+                covered[a, b] = True
+    count, first, second = one_or_two_boxes(covered, columns, rows)
+    if count == 0:
+        return
+    keep = join_members(C, members, n)
+    other = members[0] if members[0] != keep else members[1]
+    box_a = (edges_x[first[0]], edges_x[first[1]], edges_y[first[2]], edges_y[first[3]])
+    set_box(C, keep, box_a[0], box_a[1], box_a[2], box_a[3])
+    if count == 1:
+        return
+    box_b = (edges_x[second[0]], edges_x[second[1]], edges_y[second[2]], edges_y[second[3]])
+    volume_a = box_volume(C, box_a[0], box_a[1], box_a[2], box_a[3])
+    volume_b = box_volume(C, box_b[0], box_b[1], box_b[2], box_b[3])
+    total = C.volume[keep]
+    # ``other`` comes back as the second box's particle: the combined state, its
+    # share of the volume, a daughter of the combined particle's lineage.
+    C.cell_i[other] = C.cell_i[keep]
+    C.density[other], C.energy[other] = C.density[keep], C.energy[keep]
+    C.u[other], C.v[other] = C.u[keep], C.v[keep]
+    C.x0[other], C.y0[other], C.peak_pressure[other] = C.x0[keep], C.y0[keep], C.peak_pressure[keep]
+    C.mother[other] = C.mother[keep] if C.daughter[keep] else C.ident[keep]
+    C.daughter[other] = True
+    C.volume[keep] = total * volume_a / (volume_a + volume_b)
+    C.volume[other] = total - C.volume[keep]
+    set_box(C, other, box_b[0], box_b[1], box_b[2], box_b[3])
+
+
+@numba.njit(cache=True)
+def fit_material(C, members, start, stop, cell, k):
+    """Material k's pieces in a cell it does not fill, where one of them does not
+    hold its volume (its box bounds less or more of the material: eq. 12's scaling
+    of a share, an rz stretch): they become one particle of their combined state
+    (eq. 18), the cell cut by the moment-of-fluid line whose piece holds their
+    volume and lies nearest their volume-weighted centroid (``fit_cut``; within
+    ``NEAR_NORMAL`` of their cut pieces' volume-weighted normal where they have
+    one).  Else the transport would take such a box for where the material is,
+    and move the material through a face its interface is far from."""
+    n = 0
+    exact = True
+    total, centroid_x, centroid_y = 0.0, 0.0, 0.0
+    normal_x, normal_y = 0.0, 0.0
+    for p in range(start, stop):
+        if C.cell_i[p] != REMOVED and C.material[p] == k:
+            low_x, high_x, low_y, high_y = sides(C, p)
+            held = piece_measure(low_x, high_x, low_y, high_y, C.cut_s[p], C.cut_t[p],
+                                 C.cut_d[p], C.rz)  # fmt: skip
+            exact = exact and abs(C.volume[p] - held) <= EXACT * C.cell_volume_flat[cell]
+            p_x, p_y = piece_centroid(low_x, high_x, low_y, high_y, C.cut_s[p], C.cut_t[p],
+                                      C.cut_d[p])  # fmt: skip
+            total += C.volume[p]
+            centroid_x += C.volume[p] * p_x
+            centroid_y += C.volume[p] * p_y
+            if is_cut_piece(low_x, high_x, low_y, high_y, C.cut_s[p], C.cut_t[p]):
+                m_x, m_y, _ = plane_line(low_x, high_x, low_y, high_y, C.cut_s[p], C.cut_t[p],
+                                         C.cut_d[p])  # fmt: skip
+                normal_x += C.volume[p] * m_x
+                normal_y += C.volume[p] * m_y
+            members[n] = p
+            n += 1
+    if exact or total <= 0.0:
+        return
+    keep = join_members(C, members, n)
+    i, j = cell // C.nj, cell % C.nj
+    low_x, high_x, low_y, high_y = C.x_all[i], C.x_all[i + 1], C.y_all[j], C.y_all[j + 1]
+    set_box(C, keep, low_x, high_x, low_y, high_y)
+    fill = total / box_volume(C, low_x, high_x, low_y, high_y)
+    C.cut_s[keep], C.cut_t[keep], C.cut_d[keep] = 0.0, 0.0, 0.0
+    if fill >= 1.0 - WHOLE:
+        return
+    centroid_s = (centroid_x / total - low_x) / (high_x - low_x)
+    centroid_t = (centroid_y / total - low_y) / (high_y - low_y)
+    if np.hypot(normal_x, normal_y) > 0.0:
+        angle = np.arctan2(normal_y * (high_y - low_y), normal_x * (high_x - low_x))
+        C.cut_s[keep], C.cut_t[keep], C.cut_d[keep] = fit_cut_near(
+            fill, centroid_s, centroid_t, angle, NEAR_NORMAL, low_y, high_y - low_y, C.rz
+        )
+    else:
+        C.cut_s[keep], C.cut_t[keep], C.cut_d[keep] = fit_cut(
+            fill, centroid_s, centroid_t, low_y, high_y - low_y, C.rz
+        )
+
+
 @numba.njit(cache=True)
 def combine_particles(
     boxes, rz, offsets, nj, x_all, y_all, cell_volume_flat, fraction_flat, cell_size,
@@ -264,9 +672,8 @@ def combine_particles(
     cell takes the cell's box; without (pic, whose particles are points), any two may
     join and the result sits at the mother's place or the mass-weighted one (eq. 17).
 
-    The steps are inner functions, which numba inlines: a call to a separate kernel
-    increfs and decrefs every array it is given (~10 ns each), more than a merge's own
-    work.
+    The steps are kernels of their own on the arrays' `Combination`, which they take
+    `by_reference`: passed by value, a call flattens its ~30 arrays into ~200 arguments.
     """
 
     most = 0  # scratch for one cell's pieces of a material (rebuild)
@@ -276,328 +683,38 @@ def combine_particles(
     edges_x = np.empty(2 * most, dtype=np.float64)
     edges_y = np.empty(2 * most, dtype=np.float64)
     covered = np.zeros((2 * most, 2 * most), dtype=np.bool_)
-
-    def sides(p):
-        """Particle p's box: low_x, high_x, low_y, high_y."""
-        return (
-            x[p] - 0.5 * extent_x[p], x[p] + 0.5 * extent_x[p],
-            y[p] - 0.5 * extent_y[p], y[p] + 0.5 * extent_y[p],
-        )  # fmt: skip
-
-    def set_box(p, low_x, high_x, low_y, high_y):
-        x[p], y[p] = 0.5 * (low_x + high_x), 0.5 * (low_y + high_y)
-        extent_x[p], extent_y[p] = high_x - low_x, high_y - low_y
-
-    def union_box(p, q):
-        """The bounding box of particles p's and q's boxes: low_x, high_x, low_y, high_y."""
-        p_low_x, p_high_x, p_low_y, p_high_y = sides(p)
-        q_low_x, q_high_x, q_low_y, q_high_y = sides(q)
-        return (
-            min(p_low_x, q_low_x), max(p_high_x, q_high_x),
-            min(p_low_y, q_low_y), max(p_high_y, q_high_y),
-        )  # fmt: skip
-
-    def box_volume(low_x, high_x, low_y, high_y):
-        """A box's volume per radian in rz (y the radius), its area in planar."""
-        return box_measure(low_x, high_x, low_y, high_y, rz)
-
-    def is_cut(p):
-        low_x, high_x, low_y, high_y = sides(p)
-        return is_cut_piece(low_x, high_x, low_y, high_y, cut_s[p], cut_t[p])
-
-    def holds_box(p):
-        """Whether particle p holds its piece's volume (its piece is where its material
-        is, not a curved piece the box and line approximate)."""
-        low_x, high_x, low_y, high_y = sides(p)
-        held = piece_measure(low_x, high_x, low_y, high_y, cut_s[p], cut_t[p], cut_d[p], rz)
-        return volume[p] >= (1.0 - EXACT) * held
-
-    def one_line(p, q):
-        """Whether p's and q's pieces are their boxes cut by one line (or by none)."""
-        if not is_cut(p) and not is_cut(q):
-            return True
-        if not is_cut(p):
-            p, q = q, p
-        p_low_x, p_high_x, p_low_y, p_high_y = sides(p)
-        q_low_x, q_high_x, q_low_y, q_high_y = sides(q)
-        return same_line(
-            p_low_x, p_high_x, p_low_y, p_high_y, cut_s[p], cut_t[p], cut_d[p],
-            q_low_x, q_high_x, q_low_y, q_high_y, cut_s[q], cut_t[q], cut_d[q], cell_size,
-        )  # fmt: skip
-
-    def joinable(p, q, cell):
-        """Whether p and q together fill their bounding box, cut by one line (the pieces a
-        split cut apart, back together), or their material its cell, or both are
-        approximate (curved) pieces."""
-        if not boxes or fraction_flat[material[p], cell] >= PURE:
-            return True
-        if not holds_box(p) and not holds_box(q):  # both approximate: nothing exact lost
-            return True
-        low_x, high_x, low_y, high_y = union_box(p, q)
-        area = extent_x[p] * extent_y[p] + extent_x[q] * extent_y[q]
-        if (high_x - low_x) * (high_y - low_y) > (1.0 + BOX_FILL) * area:
-            return False
-        return one_line(p, q)
-
-    def join_boxes(keep, gone, cell):
-        """``keep`` takes the union of the two pieces (``joinable``): the bounding box of
-        their boxes within the cell, cut by their line (``joined_line``)."""
-        i, j = cell // nj, cell % nj
-        approximate = not holds_box(keep) and not holds_box(gone)
-        pure = fraction_flat[material[keep], cell] >= PURE
-        cut = is_cut(keep) or is_cut(gone)
-        k_low_x, k_high_x, k_low_y, k_high_y = sides(keep)
-        g_low_x, g_high_x, g_low_y, g_high_y = sides(gone)
-        low_x = max(min(k_low_x, g_low_x), x_all[i])
-        high_x = min(max(k_high_x, g_high_x), x_all[i + 1])
-        low_y = max(min(k_low_y, g_low_y), y_all[j])
-        high_y = min(max(k_high_y, g_high_y), y_all[j + 1])
-        a, b, c = 0.0, 0.0, 0.0
-        if cut and not pure:
-            a, b, c = joined_line(
-                k_low_x, k_high_x, k_low_y, k_high_y, cut_s[keep], cut_t[keep], cut_d[keep],
-                volume[keep], g_low_x, g_high_x, g_low_y, g_high_y, cut_s[gone], cut_t[gone],
-                cut_d[gone], volume[gone], low_x, high_x, low_y, high_y, approximate, rz,
-            )  # fmt: skip
-        set_box(keep, low_x, high_x, low_y, high_y)
-        cut_s[keep], cut_t[keep], cut_d[keep] = a, b, c
-
-    def merge_state(keep, gone, at_mother):
-        """Combine particle ``gone``'s state, volume and lineage into ``keep`` (eq. 18)
-        and remove ``gone``; their places are the caller's."""
-        m_keep = density[keep] * volume[keep]
-        m_gone = density[gone] * volume[gone]
-        mass = m_keep + m_gone
-        w = m_gone / mass if mass > 0.0 else 0.5
-        u[keep] += (u[gone] - u[keep]) * w
-        v[keep] += (v[gone] - v[keep]) * w
-        energy[keep] = (energy[keep] * m_keep + energy[gone] * m_gone) / mass if mass > 0.0 else 0.0
-        new_volume = volume[keep] + volume[gone]
-        density[keep] = mass / new_volume if new_volume > 0.0 else density[keep]
-        volume[keep] = new_volume
-        peak_pressure[keep] = max(peak_pressure[keep], peak_pressure[gone])
-        if not at_mother and m_gone > m_keep:
-            ident[keep], mother[keep], daughter[keep] = ident[gone], mother[gone], daughter[gone]
-            x0[keep], y0[keep] = x0[gone], y0[gone]
-        if mother[keep] == CREATED:
-            mother[keep] = -1
-        cell_i[gone] = REMOVED
-
-    def join_members(n):
-        """The heaviest of ``members[:n]`` takes the others' state, volume and lineage
-        (eq. 18); returns it."""
-        keep = members[0]
-        for c in range(n):
-            if density[members[c]] * volume[members[c]] > density[keep] * volume[keep]:
-                keep = members[c]
-        for c in range(n):
-            if members[c] != keep:
-                merge_state(keep, members[c], False)
-        return keep
-
-    def merge(keep, gone, at_mother, cell):
-        """Combine particle ``gone`` into ``keep`` (eq. 18), ``keep`` taking the place
-        and piece of both."""
-        m_keep = density[keep] * volume[keep]
-        m_gone = density[gone] * volume[gone]
-        w = m_gone / (m_keep + m_gone) if m_keep + m_gone > 0.0 else 0.5
-        if not boxes:
-            if not at_mother:
-                x[keep] += (x[gone] - x[keep]) * w
-                y[keep] += (y[gone] - y[keep]) * w
-        elif joinable(keep, gone, cell):  # the union is their bounding box, in the cell
-            join_boxes(keep, gone, cell)
-        elif min(volume[keep], volume[gone]) <= EXACT * cell_volume_flat[cell]:
-            if volume[gone] > volume[keep]:  # beside round-off, the larger piece holds both
-                x[keep], y[keep] = x[gone], y[gone]
-                extent_x[keep], extent_y[keep] = extent_x[gone], extent_y[gone]
-                cut_s[keep], cut_t[keep], cut_d[keep] = cut_s[gone], cut_t[gone], cut_d[gone]
-        else:  # a lossy join: one piece of their volume and centroid
-            i, j = cell // nj, cell % nj
-            k_low_x, k_high_x, k_low_y, k_high_y = sides(keep)
-            g_low_x, g_high_x, g_low_y, g_high_y = sides(gone)
-            low_x, high_x, low_y, high_y, a, b, c = fitted_piece(
-                k_low_x, k_high_x, k_low_y, k_high_y, cut_s[keep], cut_t[keep], cut_d[keep],
-                volume[keep], g_low_x, g_high_x, g_low_y, g_high_y, cut_s[gone], cut_t[gone],
-                cut_d[gone], volume[gone], x_all[i], x_all[i + 1], y_all[j], y_all[j + 1], rz,
-            )  # fmt: skip
-            set_box(keep, low_x, high_x, low_y, high_y)
-            cut_s[keep], cut_t[keep], cut_d[keep] = a, b, c
-        merge_state(keep, gone, at_mother)
-
-    def partner(p, start, stop, cell):
-        """The particle of p's material in p's cell to take p: the nearest it is joinable
-        with, else the nearest (-1 if none)."""
-        best = -1
-        best_d2 = 0.0
-        best_joinable = False
-        for q in range(start, stop):
-            if q == p or cell_i[q] == REMOVED or material[q] != material[p]:
-                continue
-            d2 = (x[q] - x[p]) ** 2 + (y[q] - y[p]) ** 2
-            fits = joinable(p, q, cell)
-            if best < 0 or (fits and not best_joinable) or (fits == best_joinable and d2 < best_d2):
-                best, best_d2, best_joinable = q, d2, fits
-        return best
-
-    def sorted_edges(edges, n, low, high):
-        """Sort ``edges[:n]`` (cut to [low, high]), dropping near-duplicates; their count."""
-        tolerance = BOX_FILL * cell_size
-        for a in range(n):
-            edges[a] = min(max(edges[a], low), high)
-        edges[:n].sort()
-        count = 1
-        for a in range(1, n):
-            if edges[a] > edges[count - 1] + tolerance:
-                edges[count] = edges[a]
-                count += 1
-        return count
-
-    def edge_range(edges, count, centre, extent):
-        """The sub-rectangle index range [first, last) a box of this centre and extent
-        spans between ``edges[:count + 1]`` (which hold its sides)."""
-        tolerance = BOX_FILL * cell_size
-        first = np.searchsorted(edges[: count + 1], centre - 0.5 * extent - tolerance)
-        last = np.searchsorted(edges[: count + 1], centre + 0.5 * extent - tolerance)
-        return first, last
-
-    def rebuild_on_line(start, stop, cell, k):
-        """Material k's pieces in the cell, some cut, that fill the cell's side of one line
-        (``cell_side_line``: the pieces of one straight interface that the transport cut
-        apart, a staircase no two of which make a box) become one particle, the cell cut
-        by that line, of their combined state (eq. 18).  Returns whether they did."""
-        n = 0
-        cut = False
-        for p in range(start, stop):
-            if cell_i[p] != REMOVED and material[p] == k:
-                if not holds_box(p):
-                    return False
-                cut = cut or is_cut(p)
-                members[n] = p
-                n += 1
-        if n < 2 or not cut:
-            return False
-        i, j = cell // nj, cell % nj
-        fills, a, b, c = cell_side_line(
-            members, n, x, y, extent_x, extent_y, cut_s, cut_t, cut_d, volume, x_all[i],
-            x_all[i + 1], y_all[j], y_all[j + 1], cell_size, rz,
-        )  # fmt: skip
-        if not fills:
-            return False
-        keep = join_members(n)
-        set_box(keep, x_all[i], x_all[i + 1], y_all[j], y_all[j + 1])
-        cut_s[keep], cut_t[keep], cut_d[keep] = a, b, c
-        return True
-
-    def rebuild(start, stop, cell, k):
-        """Material k's pieces in the cell, three or more of which no two make a box (a
-        staircase at a re-entrant corner of the material): where they do not overlap
-        and their union is one box, or two that one straight cut parts (an L), they
-        become one particle per box, of their combined state (eq. 18), the volume
-        shared by the boxes' volumes."""
-        n = 0
-        for p in range(start, stop):
-            if cell_i[p] != REMOVED and material[p] == k:
-                if is_cut(p):
-                    return  # a piece of a slanted interface: not a staircase of boxes
-                members[n] = p
-                n += 1
-        if n < 3:
-            return
-        i, j = cell // nj, cell % nj
-        for a in range(n):
-            edges_x[2 * a], edges_x[2 * a + 1], edges_y[2 * a], edges_y[2 * a + 1] = sides(
-                members[a]
-            )
-        columns = sorted_edges(edges_x, 2 * n, x_all[i], x_all[i + 1]) - 1
-        rows = sorted_edges(edges_y, 2 * n, y_all[j], y_all[j + 1]) - 1
-        covered[:columns, :rows] = False
-        for c in range(n):  # each piece covers its sub-rectangles; two covering one overlap
-            p = members[c]
-            a0, a1 = edge_range(edges_x, columns, x[p], extent_x[p])
-            b0, b1 = edge_range(edges_y, rows, y[p], extent_y[p])
-            for a in range(a0, a1):
-                for b in range(b0, b1):
-                    if covered[a, b]:
-                        return  # the pieces overlap (boxes bounding a curved material)
-                    covered[a, b] = True
-        count, first, second = one_or_two_boxes(covered, columns, rows)
-        if count == 0:
-            return
-        keep = join_members(n)
-        other = members[0] if members[0] != keep else members[1]
-        box_a = (edges_x[first[0]], edges_x[first[1]], edges_y[first[2]], edges_y[first[3]])
-        set_box(keep, box_a[0], box_a[1], box_a[2], box_a[3])
-        if count == 1:
-            return
-        box_b = (edges_x[second[0]], edges_x[second[1]], edges_y[second[2]], edges_y[second[3]])
-        volume_a = box_volume(box_a[0], box_a[1], box_a[2], box_a[3])
-        volume_b = box_volume(box_b[0], box_b[1], box_b[2], box_b[3])
-        total = volume[keep]
-        # ``other`` comes back as the second box's particle: the combined state, its
-        # share of the volume, a daughter of the combined particle's lineage.
-        cell_i[other] = cell_i[keep]
-        density[other], energy[other] = density[keep], energy[keep]
-        u[other], v[other] = u[keep], v[keep]
-        x0[other], y0[other], peak_pressure[other] = x0[keep], y0[keep], peak_pressure[keep]
-        mother[other] = mother[keep] if daughter[keep] else ident[keep]
-        daughter[other] = True
-        volume[keep] = total * volume_a / (volume_a + volume_b)
-        volume[other] = total - volume[keep]
-        set_box(other, box_b[0], box_b[1], box_b[2], box_b[3])
-
-    def fit_material(start, stop, cell, k):
-        """Material k's pieces in a cell it does not fill, where one of them does not
-        hold its volume (its box bounds less or more of the material: eq. 12's scaling
-        of a share, an rz stretch): they become one particle of their combined state
-        (eq. 18), the cell cut by the moment-of-fluid line whose piece holds their
-        volume and lies nearest their volume-weighted centroid (``fit_cut``; within
-        ``NEAR_NORMAL`` of their cut pieces' volume-weighted normal where they have
-        one).  Else the transport would take such a box for where the material is,
-        and move the material through a face its interface is far from."""
-        n = 0
-        exact = True
-        total, centroid_x, centroid_y = 0.0, 0.0, 0.0
-        normal_x, normal_y = 0.0, 0.0
-        for p in range(start, stop):
-            if cell_i[p] != REMOVED and material[p] == k:
-                low_x, high_x, low_y, high_y = sides(p)
-                held = piece_measure(low_x, high_x, low_y, high_y, cut_s[p], cut_t[p],
-                                     cut_d[p], rz)  # fmt: skip
-                exact = exact and abs(volume[p] - held) <= EXACT * cell_volume_flat[cell]
-                p_x, p_y = piece_centroid(low_x, high_x, low_y, high_y, cut_s[p], cut_t[p],
-                                          cut_d[p])  # fmt: skip
-                total += volume[p]
-                centroid_x += volume[p] * p_x
-                centroid_y += volume[p] * p_y
-                if is_cut_piece(low_x, high_x, low_y, high_y, cut_s[p], cut_t[p]):
-                    m_x, m_y, _ = plane_line(low_x, high_x, low_y, high_y, cut_s[p], cut_t[p],
-                                             cut_d[p])  # fmt: skip
-                    normal_x += volume[p] * m_x
-                    normal_y += volume[p] * m_y
-                members[n] = p
-                n += 1
-        if exact or total <= 0.0:
-            return
-        keep = join_members(n)
-        i, j = cell // nj, cell % nj
-        low_x, high_x, low_y, high_y = x_all[i], x_all[i + 1], y_all[j], y_all[j + 1]
-        set_box(keep, low_x, high_x, low_y, high_y)
-        fill = total / box_volume(low_x, high_x, low_y, high_y)
-        cut_s[keep], cut_t[keep], cut_d[keep] = 0.0, 0.0, 0.0
-        if fill >= 1.0 - WHOLE:
-            return
-        centroid_s = (centroid_x / total - low_x) / (high_x - low_x)
-        centroid_t = (centroid_y / total - low_y) / (high_y - low_y)
-        if np.hypot(normal_x, normal_y) > 0.0:
-            angle = np.arctan2(normal_y * (high_y - low_y), normal_x * (high_x - low_x))
-            cut_s[keep], cut_t[keep], cut_d[keep] = fit_cut_near(
-                fill, centroid_s, centroid_t, angle, NEAR_NORMAL, low_y, high_y - low_y, rz
-            )
-        else:
-            cut_s[keep], cut_t[keep], cut_d[keep] = fit_cut(
-                fill, centroid_s, centroid_t, low_y, high_y - low_y, rz
-            )
+    C = by_reference(
+        Combination(
+            boxes,
+            rz,
+            nj,
+            x_all,
+            y_all,
+            cell_volume_flat,
+            fraction_flat,
+            cell_size,
+            x,
+            y,
+            u,
+            v,
+            extent_x,
+            extent_y,
+            cut_s,
+            cut_t,
+            cut_d,
+            material,
+            cell_i,
+            density,
+            energy,
+            volume,
+            mother,
+            daughter,
+            ident,
+            x0,
+            y0,
+            peak_pressure,
+        )
+    )  # the caller holds the arrays
 
     for cell in range(offsets.size - 1):
         start, stop = offsets[cell], offsets[cell + 1]
@@ -609,20 +726,19 @@ def combine_particles(
             for p in range(start, stop):
                 if cell_i[p] == REMOVED:
                     continue
-                # One merge per particle p, at one call site (each call of an inner
-                # function is a copy of it to compile): keep takes gone.
+                # One merge per particle p: keep takes gone.
                 keep, gone, at_mother = -1, -1, False
                 small = volume[p] < small_volume[material[p]] * cell_volume_flat[cell]
                 scrap = volume[p] < SCRAP * cell_volume_flat[cell]
                 if mother[p] == CREATED or small:
-                    q = partner(p, start, stop, cell)
-                    if q >= 0 and (mother[p] == CREATED or scrap or joinable(p, q, cell)):
+                    q = partner(C, p, start, stop, cell)
+                    if q >= 0 and (mother[p] == CREATED or scrap or joinable(C, p, q, cell)):
                         keep, gone = q, p
                 if keep < 0:
                     for q in range(p + 1, stop):
                         if cell_i[q] == REMOVED or material[q] != material[p]:
                             continue
-                        if not joinable(p, q, cell):
+                        if not joinable(C, p, q, cell):
                             continue
                         q_of_p = daughter[q] and mother[q] == ident[p]
                         p_of_q = daughter[p] and mother[p] == ident[q]
@@ -639,12 +755,14 @@ def combine_particles(
                             continue
                         break
                 if keep >= 0:
-                    merge(keep, gone, at_mother, cell)
+                    merge(C, keep, gone, at_mother, cell)
                     merged = True
         if boxes:
             for k in range(max_per_cell.size):
-                if fraction_flat[k, cell] < PURE and not rebuild_on_line(start, stop, cell, k):
-                    rebuild(start, stop, cell, k)
+                if fraction_flat[k, cell] < PURE and not rebuild_on_line(
+                    C, members, start, stop, cell, k
+                ):
+                    rebuild(C, members, edges_x, edges_y, covered, start, stop, cell, k)
 
     # While a material has more than its max_per_cell particles in a cell, its
     # smallest particle there joins a neighbour (cells do not interact, so this can
@@ -662,11 +780,11 @@ def combine_particles(
                             smallest = p
                 if count <= max_per_cell[k]:
                     break
-                merge(partner(smallest, start, stop, cell), smallest, False, cell)
+                merge(C, partner(C, smallest, start, stop, cell), smallest, False, cell)
             if boxes and 0.0 < fraction_flat[k, cell] < PURE:
-                fit_material(start, stop, cell, k)
+                fit_material(C, members, start, stop, cell, k)
             if boxes and count == 1 and fraction_flat[k, cell] >= PURE:
                 # The one particle of a material that fills its cell: the cell's box.
                 i, j = cell // nj, cell % nj
-                set_box(smallest, x_all[i], x_all[i + 1], y_all[j], y_all[j + 1])
+                set_box(C, smallest, x_all[i], x_all[i + 1], y_all[j], y_all[j + 1])
                 cut_s[smallest], cut_t[smallest], cut_d[smallest] = 0.0, 0.0, 0.0
