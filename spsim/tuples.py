@@ -9,17 +9,23 @@ from numba.core.typing.templates import AttributeTemplate
 from numba.extending import infer_getattr, intrinsic, lower_getattr_generic, register_model
 
 
+def unowned_array(context, builder, kind, value):
+    """Array ``value`` of numba type ``kind`` with its memory-info pointer null: a view of
+    an array someone else keeps alive, bound and passed on with no reference counting
+    (an atomic increment and decrement per array and call: with a tuple of twenty arrays
+    that made the transport ten times slower)."""
+    array = context.make_array(kind)(context, builder, value)
+    array.meminfo = cgutils.get_null_value(array.meminfo.type)
+    array.parent = cgutils.get_null_value(array.parent.type)
+    return array._getvalue()
+
+
 def unowned(context, builder, kind, value):
-    """Tuple ``value`` of numba type ``kind`` with its arrays' memory-info pointers null:
-    views of arrays someone else keeps alive, bound and passed on with no reference
-    counting (an atomic increment and decrement per array and call: with a tuple of
-    twenty arrays that made the transport ten times slower)."""
+    """Tuple ``value`` of numba type ``kind`` with its arrays `unowned_array`."""
     for k, member in enumerate(kind):
         if isinstance(member, types.Array):
-            array = context.make_array(member)(context, builder, builder.extract_value(value, k))
-            array.meminfo = cgutils.get_null_value(array.meminfo.type)
-            array.parent = cgutils.get_null_value(array.parent.type)
-            value = builder.insert_value(value, array._getvalue(), k)
+            array = unowned_array(context, builder, member, builder.extract_value(value, k))
+            value = builder.insert_value(value, array, k)
     return value
 
 
@@ -65,6 +71,8 @@ def reference_field(context, builder, kind, address, attr):
     value = context.data_model_manager[member].load_from_data_pointer(
         builder, cgutils.gep_inbounds(builder, address, 0, k)
     )
+    if isinstance(member, types.Array):  # null already: a constant, its counting folds away
+        value = unowned_array(context, builder, member, value)
     return impl_ret_borrowed(context, builder, member, value)
 
 

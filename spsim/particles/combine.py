@@ -286,7 +286,7 @@ class Combination(NamedTuple):
     peak_pressure: np.ndarray
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def sides(C, p):
     """Particle p's box: low_x, high_x, low_y, high_y."""
     return (
@@ -295,14 +295,14 @@ def sides(C, p):
     )  # fmt: skip
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def set_box(C, p, low_x, high_x, low_y, high_y):
     """Particle p's box becomes [low_x, high_x] x [low_y, high_y]."""
     C.x[p], C.y[p] = 0.5 * (low_x + high_x), 0.5 * (low_y + high_y)
     C.extent_x[p], C.extent_y[p] = high_x - low_x, high_y - low_y
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def union_box(C, p, q):
     """The bounding box of particles p's and q's boxes: low_x, high_x, low_y, high_y."""
     p_low_x, p_high_x, p_low_y, p_high_y = sides(C, p)
@@ -313,20 +313,20 @@ def union_box(C, p, q):
     )  # fmt: skip
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def box_volume(C, low_x, high_x, low_y, high_y):
     """A box's volume per radian in rz (y the radius), its area in planar."""
     return box_measure(low_x, high_x, low_y, high_y, C.rz)
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def is_cut(C, p):
     """Whether a line cuts particle p's box (not one of its sides)."""
     low_x, high_x, low_y, high_y = sides(C, p)
     return is_cut_piece(low_x, high_x, low_y, high_y, C.cut_s[p], C.cut_t[p])
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def holds_box(C, p):
     """Whether particle p holds its piece's volume (its piece is where its material
     is, not a curved piece the box and line approximate)."""

@@ -52,13 +52,13 @@ grid state (``Sweep``) and the face (``Face``): `crossing_part` (section 5.1),
 `make_up_from_nearest` (section 5.1), `free_volumes`, `fill_by_shares` and
 `free_materials_give` (section 6), `create` (fig. 6b), `move_whole` (PIC);
 `through_face` takes them in section 6's order for one face, `transport_faces` for
-every face of a sweep.  Each is compiled once and called: `transport_faces` passes the
-store's, the sweep's and the face's sums' tuples on `by_reference`, as their addresses.
-Passed by value, a call flattens their some forty arrays into ~300 arguments (the
-transport took 20-30 ms a cycle at 128^2, scripts/bench.py, against 3.3 ms with every
-kernel on the path of every face and particle inlined into `transport_faces`, whose cold
-compile was 73 s of CPU); by reference it takes 2.9-3.0 ms, and compiles in 13 s.  Only
-the accessors of a particle's box are inlined.
+every face of a sweep.  Each is compiled once and called (LLVM inlines the small ones):
+`transport_faces` passes the store's, the sweep's and the face's sums' tuples on
+`by_reference`, as their addresses.  Passed by value, a call flattens their some forty
+arrays into ~300 arguments, and the transport took 20-30 ms a cycle at 128^2
+(scripts/bench.py); with every kernel on the path of every face and particle inlined
+into `transport_faces` it took 3.7 ms of CPU, and its cold compile 73 s; by reference
+3.2-3.3 ms, and 12 s.
 """
 
 from typing import NamedTuple
@@ -81,7 +81,7 @@ CREATED = -2  # ``mother`` of a particle made from a particle-free donor's flux
 REMOVED = -1  # ``cell_i`` of a particle that left the grid
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def slab_volume(low, high, radial):
     """Volume per unit transverse size of the slab [low, high] along a sweep: its width,
     or along the radius of rz, (high^2 - low^2) / 2 over r >= 0."""
@@ -152,7 +152,7 @@ class Free(NamedTuple):
     limit: np.ndarray
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def box(P, p, along_x):
     """Particle p's box along the sweep: (low, high)."""
     if along_x:
@@ -160,7 +160,7 @@ def box(P, p, along_x):
     return P.y[p] - 0.5 * P.extent_y[p], P.y[p] + 0.5 * P.extent_y[p]
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def set_box(P, p, along_x, low, high):
     """Particle p's box along the sweep becomes [low, high]."""
     if along_x:
@@ -169,7 +169,7 @@ def set_box(P, p, along_x, low, high):
         P.y[p], P.extent_y[p] = 0.5 * (low + high), high - low
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def is_cut(P, p):
     """Whether a line cuts particle p's box."""
     return P.cut_s[p] != 0.0 or P.cut_t[p] != 0.0 or P.cut_d[p] != 0.0
@@ -190,7 +190,7 @@ def cut_box(P, p, along_x, low, high):
     set_box(P, p, along_x, low, high)
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def piece_between(P, p, low, high, along_x, rz):
     """The volume of particle p's piece in the range [low, high] of its box along the
     sweep (``spsim.particles.pieces``)."""
@@ -249,7 +249,7 @@ def crossing_volume(P, moved, s, f, only, start, stop):
     return crossing
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def crossing_scale(target, crossing):
     """Eq. 12: the ratio dV / S that scales the crossing parts when they exceed the flux
     dV, else 1 (they move whole)."""
@@ -293,7 +293,7 @@ def split_off(P, p, n, next_ident, piece, ci, cj):
     return n + 1, next_ident + 1
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def swap(P, a, b):
     """Exchange the stored data of particles a and b."""
     P.x[a], P.x[b] = P.x[b], P.x[a]
@@ -638,7 +638,7 @@ def through_face(P, moved, tally, free, s, f, n, next_ident):
     return n, next_ident
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def face_of(s, cells, i, j):
     """Face (i, j) of the sweep, its donor and acceptor by its flux's sign, and whether
     each is a cell of the grid (``cells``: its first and last-plus-one i and j); also
