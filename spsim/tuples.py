@@ -1,6 +1,7 @@
-"""Named tuples of arrays handed to kernels without reference counting: `borrowed`
-passes one by value (numba flattens it into one argument per array's pointer, shape
-and strides), `by_reference` by its address (one argument)."""
+"""How kernels hand each other their arguments: named tuples of arrays without
+reference counting, `borrowed` by value (numba flattens one into an argument per
+array's pointer, shape and strides) or `by_reference` by its address (one argument);
+and constants as `run_time` values, which do not compile a kernel again."""
 
 from numba.core import cgutils, types
 from numba.core.datamodel import models
@@ -91,3 +92,16 @@ def by_reference(typingctx, values):
         return address
 
     return Reference(values)(values), codegen
+
+
+@intrinsic
+def run_time(typingctx, value):
+    """``value``, typed as a run-time value of its type, not as the constant it is: a
+    kernel called with a constant is compiled again for that value, and numba's type
+    inference calls kernels with a counter's or a flag's first value (``n = 0``) before
+    it widens to the type of all of them."""
+
+    def codegen(context, builder, signature, args):
+        return context.cast(builder, args[0], signature.args[0], signature.return_type)
+
+    return types.unliteral(value)(value), codegen

@@ -45,7 +45,7 @@ from spsim.particles.pieces import (
 from spsim.particles.transport import CREATED, EXACT, REMOVED, WHOLE
 from spsim.remap.interfaces import PURE
 from spsim.setup import SUBSAMPLES
-from spsim.tuples import by_reference
+from spsim.tuples import by_reference, run_time
 
 # Two boxes "fill" their bounding box when it exceeds their areas by at most this part.
 BOX_FILL = 1e-9
@@ -430,7 +430,7 @@ def join_members(C, members, n):
             keep = members[c]
     for c in range(n):
         if members[c] != keep:
-            merge_state(C, keep, members[c], False)
+            merge_state(C, keep, members[c], run_time(False))
     return keep
 
 
@@ -519,7 +519,7 @@ def rebuild_on_line(C, members, start, stop, cell, k):
     (``cell_side_line``: the pieces of one straight interface that the transport cut
     apart, a staircase no two of which make a box) become one particle, the cell cut
     by that line, of their combined state (eq. 18).  Returns whether they did."""
-    n = 0
+    n = run_time(0)
     cut = False
     for p in range(start, stop):
         if C.cell_i[p] != REMOVED and C.material[p] == k:
@@ -550,7 +550,7 @@ def rebuild(C, members, edges_x, edges_y, covered, start, stop, cell, k):
     and their union is one box, or two that one straight cut parts (an L), they
     become one particle per box, of their combined state (eq. 18), the volume
     shared by the boxes' volumes."""
-    n = 0
+    n = run_time(0)
     for p in range(start, stop):
         if C.cell_i[p] != REMOVED and C.material[p] == k:
             if is_cut(C, p):
@@ -612,7 +612,7 @@ def fit_material(C, members, start, stop, cell, k):
     ``NEAR_NORMAL`` of their cut pieces' volume-weighted normal where they have
     one).  Else the transport would take such a box for where the material is,
     and move the material through a face its interface is far from."""
-    n = 0
+    n = run_time(0)
     exact = True
     total, centroid_x, centroid_y = 0.0, 0.0, 0.0
     normal_x, normal_y = 0.0, 0.0
@@ -727,7 +727,7 @@ def combine_particles(
                 if cell_i[p] == REMOVED:
                     continue
                 # One merge per particle p: keep takes gone.
-                keep, gone, at_mother = -1, -1, False
+                keep, gone, at_mother = run_time(-1), run_time(-1), run_time(False)
                 small = volume[p] < small_volume[material[p]] * cell_volume_flat[cell]
                 scrap = volume[p] < SCRAP * cell_volume_flat[cell]
                 if mother[p] == CREATED or small:
@@ -772,7 +772,7 @@ def combine_particles(
         for k in range(max_per_cell.size):
             while True:
                 count = 0
-                smallest = -1
+                smallest = run_time(-1)
                 for p in range(start, stop):
                     if cell_i[p] != REMOVED and material[p] == k:
                         count += 1
@@ -780,7 +780,7 @@ def combine_particles(
                             smallest = p
                 if count <= max_per_cell[k]:
                     break
-                merge(C, partner(C, smallest, start, stop, cell), smallest, False, cell)
+                merge(C, partner(C, smallest, start, stop, cell), smallest, run_time(False), cell)
             if boxes and 0.0 < fraction_flat[k, cell] < PURE:
                 fit_material(C, members, start, stop, cell, k)
             if boxes and count == 1 and fraction_flat[k, cell] >= PURE:

@@ -67,7 +67,7 @@ import numba
 import numpy as np
 
 from spsim.particles.pieces import piece_measure, slab_line, slab_measure, slab_width
-from spsim.tuples import borrowed, by_reference
+from spsim.tuples import borrowed, by_reference, run_time
 
 # Parts of the donor cell's volume: a particle holds its box's volume to EXACT; a crossing
 # part or the rest of a particle under SLIVER is none or all of it; a missing volume under
@@ -611,7 +611,7 @@ def through_face(P, moved, tally, free, s, f, n, next_ident):
         return shares_through_particles(P, moved, tally, free, s, f, start, stop, n, next_ident)
     if s.split:
         gave, n, next_ident = cross_parts(
-            P, moved, tally, s, f, total, -1, start, stop, n, next_ident
+            P, moved, tally, s, f, total, run_time(-1), start, stop, n, next_ident
         )
         missing = total - gave
     else:
@@ -627,7 +627,7 @@ def through_face(P, moved, tally, free, s, f, n, next_ident):
     missing -= gave
     if s.split and missing > 0.0:
         missing, n, next_ident = make_up_from_nearest(
-            P, moved, tally, s, f, missing, -1, start, stop, n, next_ident
+            P, moved, tally, s, f, missing, run_time(-1), start, stop, n, next_ident
         )
     if capped and missing > 0.0:
         for m in range(nmat):
