@@ -57,8 +57,8 @@ every face of a sweep.  Each is compiled once and called (LLVM inlines the small
 `by_reference`, as their addresses.  Passed by value, a call flattens their some forty
 arrays into ~300 arguments, and the transport took 20-30 ms a cycle at 128^2
 (scripts/bench.py); with every kernel on the path of every face and particle inlined
-into `transport_faces` it took 3.7 ms of CPU, and its cold compile 73 s; by reference
-3.2-3.3 ms, and 12 s.
+into `transport_faces` it took 3.1-3.3 ms of CPU, and its cold compile 73 s; by
+reference 2.8-2.9 ms, and 12 s.
 """
 
 from typing import NamedTuple
