@@ -9,6 +9,7 @@ volume flux among the donor's materials.
 
 import numpy as np
 
+from spsim.deck.models import SMALLEST_DT
 from spsim.eos import MieGruneisen
 from spsim.hydro.boundary import Boundaries
 from spsim.hydro.lagrange import accelerate, extend_velocity_into_void, pdv
@@ -72,7 +73,7 @@ class GridHydro:
         self.dt_initial = run.dt_initial
         self.dt_max = run.dt_max if run.dt_max is not None else np.inf
         self.dt_growth = run.dt_growth
-        self.dt_min = 1e-12 * run.t_end
+        self.dt_min = SMALLEST_DT * run.t_end
         self.work = RemapWork(len(eos_list), mesh.shape, self.carries_particles)
         self.carried = np.zeros(len(eos_list), dtype=np.bool_)  # materials particles carry
         self.limiting_cell = (0, 0)

@@ -388,3 +388,14 @@ def test_models_accept_python_values():
         region=[{"material": "gas", "shape": {"kind": "everywhere"}, "rho": 1, "e": 1}],
     )
     assert deck.mesh.x == (0.0, 1.0) and deck.run.t_end == 1.0
+
+
+@pytest.mark.parametrize("key", ["dt_max", "dt_initial"])
+def test_a_time_step_bound_below_the_collapse_limit_is_named(tmp_path, key):
+    """A dt bound under 1e-12 run.t_end makes every step a collapse: the deck check says
+    which key, not run.t_end (which the collapse message would name)."""
+    deck = write_deck(tmp_path)
+    t_end = load_deck(deck).run.t_end
+    (problem,) = problems_of(deck, (f"run.{key}=1e-20",))
+    assert f"run.{key} = 1e-20: must be at least {1e-12 * t_end:.6g}" in problem
+    assert load_deck(deck, (f"run.{key}={1e-12 * t_end}",)).run.model_dump()[key] > 0

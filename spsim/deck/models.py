@@ -82,6 +82,10 @@ class _Model(BaseModel):
         return self
 
 
+# The smallest time step a run takes, as a part of run.t_end: a smaller one is a collapse.
+SMALLEST_DT = 1e-12
+
+
 class Run(_Model):
     """What to run and for how long. Times are in the deck's time unit."""
 
@@ -96,10 +100,12 @@ class Run(_Model):
     t_end: float = Field(gt=0, description="Simulation time at which the run stops (> 0).")
     cfl: float = Field(0.5, gt=0, le=1, description="Sound-speed Courant number, 0 < cfl <= 1.")
     dt_initial: float | None = Field(
-        None, gt=0, description="First time step (> 0); absent = the CFL-limited dt times 0.1."
+        None,
+        gt=0,
+        description="First time step (>= 1e-12 t_end); absent = the CFL-limited dt times 0.1.",
     )
     dt_max: float | None = Field(
-        None, gt=0, description="Largest allowed time step (> 0); absent = no limit."
+        None, gt=0, description="Largest allowed time step (>= 1e-12 t_end); absent = no limit."
     )
     dt_growth: float = Field(
         1.5, gt=1, description="Largest allowed ratio dt(n+1)/dt(n) between steps (> 1)."
@@ -139,6 +145,15 @@ class Run(_Model):
             "machine. Results do not depend on it."
         ),
     )
+
+    def _problems(self) -> list[Problem]:
+        smallest = SMALLEST_DT * self.t_end
+        return [
+            ((key,), f"must be at least {smallest:.6g} ({SMALLEST_DT:g} run.t_end, the smallest "
+                     f"time step a run takes before it stops as collapsed), is {value:.6g}")
+            for key, value in (("dt_initial", self.dt_initial), ("dt_max", self.dt_max))
+            if value is not None and value < smallest
+        ]  # fmt: skip
 
 
 class Mesh(_Model):
