@@ -518,7 +518,7 @@ def plot(
     out = out if out is not None else folder / "plots"
     try:
         snapshot = check_map(result, field, time, particles)
-        _ = result.history  # read now: a bad history.csv is found before drawing
+        _ = result.history, result.info  # read now: bad ones are found before drawing
         if out.exists() and not out.is_dir():
             raise ResultError(f"--out {out}: exists and is not a folder")
         out.mkdir(parents=True, exist_ok=True)

@@ -13,6 +13,7 @@ import csv
 import functools
 import json
 import os
+import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Iterator, Mapping
 from pathlib import Path
@@ -486,9 +487,12 @@ class Result:
         """history.csv: one float array per column, one value per cycle."""
         path = self.folder / "history.csv"
         try:
-            with path.open(encoding="utf-8") as file:
+            with path.open(encoding="utf-8") as file, warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)  # a header and no row yet
                 columns = next(csv.reader([file.readline()]))
                 values = np.loadtxt(file, delimiter=",", ndmin=2)
+            if not columns or values.size % len(columns):
+                raise ValueError(f"{values.size} values in rows of {len(columns)} columns")
         except (OSError, ValueError) as error:
             raise ResultError(f"{path}: cannot read ({error})") from None
         values = values.reshape(-1, len(columns))

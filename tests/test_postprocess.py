@@ -261,3 +261,23 @@ def test_plot_bad_input_exits_2_and_writes_nothing(runs, tmp_path):
     assert_bad_input(invoke("plot", folder, "--field", "temperature"), "--field temperature")
     assert_bad_input(invoke("plot", folder, "--particles"), "wrote no particles")
     assert list(tmp_path.iterdir()) == [] and not (folder / "plots").exists()
+
+
+def test_plot_of_a_damaged_folder_exits_2_and_writes_nothing(runs, tmp_path):
+    """run.json unreadable, history.csv with a row that is not its header's columns, or
+    a first line that is no header: bad input, named, and no plots folder."""
+    import shutil
+
+    damaged = tmp_path / "run"
+    shutil.copytree(runs["test1-egak"].folder, damaged)
+    history = (damaged / "history.csv").read_text()
+    for name, text, message in (
+        ("run.json", "{bad", "no readable run.json"),
+        ("history.csv", history.splitlines()[0] + "\n1,2\n", "history.csv: cannot read"),
+        ("history.csv", "\n", "history.csv: cannot read"),
+    ):
+        kept = (damaged / name).read_text()
+        (damaged / name).write_text(text)
+        assert_bad_input(invoke("plot", damaged), message)
+        assert not (damaged / "plots").exists()
+        (damaged / name).write_text(kept)
