@@ -413,15 +413,19 @@ def test_a_checkpoint_holding_arrays_this_version_dropped_restores(tmp_path):
 
 
 def test_resume_reruns_the_checkpoints_deck(tmp_path):
-    """``spsim resume DIR`` continues with the deck of run.json (here its cycle limit
-    again); ``run --restart`` with a larger limit finishes the run."""
+    """``spsim resume DIR`` continues with the deck of run.json: here its cycle limit,
+    which the checkpoint reached, so there is nothing it can do (bad input, the folder
+    untouched); ``run --restart`` with a larger limit finishes the run."""
     args = [CONFIGS / "sod.toml", *TINY_SOD, "--quiet", "--set", "output.every_cycles=1"]
     reference = tmp_path / "reference"
     run_here(*args, "--out", reference)
     out = tmp_path / "o"
     assert spsim("run", *args, "--set", "run.max_cycles=9", "--out", out).returncode == 1
+    before = folder_contents(out)
     resumed = spsim("resume", out)
-    assert resumed.returncode == 1 and "cycle 9, t = " in resumed.stderr, resumed.stderr
+    assert resumed.returncode == 2, resumed.stderr
+    assert "run.max_cycles = 9: the checkpoint is already at cycle 9" in resumed.stderr
+    assert folder_contents(out) == before
     again = spsim("run", *args, "--set", "run.max_cycles=1000", "--restart", out)
     assert again.returncode == 0, again.stderr
     assert_same_output(reference, out)

@@ -167,11 +167,14 @@ def test_vacuum_regions_have_no_mass(tmp_path):
 
 def test_a_first_cycle_that_cannot_be_taken_is_bad_input(tmp_path):
     out = tmp_path / "collapse"
-    # dt_max far below 1e-12 t_end: the first step would collapse.
-    result = spsim("run", CONFIGS / "sod.toml", *SMALL_SOD, "--set", "run.dt_max=1e-20",
+    # a t_end so long that the stable dt is under 1e-12 of it: the first step collapses
+    # (a dt bound under that is the deck check's: tests/test_deck.py)
+    result = spsim("run", CONFIGS / "sod.toml", *SMALL_SOD, "--set", "run.t_end=1e12",
                    "--out", out, "--quiet")  # fmt: skip
     assert result.returncode == 2
-    assert result.stderr.startswith("error: sod.toml: run.t_end = 0.2: the first cycle cannot ")
+    assert result.stderr.startswith(
+        "error: sod.toml: run.t_end = 1000000000000.0: the first cycle cannot "
+    ), result.stderr
     assert "time step collapsed" in result.stderr and "set by the cell at x = " in result.stderr
     assert not out.exists()
 
