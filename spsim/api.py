@@ -142,14 +142,24 @@ def run_deck(
     return Result(out_dir)
 
 
+def threads_problem(threads: int) -> str | None:
+    """What keeps ``run.threads`` from running on this machine, None if nothing."""
+    import numba
+
+    most = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]
+    if 1 <= threads <= most:
+        return None
+    return (f"run.threads = {threads}: must be between 1 and {most} here (NUMBA_NUM_THREADS, "
+            "by default the machine's cores)")  # fmt: skip
+
+
 def _set_threads(threads: int) -> None:
     """numba's thread count for the kernels (``run.threads``)."""
     import numba
 
-    most = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]
-    if not 1 <= threads <= most:
-        raise DeckError([f"run.threads = {threads}: must be between 1 and {most} here "
-                         "(NUMBA_NUM_THREADS, by default the machine's cores)"])  # fmt: skip
+    problem = threads_problem(threads)
+    if problem:
+        raise DeckError([problem])
     numba.set_num_threads(threads)
 
 

@@ -130,7 +130,11 @@ def main(
 @app.command()
 def validate(deck: DeckArgument, overrides: SetOption = None) -> None:
     """Check a deck (after --set overrides) without running it."""
+    from spsim.api import threads_problem
+
     loaded = _load(deck, overrides)
+    if loaded.run.threads is not None and (problem := threads_problem(loaded.run.threads)):
+        _fail([f"{deck}: {problem}"])
     nx, ny = loaded.mesh.cells
     materials = ", ".join(material.name for material in loaded.material)
     summary = f"method {loaded.run.method}, mesh {nx}x{ny} {loaded.mesh.geometry}"

@@ -92,6 +92,22 @@ def test_validate_bad_deck(tmp_path):
     assert result.stdout == ""
 
 
+def test_validate_refuses_threads_this_machine_lacks(tmp_path):
+    """A deck that validates runs: run.threads above NUMBA_NUM_THREADS, which run
+    refuses, validate refuses too (exit 2, the same words)."""
+    import numba
+
+    path = write_deck(tmp_path)
+    most = numba.config.NUMBA_NUM_THREADS
+    result = invoke("validate", path, "--set", f"run.threads={most + 1}")
+    assert result.exit_code == 2 and result.stdout == ""
+    assert result.stderr == (
+        f"error: {path}: run.threads = {most + 1}: must be between 1 and {most} here "
+        "(NUMBA_NUM_THREADS, by default the machine's cores)\n"
+    )
+    assert invoke("validate", path, "--set", f"run.threads={most}").exit_code == 0
+
+
 def assert_bad_input(result, *texts: str) -> None:
     assert result.exit_code == 2, result.output
     assert result.stderr.startswith("error: ")
