@@ -110,14 +110,15 @@ class _BlockParticleSeries(_Series):
         self.path = self.paths[0]
 
     @functools.cached_property
-    def _holding(self) -> dict[str, list[Path]]:
-        """Each snapshot's files, in rank order (the layouts' files are named alike)."""
-        held: dict[str, list[Path]] = {}
+    def _holding(self) -> dict[str, tuple[float, list[Path]]]:
+        """Each snapshot's time and files, in rank order (the layouts' files are named
+        alike), from one look into every file."""
+        held: dict[str, tuple[float, list[Path]]] = {}
         for path in self.paths:
             with self._file(path) as h5:
                 for name in h5:
                     if name.startswith("step_"):
-                        held.setdefault(name, []).append(path)
+                        held.setdefault(name, (float(h5[name].attrs["time"]), []))[1].append(path)
         return held
 
     @functools.cached_property
@@ -126,14 +127,10 @@ class _BlockParticleSeries(_Series):
 
     @functools.cached_property
     def times(self) -> np.ndarray:
-        times = []
-        for step in self.steps:
-            with self._file(self._holding[step][0]) as h5:
-                times.append(h5[step].attrs["time"])
-        return np.array(times, dtype=float)
+        return np.array([self._holding[step][0] for step in self.steps], dtype=float)
 
     def files(self, step: str) -> list[Path]:
-        return self._holding[step]
+        return self._holding[step][1]
 
 
 class _BlockSeries(_Series):

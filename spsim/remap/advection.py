@@ -252,6 +252,8 @@ def advect_momentum(
     last = GHOSTS + (nx if di == 1 else ny)
     beyond = 0  # the givers beyond the grid's nodes: a block's neighbours' next
     for first_giver, last_giver in ((givers[0], GHOSTS - 1), (last + 1, givers[1])):
+        if first_giver > last_giver:  # a side of the grid: no giver beyond it
+            continue
         beyond += emptied_nodes(
             nx, ny, di, dj, node_mass_pre, xvel, yvel, node_flux, momentum_flux_x,
             momentum_flux_y, kinetic_flux, kinetic_loss, first_giver, last_giver, False,
