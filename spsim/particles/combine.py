@@ -59,6 +59,8 @@ SAME_LINE = 1.0 / SUBSAMPLES
 # A material's refitted line (``fit_material``) lies within this angle of its cut pieces'
 # mean normal: they are pieces of its interface, moved and split since their last fit.
 NEAR_NORMAL = np.pi / 6.0
+# The runs of cells, of equal shares of the particles, that threads combine in parallel.
+COMBINED_RUNS = 64
 
 
 @numba.njit(cache=True)
@@ -657,7 +659,7 @@ def fit_material(C, members, start, stop, cell, k):
         )
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True)
 def combine_particles(
     boxes, rz, offsets, nj, x_all, y_all, cell_volume_flat, fraction_flat, cell_size,
     merge_distance, small_volume, max_per_cell, x, y, u, v, extent_x, extent_y, cut_s, cut_t,
@@ -672,12 +674,38 @@ def combine_particles(
     cell takes the cell's box; without (pic, whose particles are points), any two may
     join and the result sits at the mother's place or the mass-weighted one (eq. 17).
 
-    The steps are kernels of their own on the arrays' `Combination`, which they take
-    `by_reference`: passed by value, a call flattens its ~30 arrays into ~200 arguments.
+    Cells do not interact, so the threads combine runs of cells holding equal shares of
+    the particles (``COMBINED_RUNS``), each as a serial pass would (`combine_cells`): the
+    result does not depend on the thread count.
+    """
+    bounds = np.searchsorted(offsets, np.linspace(0.0, offsets[-1], COMBINED_RUNS + 1))
+    bounds[0], bounds[-1] = 0, offsets.size - 1
+    for run in numba.prange(COMBINED_RUNS):
+        first, last = bounds[run], min(bounds[run + 1], offsets.size - 1)
+        combine_cells(
+            boxes, rz, offsets, nj, x_all, y_all, cell_volume_flat, fraction_flat, cell_size,
+            merge_distance, small_volume, max_per_cell, x, y, u, v, extent_x, extent_y,
+            cut_s, cut_t, cut_d, material, cell_i, density, energy, volume, mother, daughter,
+            ident, x0, y0, peak_pressure, first, last,
+        )  # fmt: skip
+
+
+@numba.njit(cache=True)
+def combine_cells(
+    boxes, rz, offsets, nj, x_all, y_all, cell_volume_flat, fraction_flat, cell_size,
+    merge_distance, small_volume, max_per_cell, x, y, u, v, extent_x, extent_y, cut_s, cut_t,
+    cut_d, material,
+    cell_i, density, energy, volume, mother, daughter, ident, x0, y0, peak_pressure, first,
+    last,
+):  # fmt: skip
+    """`combine_particles` in the cells ``first .. last - 1``, which it alone reads and
+    writes.  The steps are kernels of their own on the arrays' `Combination`, which they
+    take `by_reference`: passed by value, a call flattens its ~30 arrays into ~200
+    arguments.
     """
 
     most = 0  # scratch for one cell's pieces of a material (rebuild)
-    for cell in range(offsets.size - 1):
+    for cell in range(first, last):
         most = max(most, offsets[cell + 1] - offsets[cell])
     members = np.empty(most, dtype=np.int64)
     edges_x = np.empty(2 * most, dtype=np.float64)
@@ -716,7 +744,7 @@ def combine_particles(
         )
     )  # the caller holds the arrays
 
-    for cell in range(offsets.size - 1):
+    for cell in range(first, last):
         start, stop = offsets[cell], offsets[cell + 1]
         if stop - start < 2:
             continue
@@ -767,7 +795,7 @@ def combine_particles(
     # While a material has more than its max_per_cell particles in a cell, its
     # smallest particle there joins a neighbour (cells do not interact, so this can
     # follow the criteria in all cells).
-    for cell in range(offsets.size - 1):
+    for cell in range(first, last):
         start, stop = offsets[cell], offsets[cell + 1]
         for k in range(max_per_cell.size):
             while True:
