@@ -44,6 +44,12 @@ FIELDS = {
     "peak_pressure": np.float64,
 }
 
+# The fields grouped by dtype: a kernel takes a group's arrays as one tuple.
+FIELDS_BY_DTYPE = [
+    [name for name, kind in FIELDS.items() if kind == dtype]
+    for dtype in dict.fromkeys(FIELDS.values())
+]
+
 # Every field's array, as one value a kernel takes whole (numba accepts a named tuple of
 # arrays): the backing arrays `ParticleStore.reserve` returns, for kernels that append.
 Particles = namedtuple("Particles", list(FIELDS))
@@ -179,9 +185,9 @@ class ParticleStore:
         if keep.all():
             return np.arange(self._n)
         new_index = np.where(keep, np.cumsum(keep) - 1, -1)
-        for array in self._data.values():
-            count = _compact_field(array, keep)
-        self._n = count
+        for names in FIELDS_BY_DTYPE:
+            _compact_fields(tuple(self._data[name] for name in names), keep)
+        self._n = int(np.count_nonzero(keep))
         return new_index
 
     def remove(self, mask: np.ndarray) -> np.ndarray:
@@ -209,9 +215,8 @@ class ParticleStore:
         """Reorder the live particles: new position k holds the one at ``order[k]``.
 
         When few particles change place (the sort after the combination, which
-        reorders only some cells), just those are moved, in place.  Otherwise each
-        field is gathered into a spare array of the same capacity, which then
-        becomes the field's backing array (the old one is the next spare).
+        reorders only some cells), just those are moved, in place.  Otherwise every
+        field is gathered (`_gather_into_spares`).
         """
         moved = np.flatnonzero(order != np.arange(order.size))
         if moved.size < order.size // 4:
@@ -219,12 +224,22 @@ class ParticleStore:
             for array in self._data.values():
                 array[moved] = array[source]
             return
+        self._gather_into_spares(order)
+
+    def _gather_into_spares(self, order: np.ndarray) -> None:
+        """Position k of every field becomes the particle at ``order[k]``: the fields
+        are gathered in parallel (`_gather_fields`)
+        into spare arrays of the same capacity, which then become the backing arrays
+        (the old ones are the next spares)."""
         for name, array in self._data.items():
-            spare = self._spare.get(name)
-            if spare is None:
-                spare = np.empty_like(array)
-            _gather(array, order, spare)
-            self._data[name], self._spare[name] = spare, array
+            if self._spare.get(name) is None:
+                self._spare[name] = np.empty_like(array)
+        for names in FIELDS_BY_DTYPE:
+            _gather_fields(
+                tuple(self._data[name] for name in names), order,
+                tuple(self._spare[name] for name in names),
+            )  # fmt: skip
+        self._data, self._spare = self._spare, self._data
 
 
 def _field_property(name: str) -> property:
@@ -242,23 +257,27 @@ for _name in FIELDS:
 del _name
 
 
-@numba.njit(cache=True)
-def _gather(source, order, target):
-    """``target[k] = source[order[k]]`` (a quarter faster than np.take here)."""
-    for k in range(order.size):
-        target[k] = source[order[k]]
+@numba.njit(cache=True, parallel=True)
+def _gather_fields(sources, order, targets):
+    """``targets[f][k] = sources[f][order[k]]`` for every field f of one dtype, the
+    fields in parallel."""
+    for f in numba.prange(len(sources)):
+        source, target = sources[f], targets[f]
+        for k in range(order.size):
+            target[k] = source[order[k]]
 
 
-@numba.njit(cache=True)
-def _compact_field(array, keep):
-    """Move the entries of ``array[: keep.size]`` where ``keep`` is true to its front,
-    in their order (branch-free: a removal is an unpredictable branch); returns
-    their count."""
-    count = 0
-    for p in range(keep.size):
-        array[count] = array[p]
-        count += keep[p]
-    return count
+@numba.njit(cache=True, parallel=True)
+def _compact_fields(arrays, keep):
+    """Move the entries of each of ``arrays[f][: keep.size]`` (fields of one dtype, in
+    parallel) where ``keep`` is true to its front, in their order (branch-free: a
+    removal is an unpredictable branch)."""
+    for f in numba.prange(len(arrays)):
+        array = arrays[f]
+        count = 0
+        for p in range(keep.size):
+            array[count] = array[p]
+            count += keep[p]
 
 
 @numba.njit(cache=True)
