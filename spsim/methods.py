@@ -7,6 +7,7 @@ every cycle, x-then-y, y-then-x) in which Youngs' PLIC splits each face's
 volume flux among the donor's materials.
 """
 
+import numba
 import numpy as np
 
 from spsim.deck.models import SMALLEST_DT
@@ -413,7 +414,9 @@ class ParticleHydro(GridHydro):
             w.first_ident,
         )  # fmt: skip
         first = store.next_ident
-        n, next_ident = transport_faces(sweep, faces, cells, particles, self.moved, n, first)
+        n, next_ident = transport_faces(
+            sweep, faces, cells, particles, self.moved, n, first, numba.get_num_threads()
+        )
         store.set_count(n, next_ident)
         store.remove(store.cell_i == REMOVED)  # particles that left the grid
         self.after_transport(di, first)

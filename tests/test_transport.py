@@ -323,7 +323,7 @@ def test_particle_free_material_gives_before_the_particles_split(flux, given):
     the slab [0.3, 0.5], moved onto the face)."""
     s, p = two_materials_donor(flux)
     moved = np.zeros(CAPACITY, dtype=np.bool_)
-    n, _ = transport_faces(s, *grid_faces(G, 2, 1, 1), p, moved, 1, 1)
+    n, _ = transport_faces(s, *grid_faces(G, 2, 1, 1), p, moved, 1, 1, 1)
     assert s.mat_volume_flux[:, 2, 1] == pytest.approx(given, abs=1e-15)
     assert n == (1 if flux < 0.5 else 2)
     assert p.volume[0] == pytest.approx(0.5 - given[0], 1e-15)
@@ -332,7 +332,8 @@ def test_particle_free_material_gives_before_the_particles_split(flux, given):
         assert s.particle_mass_flux[0, 2, 1] == pytest.approx(0.2, 1e-15)
 
 
-def test_a_diagonal_move_is_two_logical_moves():
+@pytest.mark.parametrize("bands", [1, 2, 3])
+def test_a_diagonal_move_is_two_logical_moves(bands):
     """A particle whose box [1.1, 1.5]^2 lies beyond both faces of its logical cell (1, 1),
     with fluxes of 0.5 through x = 1 and y = 1: the x-sweep takes it to (2, 1), the
     y-sweep to (2, 2), its box where it is (section 5.2)."""
@@ -344,8 +345,54 @@ def test_a_diagonal_move_is_two_logical_moves():
         s = sweep(nx=2, ny=2, di=di, nmat=1, particles_of=of)
         s.volume_flux[flux_face] = 0.16
         s.mat_volume_flux[0][flux_face] = 0.16
-        n, _ = transport_faces(s, *grid_faces(G, 2, 2, di), p, moved, 1, 1)
+        n, _ = transport_faces(s, *grid_faces(G, 2, 2, di), p, moved, 1, 1, bands)
         assert n == 1 and (p.cell_i[0], p.cell_j[0]) == cell
         assert s.mat_volume_flux[0][flux_face] == 0.16
     box = (p.x[0], p.y[0], p.extent_x[0], p.extent_y[0], p.volume[0])
     assert box == pytest.approx((1.3, 1.3, 0.4, 0.4, 0.16), abs=1e-15)
+
+
+def test_bands_of_lines_give_the_serial_pass(monkeypatch):
+    """The transport takes bands of a sweep's lines in parallel (one per thread): for
+    every count of bands, every particle (by ident: only the slots of the new ones
+    differ), face flux and face's first ident is the one band's, on the sweeps of test
+    4's shell under sp (round interfaces, mixed cells, splits and new particles in both
+    directions)."""
+    import copy
+
+    from simulate import CONFIGS, run
+
+    import spsim.methods
+
+    differences, sweeps = [], []
+
+    def every_band_count(s, faces, cells, P, moved, n, next_ident, bands):
+        results = []
+        for count in (1, 2, 3, 7):
+            args = copy.deepcopy((s, P, moved))
+            n_new, ident = transport_faces(args[0], faces, cells, args[1], args[2], n,
+                                           next_ident, count)  # fmt: skip
+            results.append((n_new, ident, args[0], args[1]))
+        one_band = results[0]
+        for n_new, ident, s_b, P_b in results[1:]:
+            by_ident = np.argsort(P_b.ident[:n_new])
+            one_by_ident = np.argsort(one_band[3].ident[:n_new])
+            particles_same = all(
+                np.array_equal(a[:n_new][by_ident], b[:n_new][one_by_ident])
+                for a, b in zip(P_b, one_band[3], strict=True)
+            )
+            sweep_same = all(
+                np.array_equal(a, b)
+                for a, b in zip(s_b, one_band[2], strict=True)
+                if isinstance(a, np.ndarray)
+            )
+            same = (n_new, ident) == one_band[:2] and particles_same and sweep_same
+            differences.append(not same)
+        sweeps.append(one_band[0] - n)
+        return transport_faces(s, faces, cells, P, moved, n, next_ident, bands)
+
+    monkeypatch.setattr(spsim.methods, "transport_faces", every_band_count)
+    run(CONFIGS / "paper/test4_converging_shell.toml",
+        ["mesh.cells=[22,22]", "run.t_end=0.05", "run.method=sp"])  # fmt: skip
+    assert len(sweeps) >= 10 and sum(sweeps) > 0  # sweeps that made particles
+    assert not any(differences)

@@ -664,7 +664,125 @@ def grid_faces(g, nx, ny, di):
 
 
 @numba.njit(cache=True)
-def transport_faces(s, faces, cells, P, moved, n, next_ident):
+def transport_band(s, cells, P, moved, faces, first_slot, provisional_ident, counts):
+    """The sweep's ``faces`` (first and last-plus-one i, then j) in row order, a band of
+    its lines (`transport_faces`): its new particles go to the slots from ``first_slot``
+    on, with idents from ``provisional_ident`` on (one slot and one ident each);
+    ``s.first_ident[i, j]`` receives the first slot of face (i, j) and ``counts[i, j]``
+    how many particles it made.  Returns the count of them."""
+    s, P, (moved, counts) = by_reference(s), by_reference(P), borrowed((moved, counts))
+    nmat = s.mat_volume_flux.shape[0]
+    sums = np.zeros((6, nmat))  # a face's Tally, then its Free
+    tally = by_reference(Tally(sums[0], sums[1], sums[2]))
+    free = by_reference(Free(sums[3], sums[4], sums[5]))
+    n, next_ident = first_slot, provisional_ident
+    for i in range(faces[0], faces[1]):
+        for j in range(faces[2], faces[3]):
+            s.first_ident[i, j] = n
+            for m in range(nmat):
+                s.particle_face[m, i, j] = s.carried[m]
+            sums[:3] = 0.0  # the tally
+            f, donor_inside = face_of(s, cells, i, j)
+            if s.volume_flux[i, j] == 0.0:
+                pass
+            elif not donor_inside:
+                # Matter entering from outside the grid is particle-free: carried materials
+                # become particles where the acceptor holds them so.
+                for m in range(nmat):
+                    free.share[m] = abs(s.mat_volume_flux[m, i, j])
+                _, n, next_ident = free_materials_give(
+                    P, moved, tally, s, f, free.share, n, next_ident
+                )
+            else:
+                n, next_ident = through_face(P, moved, tally, free, s, f, n, next_ident)
+            counts[i, j] = n - s.first_ident[i, j]
+            for m in range(nmat):
+                s.mat_volume_flux[m, i, j] = f.sign * tally.volume[m]
+                s.particle_mass_flux[m, i, j] = f.sign * tally.mass[m]
+                s.particle_energy_flux[m, i, j] = f.sign * tally.energy[m]
+    return n - first_slot
+
+
+@numba.njit(cache=True)
+def band_faces(s, faces, band, bands):
+    """The faces of band ``band`` of ``bands``: its share of the sweep's lines (j for a
+    sweep along x, i along y), every face along them."""
+    if s.di == 1:
+        lines = faces[3] - faces[2]
+        low, high = faces[2] + band * lines // bands, faces[2] + (band + 1) * lines // bands
+        return faces[0], faces[1], low, high
+    lines = faces[1] - faces[0]
+    low, high = faces[0] + band * lines // bands, faces[0] + (band + 1) * lines // bands
+    return low, high, faces[2], faces[3]
+
+
+@numba.njit(cache=True)
+def band_rooms(s, faces, bands, nmat):
+    """Per band (`band_faces`), the most particles its faces can make: one per particle
+    of its faces' cells and one per face and material."""
+    rooms = np.zeros(bands, dtype=np.int64)
+    for band in range(bands):
+        i_lo, i_hi, j_lo, j_hi = band_faces(s, faces, band, bands)
+        rooms[band] = (i_hi - i_lo) * (j_hi - j_lo) * nmat
+        for i in range(i_lo - s.di, i_hi):
+            for j in range(j_lo - s.dj, j_hi):
+                cell = i * s.nj + j
+                rooms[band] += s.offsets[cell + 1] - s.offsets[cell]
+    return rooms
+
+
+@numba.njit(cache=True)
+def serial_idents(s, faces, counts, n, first, P, slots, made, band_slot):
+    """The new particles' idents as a serial pass over the faces in row order gives them
+    out (face by face, i then j): ``s.first_ident`` becomes each face's first, and the
+    provisional idents (``first`` + the slot each was made in, less ``n``) of the
+    particles ``P`` holds, their mothers' too, become them; the bands' new particles
+    (``made[b]`` from slot ``band_slot[b]``) move to the slots from ``n`` on, in band
+    order.  Returns the count of new particles."""
+    s, P = by_reference(s), by_reference(P)
+    if made.size == 1:  # one band: the slots and idents are already the serial ones
+        for i in range(faces[0], faces[1]):
+            for j in range(faces[2], faces[3]):
+                s.first_ident[i, j] += first - n
+        return made[0]
+    total = 0
+    final_first = np.empty_like(counts)
+    for i in range(faces[0], faces[1]):
+        for j in range(faces[2], faces[3]):
+            final_first[i, j] = first + total
+            total += counts[i, j]
+    # the final ident of the particle made in slot k: its face's first, plus its place
+    final = np.empty(slots - n, dtype=np.int64)
+    for i in range(faces[0], faces[1]):
+        for j in range(faces[2], faces[3]):
+            for k in range(counts[i, j]):
+                final[s.first_ident[i, j] + k - n] = final_first[i, j] + k
+    for i in range(faces[0], faces[1]):
+        for j in range(faces[2], faces[3]):
+            s.first_ident[i, j] = final_first[i, j]
+    for p in range(n):  # a daughter made at a face may hold her mother's slot
+        renumber(P, p, first, final)
+    to = n
+    for band in range(made.size):
+        for k in range(band_slot[band], band_slot[band] + made[band]):
+            renumber(P, k, first, final)
+            swap(P, k, to)  # to <= k: slot to is free, or an earlier band's
+            to += 1
+    return total
+
+
+@numba.njit(cache=True)
+def renumber(P, p, first, final):
+    """Particle p's ident and mother, if provisional (from ``first`` on), become their
+    entries in ``final``."""
+    if P.ident[p] >= first:
+        P.ident[p] = final[P.ident[p] - first]
+    if P.mother[p] >= first:
+        P.mother[p] = final[P.mother[p] - first]
+
+
+@numba.njit(cache=True, parallel=True)
+def transport_faces(s, faces, cells, P, moved, n, next_ident, bands):
     """Move particle volume through the sweep's ``faces`` (first and last-plus-one i, then
     j: ``grid_faces``), in row order, on the grid of ``cells`` (likewise; a face with a
     donor outside it is an inflow).  ``s.first_ident[i, j]`` receives the next ident at
@@ -682,35 +800,30 @@ def transport_faces(s, faces, cells, P, moved, n, next_ident):
     (fig. 6a).  ``P``: the particle store's arrays (``spsim.particles.store.Particles``),
     sorted by cell (``s.offsets``), with room for one new particle per particle and per
     face and material after ``n``; ``moved`` as long.  Returns the new ``n`` and
-    ``next_ident``."""
-    s, P, (moved,) = by_reference(s), by_reference(P), borrowed((moved,))  # the caller holds them
+    ``next_ident``.
+
+    A face reads and writes only the particles and fluxes of its line along the sweep,
+    so ``bands`` bands of lines (one per thread: a band's rows are runs in memory) are
+    taken in parallel (`transport_band`), each into slots of its own (`band_rooms`), and
+    the new particles then get the idents a serial pass gives them (`serial_idents`):
+    every particle is the one band's, only their slots differ, and sorting by cell and
+    ident (``ParticleStore.sort_by_cell``, before every step that reads the particles in
+    their order) makes them one.  The result does not depend on the count of bands."""
     nmat = s.mat_volume_flux.shape[0]
     for p in range(n):
         moved[p] = False
-    sums = np.zeros((6, nmat))  # a face's Tally, then its Free
-    tally = by_reference(Tally(sums[0], sums[1], sums[2]))
-    free = by_reference(Free(sums[3], sums[4], sums[5]))
-    for i in range(faces[0], faces[1]):
-        for j in range(faces[2], faces[3]):
-            s.first_ident[i, j] = next_ident
-            for m in range(nmat):
-                s.particle_face[m, i, j] = s.carried[m]
-            sums[:3] = 0.0  # the tally
-            f, donor_inside = face_of(s, cells, i, j)
-            if s.volume_flux[i, j] == 0.0:
-                pass
-            elif not donor_inside:
-                # Matter entering from outside the grid is particle-free: carried materials
-                # become particles where the acceptor holds them so.
-                for m in range(nmat):
-                    free.share[m] = abs(s.mat_volume_flux[m, i, j])
-                _, n, next_ident = free_materials_give(
-                    P, moved, tally, s, f, free.share, n, next_ident
-                )
-            else:
-                n, next_ident = through_face(P, moved, tally, free, s, f, n, next_ident)
-            for m in range(nmat):
-                s.mat_volume_flux[m, i, j] = f.sign * tally.volume[m]
-                s.particle_mass_flux[m, i, j] = f.sign * tally.mass[m]
-                s.particle_energy_flux[m, i, j] = f.sign * tally.energy[m]
-    return n, next_ident
+    rooms = band_rooms(s, faces, bands, nmat)
+    band_slot = n + np.cumsum(rooms) - rooms
+    slots = n + rooms.sum()
+    made = np.zeros_like(rooms)
+    counts = np.zeros_like(s.first_ident)
+    for band in numba.prange(bands):
+        made[band] = transport_band(
+            s, cells, P, moved, band_faces(s, faces, band, bands), band_slot[band],
+            next_ident + band_slot[band] - n, counts,
+        )  # fmt: skip
+    for band in range(bands):
+        if made[band] > rooms[band]:
+            raise RuntimeError("a band of the transport made more particles than it has room for")
+    total = serial_idents(s, faces, counts, n, next_ident, P, slots, made, band_slot)
+    return n + total, next_ident + total
