@@ -37,6 +37,7 @@ from spsim.hydro.boundary import (
     _fill_side,
     fill_flux_ghosts,
 )
+from spsim.io.layouts import layout_file
 from spsim.mesh import GHOSTS, build_mesh
 from spsim.methods import GridHydro
 from spsim.mpi.layout import choose_layout, layout_problem, split
@@ -82,7 +83,8 @@ class Block:
         self.top = self.rank + px if self.cy < py - 1 else None
         # by side XMIN, XMAX, YMIN, YMAX: whether it is the grid's (a physical boundary)
         self.physical = [n is None for n in (self.left, self.right, self.bottom, self.top)]
-        # the blocks of the run that began the output (a restart may change them)
+        # the blocks of the run that began the output ((1, 1): a serial run), which a
+        # restart may change (``checkpoint.restore``)
         self.first_layout = self.layout
         self.exchanges = 0  # halo exchanges (messages to up to four neighbours each)
         self.sent_messages = 0  # halo messages sent, and their bytes
@@ -91,13 +93,11 @@ class Block:
         self.particle_bytes = 0
         self.exchange_log: list | None = None  # spsim.mpi.halo: the exchanges asked for
 
-    @property
-    def file_tag(self) -> str:
-        """What this layout's block files carry in their names (``block_file``): nothing
-        for the output's first layout, "PXxPY." for another one a restart changed to."""
-        if self.layout == self.first_layout:
-            return ""
-        return f"{self.layout[0]}x{self.layout[1]}."
+    def file(self, kind: str, rank: int) -> str:
+        """Rank ``rank``'s snapshot file of ``kind`` (fields, particles) in this layout:
+        ``fields.rRRRR.h5`` if it began the output, else ``fields.PXxPY.rRRRR.h5``
+        (``spsim.io.layouts``)."""
+        return layout_file(kind, rank, self.layout, self.first_layout)
 
     def block_of(self, rank: int) -> tuple[int, int, int, int]:
         """(i0, j0, nx, ny) of ``rank``'s block."""

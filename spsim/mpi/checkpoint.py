@@ -29,7 +29,6 @@ from pathlib import Path
 import numpy as np
 
 from spsim.checkpoint import CheckpointWriter, OutputState, _state_arrays
-from spsim.mpi.output import block_file
 from spsim.state import State
 
 
@@ -40,9 +39,7 @@ class BlockCheckpointWriter(CheckpointWriter):
         out_dir = Path(out_dir)
         durable = [out_dir / "history.csv"]
         for kind in ("fields", "particles"):
-            durable += [
-                out_dir / block_file(rank, kind, block.file_tag) for rank in range(block.size)
-            ]
+            durable += [out_dir / block.file(kind, rank) for rank in range(block.size)]
         super().__init__(out_dir, durable)
         self.block = block
         self._sent: dict | None = None  # the checkpoint this rank sent its part of

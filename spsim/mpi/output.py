@@ -11,7 +11,7 @@ every rank has written its block, so it names only datasets that are there.
 
 A restart on other blocks than the output's first (another rank count or
 ``run.ranks``) goes on in files named by its layout, ``fields.PXxPY.rRRRR.h5``
-(``Block.file_tag``): each time of fields.xdmf names its own blocks' files, so the
+(``spsim.io.layouts``): each time of fields.xdmf names its own blocks' files, so the
 series reads as one whatever the layouts it went through.
 
 Particles: rank ``r`` writes ``particles.rRRRR.h5``, laid out as the serial
@@ -27,9 +27,10 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from spsim.io.fields import FieldWriter
+from spsim.io.layouts import cut_other_layouts, is_new
 from spsim.io.particles import ParticleWriter
 from spsim.io.runinfo import write_text_atomic
-from spsim.io.xdmf import SeriesState, cut_back
+from spsim.io.xdmf import SeriesState
 
 # The .xdmf of a block's own series, which is never written (fields.xdmf is the one).
 _EMPTY_SERIES = (
@@ -38,29 +39,21 @@ _EMPTY_SERIES = (
 )
 
 
-def block_file(rank: int, kind: str = "fields", tag: str = "") -> str:
-    """Rank ``rank``'s block file of ``kind`` (fields, particles) in the layout of ``tag``
-    (``Block.file_tag``: "" for the output's first)."""
-    return f"{kind}.{tag}r{rank:04d}.h5"
-
-
 def _block_series(block, out_dir: Path, kind: str, resume: SeriesState | None) -> dict:
     """The writer's arguments for this rank's block file of ``kind``: its name, the
     ``SeriesState`` it resumes from and whether the file is new.  A restart on another
     layout than the output's first goes on in files of its own (the earlier snapshots
     stay in theirs, which fields.xdmf names), new unless an earlier restart wrote that
     layout.  Rank 0 drops the snapshots after ``resume`` from the other layouts' files."""
-    name = block_file(block.rank, kind, block.file_tag)
+    name = block.file(kind, block.rank)
     hidden = f".{name.removesuffix('.h5')}.xdmf"
     if resume is None:
         return {"h5_name": name, "xdmf_name": hidden}
     block.comm.barrier()  # the .xdmf names no later snapshot
     if block.rank == 0:
-        mine = {block_file(rank, kind, block.file_tag) for rank in range(block.size)}
-        for path in sorted(Path(out_dir).glob(f"{kind}.*r[0-9][0-9][0-9][0-9].h5")):
-            if path.name not in mine:
-                cut_back(path, len(resume.times))
-    new_file = block.file_tag != "" and not (Path(out_dir) / name).exists()
+        mine = {block.file(kind, rank) for rank in range(block.size)}
+        cut_other_layouts(out_dir, kind, mine, len(resume.times))
+    new_file = is_new(out_dir, name, block.layout, block.first_layout)
     mine = SeriesState(_EMPTY_SERIES, list(resume.times))
     return {"h5_name": name, "xdmf_name": hidden, "resume": mine, "new_file": new_file}
 
@@ -211,7 +204,7 @@ class BlockSnapshots:
         ET.SubElement(spatial, "Time", Value=repr(float(time)))
         for rank in range(block.size):
             _i0, _j0, nx, ny = block.block_of(rank)
-            h5 = block_file(rank, tag=block.file_tag)
+            h5 = block.file("fields", rank)
             grid = ET.SubElement(spatial, "Grid", Name=f"block_{rank:04d}", GridType="Uniform")
             ET.SubElement(
                 grid, "Topology", TopologyType="2DRectMesh", Dimensions=f"{ny + 1} {nx + 1}"
