@@ -15,6 +15,9 @@ it (and history.csv and the .h5 files it counts on) and renames it, while the ru
 on, so a checkpoint that exists is complete.  ``DIR/checkpoints/`` keeps the last
 ``KEEP``.  Reading one checks every array against its checksum: a corrupt or truncated
 file is passed over for the one before.
+
+As it holds the whole grid, any run of the deck goes on from it: serial, or on MPI ranks
+in any layout (``restore`` cuts each rank's block out), whichever wrote it.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ import numpy as np
 from spsim.deck import DeckError
 from spsim.io.errors import OutputError, writing
 from spsim.io.folder import FolderError, check_contents, empty_folder
+from spsim.io.layouts import SERIAL
 from spsim.io.xdmf import SeriesState
 from spsim.state import State
 
@@ -50,9 +54,9 @@ class OutputState:
     diagnostics: dict
     last_snapshot: float
     wall_seconds: float
-    # [px, py] of the MPI run that began the output (its block files' names have no
-    # layout: ``spsim.mpi.output.block_file``); None: a serial output
-    layout: list[int] | None = None
+    # [px, py] of the run that began the output, [1, 1] a serial one (its files have the
+    # plain names: ``spsim.io.layouts``)
+    layout: list[int]
 
 
 @dataclass
@@ -69,7 +73,7 @@ class Checkpoint:
     particles: dict[str, np.ndarray] | None
     particle_counters: dict
     output: OutputState
-    ranks: list[int] | None = None  # [px, py] of the MPI run that wrote it; None: serial
+    ranks: list[int]  # [px, py] of the run that wrote it, [1, 1] a serial one
 
 
 # Grid arrays earlier versions' checkpoints hold that this one does not (the mixture's
@@ -131,10 +135,10 @@ class CheckpointWriter:
         self._thread: threading.Thread | None = None
         self._error: OutputError | None = None
 
-    def write(self, sim, output: OutputState, ranks: list[int] | None = None) -> None:
+    def write(self, sim, output: OutputState, ranks=SERIAL) -> None:
         """Write the state of ``sim`` and ``output`` as the newest checkpoint (finished
-        in the background); ``ranks``: the [px, py] blocks of the MPI run whose whole
-        grid ``sim`` holds (``spsim.mpi.checkpoint``)."""
+        in the background); ``ranks``: the [px, py] blocks of the run whose whole grid
+        ``sim`` holds (of an MPI run: ``spsim.mpi.checkpoint``)."""
         self.wait()
         state, solver = sim.state, sim.solver
         store = getattr(solver, "store", None)
@@ -150,7 +154,7 @@ class CheckpointWriter:
                 "floor_energy": getattr(solver, "floor_energy", 0.0),
             },
             "output": asdict(output),
-            "ranks": ranks,
+            "ranks": list(ranks),
         }
         if hasattr(solver, "floor_energy_blocks"):  # an MPI run's: each block's part
             meta["counters"]["floor_energy_blocks"] = solver.floor_energy_blocks
@@ -267,9 +271,9 @@ def read_checkpoint(path: Path) -> Checkpoint:
             diagnostics=output["diagnostics"],
             last_snapshot=output["last_snapshot"],
             wall_seconds=output["wall_seconds"],
-            layout=output.get("layout", meta.get("ranks")),
+            layout=output.get("layout", meta.get("ranks")) or list(SERIAL),
         ),
-        ranks=meta.get("ranks"),
+        ranks=meta.get("ranks") or list(SERIAL),  # None: an earlier version's serial one
     )
 
 
@@ -316,7 +320,7 @@ def restore(sim, checkpoint: Checkpoint) -> None:
         solver.floor_energy = checkpoint.counters["floor_energy"]
         if block is not None and checkpoint.ranks == list(block.layout):
             solver.floor_energy = checkpoint.counters["floor_energy_blocks"][block.rank]
-        elif block is not None:  # other blocks than the checkpoint's: rank 0 holds the sum
+        elif block is not None:  # other blocks than the checkpoint's: rank 0 has the sum
             solver.floor_energy = solver.floor_energy if block.rank == 0 else 0.0
     if block is not None:
         block.first_layout = tuple(checkpoint.output.layout)
@@ -342,8 +346,8 @@ def restore(sim, checkpoint: Checkpoint) -> None:
         store.restore(particles, int(counters["next_ident"]), int(counters["capacity"]))
 
 
-# What a restart may change: the run's length, its threads, an MPI run's blocks (any
-# layout of two ranks or more: the checkpoint holds the whole grid) and the output.
+# What a restart may change: the run's length, its threads, its blocks (serial or any
+# layout of MPI ranks: the checkpoint holds the whole grid) and the output.
 RESTART_MAY_CHANGE = (
     ("run", "t_end"), ("run", "max_cycles"), ("run", "threads"), ("run", "ranks"), ("output",),
     ("compare",),
@@ -371,26 +375,6 @@ def deck_changes(before, after, keys: tuple = ()) -> list[str]:
         return []
     text = "".join(f"[{key}]" if isinstance(key, int) else f".{key}" for key in keys)
     return [text.removeprefix(".") or "the deck"]
-
-
-def _written_by(ranks) -> str:
-    if ranks is None:
-        return "written by a serial run"
-    return f"written by {ranks[0] * ranks[1]} MPI ranks as {ranks[0]} x {ranks[1]} blocks"
-
-
-def _running_on(ranks) -> str:
-    if ranks is None:
-        return "this run is serial"
-    return f"this run has {ranks[0] * ranks[1]} ranks as {ranks[0]} x {ranks[1]} blocks"
-
-
-def _restart_as(ranks) -> str:
-    """How to run a restart of a checkpoint written on ``ranks``: a serial output goes on
-    in fields.h5, an MPI run's in block files (on any number of ranks above one)."""
-    if ranks is None:
-        return "without mpiexec (or on one rank)"
-    return "with mpiexec on two ranks or more (its output goes on in block files)"
 
 
 class AlreadyFinished(Exception):
@@ -459,11 +443,6 @@ def resume_checkpoint(out_dir: Path, sim) -> Checkpoint | None:
             "a restart may change only run.t_end, run.max_cycles, run.threads, run.ranks and "
             "output"
         ])  # fmt: skip
-    block = getattr(sim, "block", None)
-    ranks = list(block.layout) if block is not None else None
-    if (checkpoint.ranks is None) != (ranks is None):
-        raise DeckError([f"{where}: {_written_by(checkpoint.ranks)}; {_running_on(ranks)}: "
-                         f"restart it {_restart_as(checkpoint.ranks)}"])  # fmt: skip
     if sim.deck.run.t_end < checkpoint.time:
         raise DeckError([
             f"{where}: run.t_end = {sim.deck.run.t_end}: the checkpoint is already at "

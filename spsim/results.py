@@ -23,6 +23,7 @@ import h5py
 import numpy as np
 
 from spsim.io.h5file import recover_abandoned
+from spsim.io.layouts import layout_files
 
 if TYPE_CHECKING:
     from spsim.deck import Deck
@@ -102,11 +103,12 @@ class _Series:
 
 
 class _BlockParticleSeries(_Series):
-    """The particles of an MPI run (``spsim.mpi.output``): each snapshot in the block
-    files of the layout that wrote it, particles[.PXxPY].rRRRR.h5, one per rank."""
+    """The particles of an MPI run (``spsim.mpi.output``): each snapshot in the files of
+    the layout that wrote it (``spsim.io.layouts``), particles[.PXxPY].rRRRR.h5, one per
+    rank, or a serial restart's particles.h5."""
 
     def __init__(self, folder: Path):
-        self.paths = sorted(folder.glob("particles.*r[0-9][0-9][0-9][0-9].h5"))
+        self.paths = layout_files(folder, "particles")
         self.path = self.paths[0]
 
     @functools.cached_property
@@ -135,8 +137,8 @@ class _BlockParticleSeries(_Series):
 
 class _BlockSeries(_Series):
     """The fields of an MPI run (``spsim.mpi.output``): fields.xdmf's snapshots, each a
-    spatial collection of the ranks' blocks, in their block files fields[.PXxPY].rRRRR.h5
-    (of the layout that wrote it)."""
+    spatial collection of the ranks' blocks, in the files of the layout that wrote it
+    (``spsim.io.layouts``): fields[.PXxPY].rRRRR.h5, or a serial restart's fields.h5."""
 
     def __init__(self, folder: Path):
         self.path = folder / "fields.xdmf"
@@ -152,8 +154,8 @@ class _BlockSeries(_Series):
             series = root.find("Domain/Grid")
             snapshots = []
             for grid in series.findall("Grid"):
-                files = [block.find("Geometry/DataItem").text.split(":")[0]
-                         for block in grid.findall("Grid")]  # fmt: skip
+                blocks = grid.findall("Grid") or [grid]  # a serial snapshot: one block
+                files = [block.find("Geometry/DataItem").text.split(":")[0] for block in blocks]
                 snapshots.append((grid.get("Name"), float(grid.find("Time").get("Value")), files))
         except (OSError, ET.ParseError, AttributeError, ValueError) as error:
             raise ResultError(f"{self.path}: cannot read ({error})") from None
@@ -359,16 +361,15 @@ class Result:
         self.folder = Path(folder)
         if check:
             self._check()
-        # a serial run's fields.h5, else an MPI run's blocks (fields.xdmf of fields.rRRRR.h5)
-        self.blocks = not (self.folder / "fields.h5").exists() and (
-            (self.folder / "fields.r0000.h5").exists()
-        )
+        # a serial run's fields.h5, else (an MPI run wrote some) every layout's files, as
+        # fields.xdmf names them
+        self.blocks = any(path.name != "fields.h5" for path in layout_files(self.folder, "fields"))
         self._fields = (
             _BlockSeries(self.folder) if self.blocks else _Series(self.folder / "fields.h5")
         )
-        # particles.h5, else an MPI run's blocks'
+        # particles.h5, else every layout's
         self._particles = _Series(self.folder / "particles.h5")
-        if self.blocks and any(self.folder.glob("particles.*r[0-9][0-9][0-9][0-9].h5")):
+        if self.blocks and layout_files(self.folder, "particles"):
             self._particles = _BlockParticleSeries(self.folder)
 
     def _check(self) -> None:

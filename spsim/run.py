@@ -32,6 +32,7 @@ from spsim.io.errors import OutputError
 from spsim.io.fields import FieldWriter
 from spsim.io.folder import free_spare_room
 from spsim.io.history import HistoryWriter
+from spsim.io.layouts import SERIAL, cut_other_layouts, is_new
 from spsim.io.particles import ParticleWriter
 from spsim.io.runinfo import write_run_json
 from spsim.mesh import GHOSTS, Mesh, build_mesh
@@ -177,16 +178,27 @@ def diagnostic_value(kind: str, mass_and_energy, volume: float) -> float:
 
 class Snapshots:
     """The run's snapshot files: fields.xdmf/h5, and particles.xdmf/h5 for pic and sp
-    (unless ``output.particles`` is false); ``resume`` continues them from a checkpoint."""
+    (unless ``output.particles`` is false); ``resume`` continues them from a checkpoint,
+    of this serial run's or of an MPI run's (``spsim.io.layouts``: fields.h5 is new if
+    the output began on MPI ranks; the other layouts' files are cut back to it)."""
 
     def __init__(self, sim: Simulation, out_dir: Path, resume: OutputState | None = None):
+        first = resume.layout if resume else SERIAL
         self.fields = FieldWriter(
-            out_dir, sim.mesh.x_nodes, sim.mesh.y_nodes, resume=resume and resume.fields
-        )
-        wanted = carries_particles(sim.deck) and sim.deck.output.particles
-        self.particles = (
-            ParticleWriter(out_dir, resume=resume and resume.particles) if wanted else None
-        )
+            out_dir, sim.mesh.x_nodes, sim.mesh.y_nodes, resume=resume and resume.fields,
+            new_file=is_new(out_dir, "fields.h5", SERIAL, first),
+        )  # fmt: skip
+        self.particles = None
+        if carries_particles(sim.deck) and sim.deck.output.particles:
+            self.particles = ParticleWriter(
+                out_dir, resume=resume and resume.particles,
+                new_file=is_new(out_dir, "particles.h5", SERIAL, first),
+            )  # fmt: skip
+        if resume is not None:
+            cut_other_layouts(out_dir, "fields", {"fields.h5"}, len(resume.fields.times))
+        if self.particles is not None and resume and resume.particles:
+            kept = len(resume.particles.times)
+            cut_other_layouts(out_dir, "particles", {"particles.h5"}, kept)
 
     def write(self, sim: Simulation) -> None:
         write_fields(sim, self.fields)
@@ -377,6 +389,9 @@ class RunOutput:
         self.schedule = OutputSchedule(deck.output, deck.run.t_end)
         self.schedule.advance_past(sim.state.time)
         self.diagnostics = DiagnosticSummary(deck.diagnostic, resume and resume.diagnostics)
+        # the [px, py] of the run that began the output (its files have the plain names)
+        layout = sim.block.layout if sim.block is not None else SERIAL
+        self.first_layout = list(resume.layout if resume else layout)
         self.last_snapshot = resume.last_snapshot if resume else -math.inf
         self.wall_before = resume.wall_seconds if resume else 0.0
         # The cycle of the newest state recorded whole (its history row written), and
@@ -409,7 +424,7 @@ class RunOutput:
             diagnostics=self.diagnostics.summary,
             last_snapshot=self.last_snapshot,
             wall_seconds=wall_seconds,
-            layout=list(self.sim.block.first_layout) if self.sim.block is not None else None,
+            layout=self.first_layout,
         )
 
     def close(self) -> None:

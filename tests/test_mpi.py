@@ -821,70 +821,74 @@ def test_sigterm_stops_every_rank_readable_and_resumable(serial_sod_long, tmp_pa
     assert len(rows) == len((serial_sod_long / "history.csv").read_text().splitlines())
 
 
-@needs_mpi
-def test_a_restart_on_other_ranks_goes_on_bit_identical(tmp_path):
-    """sp on 2 ranks as 1 x 2 blocks, stopped at run.max_cycles, goes on from its
-    checkpoint on 4 ranks (2 x 2); stopped again and its newest checkpoint removed, it
-    ends on 2 ranks as 2 x 1 from the one before.  Every snapshot, fields and particles
-    (stitched from the .xdmf files, and read back by spsim.open), is the uninterrupted
-    serial run's, bit for bit; each layout's snapshots are in its own block files, and
-    the last restart dropped the 2 x 2 files' snapshots after its checkpoint."""
-    import spsim
+def _layout_files(kind: str, tag: str | None, blocks: int) -> list[str]:
+    """The files of ``kind`` of a layout: a serial run's (``tag`` None) ``kind.h5``, an MPI
+    run's one per block, ``kind.TAGrRRRR.h5`` ("" the output's first layout)."""
+    if tag is None:
+        return [f"{kind}.h5"]
+    return [f"{kind}.{tag}r{rank:04d}.h5" for rank in range(blocks)]
 
-    sets = ["mesh.cells=[30,30]", "run.t_end=2.0", "run.method=sp", "output.particles=true",
-            "output.every_cycles=2", "output.checkpoint_every={cycles=3}"]  # fmt: skip
-    serial_dir, out = tmp_path / "serial", tmp_path / "run"
-    done = spsim_run(CRUCIFORM, sets, serial_dir)
-    assert done.returncode == 0, done.stderr
-    first = spsim_run(CRUCIFORM, [*sets, "run.max_cycles=6", "run.ranks=[1,2]"], out, 2)
-    assert first.returncode == 1 and "run.max_cycles" in first.stderr, first.stderr
-    second = spsim_run(CRUCIFORM, [*sets, "run.max_cycles=12"], out, 4, ["--restart", str(out)])
-    assert second.returncode == 1 and "run.max_cycles" in second.stderr, second.stderr
-    newest = max((out / "checkpoints").iterdir())
-    assert newest.name == "cycle_000000012.ckpt"
-    newest.unlink()  # the last restart goes on from cycle 9
-    last = spsim_run(CRUCIFORM, [*sets, "run.ranks=[2,1]"], out, 2, ["--restart", str(out)])
-    assert last.returncode == 0, last.stderr
-    assert json.loads((out / "run.json").read_text())["restarted_from"].endswith("09.ckpt")
+
+def assert_restarts_as_serial(serial_dir: Path, out: Path, tmp_path: Path, layouts) -> None:
+    """A run restarted on other layouts has every snapshot of the uninterrupted serial run
+    ``serial_dir``, bit for bit: its fields (stitched from fields.xdmf, every time a
+    spatial collection of blocks) and particles (particles.xdmf's, by ident), both read
+    back by spsim.open and, with pvpython on PATH, by both ParaView readers as one series;
+    each layout's files hold exactly its snapshots; history.csv has the serial rows (times,
+    steps and cycles; particle counts).  ``layouts``: (last cycle, tag, blocks) of each
+    stretch of snapshots in order (``_layout_files``)."""
+    import spsim
 
     serial_result, result = spsim.open(serial_dir), spsim.open(out)
     cycles = [serial_result.fields(index=k).cycle for k in range(len(serial_result.times))]
-    # the snapshots of cycles 0-6 on 1 x 2 blocks, 8 on 2 x 2, 10-16 on 2 x 1
-    blocks = {"": 2, "2x2.": 4, "2x1.": 2}
-    tags = ["" if c <= 6 else "2x2." if c <= 8 else "2x1." for c in cycles]
+    stretch = [next(k for k, (last, _, _) in enumerate(layouts) if c <= last) for c in cycles]
     with h5py.File(serial_dir / "fields.h5") as h5:
         steps = sorted(name for name in h5 if name.startswith("step_"))
         snapshots = stitched(out)
-        assert len(snapshots) == len(steps) == len(cycles) == 9
-        for name, (t, whole, count), tag in zip(steps, snapshots, tags, strict=True):
-            assert count == blocks[tag] and t == h5[name].attrs["time"]
+        assert len(snapshots) == len(steps) == len(cycles) > 3
+        for name, (t, whole, count), k in zip(steps, snapshots, stretch, strict=True):
+            assert count == layouts[k][2] and t == h5[name].attrs["time"]
+            assert sorted(whole) == sorted(h5[name])
             for field, array in whole.items():
                 assert np.array_equal(array, h5[name][field][()]), f"{name}/{field} differs"
-    for tag, count in blocks.items():
-        for rank in range(count):
-            with h5py.File(out / f"fields.{tag}r{rank:04d}.h5") as h5:
-                held = sorted(name for name in h5 if name.startswith("step_"))
-            assert held == [s for s, t in zip(steps, tags, strict=True) if t == tag], tag
-    serial, mpi = particle_snapshots(serial_dir), particle_snapshots(out)
-    assert len(mpi) == len(serial) == 9
-    for (t, _, expected), (t_mpi, _, arrays) in zip(serial, mpi, strict=True):
-        assert t_mpi == t and sorted(arrays) == sorted(expected)
-        for name, values in arrays.items():
-            assert np.array_equal(values, expected[name]), f"t = {t}: {name} differs"
+    particles = (serial_dir / "particles.xdmf").exists()
+    for kind in ("fields", "particles") if particles else ("fields",):
+        for k, (_, tag, blocks) in enumerate(layouts):
+            for file in _layout_files(kind, tag, blocks):
+                with h5py.File(out / file) as h5:
+                    held = sorted(name for name in h5 if name.startswith("step_"))
+                wanted = [s for s, j in zip(steps, stretch, strict=True)
+                          if layouts[j][1:] == layouts[k][1:]]  # fmt: skip
+                assert held == wanted, file
     assert np.array_equal(result.times, serial_result.times)
-    assert np.array_equal(result.particle_times, serial_result.particle_times)
     for k in range(len(cycles)):
         expected, read = serial_result.fields(index=k), result.fields(index=k)
         assert read.cycle == expected.cycle
         assert all(np.array_equal(read[n], expected[n]) for n in expected)
-        expected, read = serial_result.particles(index=k).load(), result.particles(index=k).load()
-        assert read.count == expected.count
-        by_ident, serial_by_ident = np.argsort(read["ident"]), np.argsort(expected["ident"])
-        for name in expected:
-            assert np.array_equal(read[name][by_ident], expected[name][serial_by_ident]), name
+    if particles:
+        serial, mpi = particle_snapshots(serial_dir), particle_snapshots(out)
+        assert len(mpi) == len(serial) == len(cycles)
+        for (t, _, expected), (t_mpi, _, arrays) in zip(serial, mpi, strict=True):
+            assert t_mpi == t and sorted(arrays) == sorted(expected)
+            for name, values in arrays.items():
+                assert np.array_equal(values, expected[name]), f"t = {t}: {name} differs"
+        assert np.array_equal(result.particle_times, serial_result.particle_times)
+        for k in range(len(cycles)):
+            expected = serial_result.particles(index=k).load()
+            read = result.particles(index=k).load()
+            assert read.count == expected.count
+            by_ident, serial_by_ident = np.argsort(read["ident"]), np.argsort(expected["ident"])
+            for name in expected:
+                assert np.array_equal(read[name][by_ident], expected[name][serial_by_ident]), name
+    rows = np.genfromtxt(out / "history.csv", delimiter=",", names=True)
+    serial_rows = np.genfromtxt(serial_dir / "history.csv", delimiter=",", names=True)
+    assert rows.dtype.names == serial_rows.dtype.names and rows.size == serial_rows.size
+    for name in ("time", "dt", "cycle", *(["particles"] if particles else [])):
+        assert np.array_equal(rows[name], serial_rows[name]), name
     if shutil.which("pvpython") is None:
         return
-    found = _read_in_paraview(  # ParaView opens the three layouts' snapshots as one series
+    cells = serial_result.fields().shape[0] * serial_result.fields().shape[1]
+    found = _read_in_paraview(  # ParaView opens the layouts' snapshots as one series
         tmp_path,
         "    result[name] = []\n"
         "    merged = simple.MergeBlocks(Input=reader)\n"
@@ -898,9 +902,99 @@ def test_a_restart_on_other_ranks_goes_on_bit_identical(tmp_path):
     )
     for reader, steps in found.items():
         assert [t for t, _, _ in steps] == pytest.approx(list(serial_result.times), rel=1e-12)
-        for k, (_, cells, density) in enumerate(steps):
+        for k, (_, count, density) in enumerate(steps):
             expected = np.sort(serial_result.fields(index=k)["density"].ravel())
-            assert cells == 900 and np.array_equal(density, expected), (reader, k)
+            assert count == cells and np.array_equal(density, expected), (reader, k)
+
+
+# sp on test 1: a snapshot every other cycle (16 cycles), a checkpoint every third.
+RESTART_SET = ["mesh.cells=[30,30]", "run.t_end=2.0", "run.method=sp", "output.particles=true",
+               "output.every_cycles=2", "output.checkpoint_every={cycles=3}"]  # fmt: skip
+
+
+@needs_mpi
+def test_a_restart_on_other_ranks_goes_on_bit_identical(tmp_path):
+    """sp on 2 ranks as 1 x 2 blocks, stopped at run.max_cycles, goes on from its
+    checkpoint on 4 ranks (2 x 2); stopped again and its newest checkpoint removed, it
+    ends on 2 ranks as 2 x 1 from the one before.  Every snapshot is the uninterrupted
+    serial run's, bit for bit (``assert_restarts_as_serial``); each layout's snapshots
+    are in its own block files, and the last restart dropped the 2 x 2 files' snapshots
+    after its checkpoint."""
+    serial_dir, out = tmp_path / "serial", tmp_path / "run"
+    done = spsim_run(CRUCIFORM, RESTART_SET, serial_dir)
+    assert done.returncode == 0, done.stderr
+    sets = [*RESTART_SET, "run.max_cycles=6", "run.ranks=[1,2]"]
+    first = spsim_run(CRUCIFORM, sets, out, 2)
+    assert first.returncode == 1 and "run.max_cycles" in first.stderr, first.stderr
+    sets = [*RESTART_SET, "run.max_cycles=12"]
+    second = spsim_run(CRUCIFORM, sets, out, 4, ["--restart", str(out)])
+    assert second.returncode == 1 and "run.max_cycles" in second.stderr, second.stderr
+    newest = max((out / "checkpoints").iterdir())
+    assert newest.name == "cycle_000000012.ckpt"
+    newest.unlink()  # the last restart goes on from cycle 9
+    sets = [*RESTART_SET, "run.ranks=[2,1]"]
+    last = spsim_run(CRUCIFORM, sets, out, 2, ["--restart", str(out)])
+    assert last.returncode == 0, last.stderr
+    assert json.loads((out / "run.json").read_text())["restarted_from"].endswith("09.ckpt")
+    # the snapshots of cycles 0-6 on 1 x 2 blocks, 8 on 2 x 2, 10-16 on 2 x 1
+    layouts = [(6, "", 2), (8, "2x2.", 4), (16, "2x1.", 2)]
+    assert_restarts_as_serial(serial_dir, out, tmp_path, layouts)
+
+
+@needs_mpi
+def test_a_serial_run_goes_on_on_mpi_ranks_and_back_bit_identical(tmp_path):
+    """sp in serial, stopped at run.max_cycles, goes on from its checkpoint on 2 ranks
+    (1 x 2 blocks); stopped again and its newest checkpoint removed, it ends in serial
+    from the one before.  Every snapshot is the uninterrupted serial run's, bit for bit
+    (``assert_restarts_as_serial``): the serial ones in fields.h5 and particles.h5, the
+    2-rank one in block files named by their layout; fields.xdmf lists every time as
+    blocks, the serial ones as one; the last restart dropped the blocks' later
+    snapshots; run.json and history.csv are the last run's, whole."""
+    serial_dir, out = tmp_path / "serial", tmp_path / "run"
+    done = spsim_run(CRUCIFORM, RESTART_SET, serial_dir)
+    assert done.returncode == 0, done.stderr
+    first = spsim_run(CRUCIFORM, [*RESTART_SET, "run.max_cycles=6"], out)
+    assert first.returncode == 1 and "run.max_cycles" in first.stderr, first.stderr
+    sets = [*RESTART_SET, "run.max_cycles=12", "run.ranks=[1,2]"]
+    second = spsim_run(CRUCIFORM, sets, out, 2, ["--restart", str(out)])
+    assert second.returncode == 1 and "run.max_cycles" in second.stderr, second.stderr
+    info = json.loads((out / "run.json").read_text())
+    assert info["ranks"] == [1, 2] and info["restarted_from"].endswith("06.ckpt")
+    newest = max((out / "checkpoints").iterdir())
+    assert newest.name == "cycle_000000012.ckpt"
+    newest.unlink()  # the serial restart goes on from cycle 9
+    last = spsim_run(CRUCIFORM, RESTART_SET, out, 1, ["--restart", str(out)])
+    assert last.returncode == 0, last.stderr
+    info = json.loads((out / "run.json").read_text())
+    assert info["status"] == "ok" and info["restarted_from"].endswith("09.ckpt")
+    assert "ranks" not in info
+    assert info["cycles"] == json.loads((serial_dir / "run.json").read_text())["cycles"]
+    # the snapshots of cycles 0-6 in serial, 8 on 1 x 2 blocks, 10-16 in serial
+    layouts = [(6, None, 1), (8, "1x2.", 2), (16, None, 1)]
+    assert_restarts_as_serial(serial_dir, out, tmp_path, layouts)
+
+
+@needs_mpi
+def test_an_mpi_run_goes_on_in_serial_and_on_other_ranks_bit_identical(tmp_path):
+    """egak on 2 ranks (1 x 2), stopped at run.max_cycles, goes on in serial (its
+    snapshots in a new fields.h5) and, stopped again, ends on 4 ranks (2 x 2) from the
+    serial run's checkpoint: every snapshot the uninterrupted serial run's, bit for bit
+    (``assert_restarts_as_serial``)."""
+    sets = [*RESTART_SET, "run.method=egak"]
+    serial_dir, out = tmp_path / "serial", tmp_path / "run"
+    done = spsim_run(CRUCIFORM, sets, serial_dir)
+    assert done.returncode == 0, done.stderr
+    first = spsim_run(CRUCIFORM, [*sets, "run.max_cycles=6", "run.ranks=[1,2]"], out, 2)
+    assert first.returncode == 1 and "run.max_cycles" in first.stderr, first.stderr
+    second = spsim_run(CRUCIFORM, [*sets, "run.max_cycles=12"], out, 1, ["--restart", str(out)])
+    assert second.returncode == 1 and "run.max_cycles" in second.stderr, second.stderr
+    last = spsim_run(CRUCIFORM, [*sets, "run.ranks=[2,2]"], out, 4, ["--restart", str(out)])
+    assert last.returncode == 0, last.stderr
+    info = json.loads((out / "run.json").read_text())
+    assert info["status"] == "ok" and info["restarted_from"].endswith("12.ckpt")
+    # the snapshots of cycles 0-6 on 1 x 2 blocks, 8-12 in serial, 14-16 on 2 x 2
+    layouts = [(6, "", 2), (12, None, 1), (16, "2x2.", 4)]
+    assert_restarts_as_serial(serial_dir, out, tmp_path, layouts)
 
 
 @needs_mpi
@@ -913,8 +1007,7 @@ def test_restart_on_the_same_ranks_is_bit_identical(serial, tmp_path, name, deck
                                                     stop):  # fmt: skip
     """A 2-rank run stopped at run.max_cycles, its newest checkpoint removed: --restart on
     2 ranks goes on from the one before (its later snapshots and history rows dropped) to
-    every field of the uninterrupted serial run, bit for bit; a serial restart is bad
-    input naming the checkpoint's ranks, and touches nothing."""
+    every field of the uninterrupted serial run, bit for bit."""
     out = tmp_path / "run"
     sets = [*sets, f"output.checkpoint_every={{cycles={every}}}"]
     done = spsim_run(deck, [*sets, f"run.max_cycles={stop}"], out, 2)
@@ -925,18 +1018,6 @@ def test_restart_on_the_same_ranks_is_bit_identical(serial, tmp_path, name, deck
     start = every * (stop // every)
     assert older.name == f"cycle_{start:09d}.ckpt"
 
-    def contents():  # but the lock, which each run takes
-        return {
-            p.name: p.read_bytes() for p in out.rglob("*") if p.is_file() and p.stem != ".spsim"
-        }
-
-    before = contents()
-    wrong = spsim_run(deck, sets, out, 1, ["--restart", str(out)])
-    assert wrong.returncode == 2, wrong.stderr
-    assert wrong.stderr.count("error:") == 1
-    assert "written by 2 MPI ranks as 1 x 2 blocks; this run is serial" in wrong.stderr
-    assert "restart it with mpiexec on two ranks or more" in wrong.stderr
-    assert contents() == before
     resumed = spsim_run(deck, sets, out, 2, ["--restart", str(out)])
     assert resumed.returncode == 0, resumed.stderr
     info = json.loads((out / "run.json").read_text())

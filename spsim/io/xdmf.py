@@ -3,7 +3,13 @@ particle writers share: one HDF5 group per snapshot (``/step_00000``, ...,
 with attributes ``time`` and ``cycle``) and an .xdmf rewritten atomically
 after every snapshot, its paths relative to its own folder.  A series resumes from
 the ``SeriesState`` a checkpoint kept: the .xdmf of then, and the HDF5 groups written
-since dropped."""
+since dropped.
+
+An MPI run's series lists every time as a spatial collection of its blocks
+(``spsim.mpi.output``).  ParaView's XDMF2 reader reads a series only if its times are
+all of one kind, so once an MPI run has written a series, a serial run's snapshots in
+it are spatial collections of one block too (``as_spatial``; a serial series resumed
+from such a one goes on so)."""
 
 from __future__ import annotations
 
@@ -40,6 +46,26 @@ def cut_back(h5_path: Path, kept: int) -> None:
                     del h5[name]
         except (KeyError, RuntimeError, ValueError, OSError):
             _copy_kept_groups(h5_path, kept)  # a write cut short left the file damaged
+
+
+def as_spatial(series: ET.Element) -> None:
+    """Make each uniform grid of a temporal collection (a serial run's snapshot) a spatial
+    collection of that one block, as an MPI run's snapshots are."""
+    for k, grid in enumerate(list(series)):
+        if grid.tag == "Grid" and grid.get("GridType") == "Uniform":
+            spatial = ET.Element(
+                "Grid", Name=grid.get("Name"), GridType="Collection", CollectionType="Spatial"
+            )
+            time = grid.find("Time")
+            grid.remove(time)
+            grid.set("Name", "block_0000")
+            spatial.extend([time, grid])
+            series[k] = spatial
+
+
+def _is_spatial(series: ET.Element) -> bool:
+    """Whether a temporal collection lists its times as spatial collections of blocks."""
+    return any(grid.get("GridType") == "Collection" for grid in series.findall("Grid"))
 
 
 def _later(name: str, kept: int) -> bool:
@@ -91,6 +117,7 @@ class TemporalSeries:
             CollectionType="Temporal",
         )
         self.times: list[float] = []
+        self.spatial = False  # each snapshot a spatial collection of one block (as_spatial)
 
     def state(self) -> SeriesState:
         """The series as a checkpoint keeps it."""
@@ -103,6 +130,7 @@ class TemporalSeries:
         self._xdmf = ET.fromstring(resume.xdmf, parser=parser)
         self.series = self._xdmf.find("Domain/Grid")
         self.times = list(resume.times)
+        self.spatial = _is_spatial(self.series)
         if self.series.find("Grid") is not None:
             self.save()
         else:
@@ -135,9 +163,12 @@ class TemporalSeries:
         return step
 
     def grid(self, step: str, time: float) -> ET.Element:
-        """A new uniform grid of the collection at ``time``."""
+        """A new uniform grid of the collection at ``time`` (``spatial``: the one block of
+        the spatial collection at that time)."""
         grid = ET.SubElement(self.series, "Grid", Name=step, GridType="Uniform")
         ET.SubElement(grid, "Time", Value=repr(time))
+        if self.spatial:
+            as_spatial(self.series)
         return grid
 
     def data_item(self, parent: ET.Element, h5_path: str, data: np.ndarray) -> None:

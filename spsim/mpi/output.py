@@ -10,9 +10,11 @@ are in both blocks with the same values).  It is rewritten after each snapshot, 
 every rank has written its block, so it names only datasets that are there.
 
 A restart on other blocks than the output's first (another rank count or
-``run.ranks``) goes on in files named by its layout, ``fields.PXxPY.rRRRR.h5``
-(``spsim.io.layouts``): each time of fields.xdmf names its own blocks' files, so the
-series reads as one whatever the layouts it went through.
+``run.ranks``, or an output a serial run began) goes on in files named by its layout,
+``fields.PXxPY.rRRRR.h5`` (``spsim.io.layouts``): each time of fields.xdmf names its own
+blocks' files, so the series reads as one whatever the layouts it went through; a
+serial run's snapshots in it become spatial collections of one block
+(``spsim.io.xdmf.as_spatial``).
 
 Particles: rank ``r`` writes ``particles.rRRRR.h5``, laid out as the serial
 ``particles.h5`` for its block's particles; ``particles.xdmf`` is a temporal collection
@@ -30,7 +32,7 @@ from spsim.io.fields import FieldWriter
 from spsim.io.layouts import cut_other_layouts, is_new
 from spsim.io.particles import ParticleWriter
 from spsim.io.runinfo import write_text_atomic
-from spsim.io.xdmf import SeriesState
+from spsim.io.xdmf import SeriesState, as_spatial
 
 # The .xdmf of a block's own series, which is never written (fields.xdmf is the one).
 _EMPTY_SERIES = (
@@ -44,7 +46,8 @@ def _block_series(block, out_dir: Path, kind: str, resume: SeriesState | None) -
     ``SeriesState`` it resumes from and whether the file is new.  A restart on another
     layout than the output's first goes on in files of its own (the earlier snapshots
     stay in theirs, which fields.xdmf names), new unless an earlier restart wrote that
-    layout.  Rank 0 drops the snapshots after ``resume`` from the other layouts' files."""
+    layout.  Rank 0 drops the snapshots after ``resume`` from the other layouts' files
+    (a serial run's fields.h5 too)."""
     name = block.file(kind, block.rank)
     hidden = f".{name.removesuffix('.h5')}.xdmf"
     if resume is None:
@@ -100,6 +103,7 @@ class BlockParticles:
             parser = ET.XMLParser(target=ET.TreeBuilder(insert_comments=True))
             self._xdmf = ET.fromstring(resume.xdmf if resume else xdmf, parser=parser)
             self._series = self._xdmf.find("Domain/Grid")
+            as_spatial(self._series)  # a serial run's snapshots, as one block each
             if self._series.find("Grid") is not None:
                 self._save()
             else:
@@ -166,6 +170,7 @@ class BlockSnapshots:
                 )  # fmt: skip
             else:
                 root = ET.fromstring(resume.xdmf)
+                as_spatial(root.find("Domain/Grid"))  # a serial run's snapshots, one block each
                 self._save(root)
             self._xdmf = root
             self._series = root.find("Domain/Grid")
