@@ -833,10 +833,11 @@ def assert_restarts_as_serial(serial_dir: Path, out: Path, tmp_path: Path, layou
     """A run restarted on other layouts has every snapshot of the uninterrupted serial run
     ``serial_dir``, bit for bit: its fields (stitched from fields.xdmf, every time a
     spatial collection of blocks) and particles (particles.xdmf's, by ident), both read
-    back by spsim.open and, with pvpython on PATH, by both ParaView readers as one series;
-    each layout's files hold exactly its snapshots; history.csv has the serial rows (times,
-    steps and cycles; particle counts).  ``layouts``: (last cycle, tag, blocks) of each
-    stretch of snapshots in order (``_layout_files``)."""
+    back by spsim.open and, with pvpython on PATH, by both ParaView readers as one series
+    each (the fields' densities, the particles' idents at every time); each layout's
+    files hold exactly its snapshots; history.csv has the serial rows (times, steps and
+    cycles; particle counts).  ``layouts``: (last cycle, tag, blocks) of each stretch of
+    snapshots in order (``_layout_files``)."""
     import spsim
 
     serial_result, result = spsim.open(serial_dir), spsim.open(out)
@@ -905,6 +906,22 @@ def assert_restarts_as_serial(serial_dir: Path, out: Path, tmp_path: Path, layou
         for k, (_, count, density) in enumerate(steps):
             expected = np.sort(serial_result.fields(index=k)["density"].ravel())
             assert count == cells and np.array_equal(density, expected), (reader, k)
+    if not particles:
+        return
+    found = _read_in_paraview(  # and the layouts' particles as one series
+        tmp_path,
+        "    merged = simple.MergeBlocks(Input=reader)\n"
+        "    result[name] = []\n"
+        "    for time in reader.TimestepValues:\n"
+        "        merged.UpdatePipeline(time)\n"
+        "        data = merged.GetClientSideObject().GetOutputDataObject(0)\n"
+        "        ident = vtk_to_numpy(data.GetPointData().GetArray('ident'))\n"
+        "        result[name].append(sorted(int(k) for k in ident))\n"
+        "json.dump(result, open(sys.argv[2], 'w'))\n",
+        out / "particles.xdmf",
+    )
+    for reader, steps in found.items():
+        assert steps == [p["ident"].tolist() for _, _, p in serial], reader
 
 
 # sp on test 1: a snapshot every other cycle (16 cycles), a checkpoint every third.
