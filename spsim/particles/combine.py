@@ -659,6 +659,20 @@ def fit_material(C, members, start, stop, cell, k):
         )
 
 
+@numba.njit(cache=True)
+def equal_shares(offsets, runs):
+    """The first cell of each of ``runs`` runs of cells holding equal shares of the
+    particles (CSR ``offsets``), then the count of cells."""
+    bounds = np.empty(runs + 1, dtype=np.int64)
+    cell = 0
+    for run in range(runs):
+        while cell < offsets.size - 1 and offsets[cell] * runs < offsets[-1] * run:
+            cell += 1
+        bounds[run] = cell
+    bounds[runs] = offsets.size - 1
+    return bounds
+
+
 @numba.njit(cache=True, parallel=True)
 def combine_particles(
     boxes, rz, offsets, nj, x_all, y_all, cell_volume_flat, fraction_flat, cell_size,
@@ -678,10 +692,9 @@ def combine_particles(
     the particles (``COMBINED_RUNS``), each as a serial pass would (`combine_cells`): the
     result does not depend on the thread count.
     """
-    bounds = np.searchsorted(offsets, np.linspace(0.0, offsets[-1], COMBINED_RUNS + 1))
-    bounds[0], bounds[-1] = 0, offsets.size - 1
+    bounds = equal_shares(offsets, COMBINED_RUNS)
     for run in numba.prange(COMBINED_RUNS):
-        first, last = bounds[run], min(bounds[run + 1], offsets.size - 1)
+        first, last = bounds[run], bounds[run + 1]
         combine_cells(
             boxes, rz, offsets, nj, x_all, y_all, cell_volume_flat, fraction_flat, cell_size,
             merge_distance, small_volume, max_per_cell, x, y, u, v, extent_x, extent_y,
