@@ -100,12 +100,10 @@ def test_compaction_is_stable_and_idents_are_never_reused() -> None:
     store = filled_store(10)
     before = snapshot(store)
     keep = np.array([1, 0, 0, 1, 1, 0, 1, 0, 0, 1], dtype=bool)
-    index_map = store.compact(keep)
-    assert index_map.tolist() == [0, -1, -1, 1, 2, -1, 3, -1, -1, 4]
+    store.compact(keep)
     for name, values in before.items():
         np.testing.assert_array_equal(getattr(store, name), values[keep])
-    removed = store.remove(store.ident == 3)
-    assert removed.tolist() == [0, -1, 1, 2, 3]
+    store.remove(store.ident == 3)
     assert store.ident.tolist() == [0, 4, 6, 9]
     store.append(x=np.zeros(3))
     assert store.ident.tolist() == [0, 4, 6, 9, 10, 11, 12]
@@ -228,10 +226,9 @@ def test_store_matches_a_list_model(steps) -> None:
         next_ident += count
         assert store.capacity >= len(store)
         drop = rng.random(len(store)) < 0.3
-        index_map = store.remove(drop)
+        store.remove(drop)
         model = [record for record, gone in zip(model, drop, strict=True) if not gone]
-        assert index_map[~drop].tolist() == list(range(len(model)))
-        assert (index_map[drop] == -1).all()
+        assert len(store) == len(model)
         assert store.ident.tolist() == [record[0] for record in model]
         assert store.x.tolist() == [record[1] for record in model]
         if rng.random() < 0.5:  # sorting between appends and removals moves every field

@@ -174,25 +174,21 @@ class ParticleStore:
         self._n = n
         self._next_ident = next_ident
 
-    def compact(self, keep: np.ndarray) -> np.ndarray:
-        """Keep the particles where ``keep`` is true, in their order.
-
-        Returns the map old index -> new index (-1 for a removed particle).
-        """
+    def compact(self, keep: np.ndarray) -> None:
+        """Keep the particles where ``keep`` is true, in their order."""
         keep = np.asarray(keep, dtype=bool)
         if keep.shape != (self._n,):
             raise ValueError(f"keep mask has shape {keep.shape}, expected ({self._n},)")
-        if keep.all():
-            return np.arange(self._n)
-        new_index = np.where(keep, np.cumsum(keep) - 1, -1)
+        count = int(np.count_nonzero(keep))
+        if count == self._n:
+            return
         for names in FIELDS_BY_DTYPE:
             _compact_fields(tuple(self._data[name] for name in names), keep)
-        self._n = int(np.count_nonzero(keep))
-        return new_index
+        self._n = count
 
-    def remove(self, mask: np.ndarray) -> np.ndarray:
-        """Remove the particles where ``mask`` is true; see `compact`."""
-        return self.compact(~np.asarray(mask, dtype=bool))
+    def remove(self, mask: np.ndarray) -> None:
+        """Remove the particles where ``mask`` is true (`compact`)."""
+        self.compact(~np.asarray(mask, dtype=bool))
 
     def sort_by_cell(self, ni: int, nj: int) -> np.ndarray:
         """Sort stably by (flat cell i * nj + j, ident) and return the CSR offsets:
