@@ -46,11 +46,11 @@ INTRO = f"""\
 <!-- Written by scripts/deck_reference.py from spsim/deck/models.py: edit those, not
 this file (tests/test_docs.py fails when the two differ). -->
 
-A deck is a TOML file that describes one simulation. `spsim validate deck.toml`
-checks it, `spsim run deck.toml` runs it, and `spsim schema` prints its JSON
-schema, which carries the same descriptions as the tables below (both come from
-`spsim/deck/models.py`). From Python, `spsim.load_deck(path, set={{...}})` reads one
-([python.md](python.md)).
+A deck is a TOML file (UTF-8, a byte order mark allowed) that describes one
+simulation. `spsim validate deck.toml` checks it, `spsim run deck.toml` runs it,
+and `spsim schema` prints its JSON schema, which carries the same descriptions as
+the tables below (both come from `spsim/deck/models.py`). From Python,
+`spsim.load_deck(path, set={{...}})` reads one ([python.md](python.md)).
 
 **Units.** The code has no units of its own: use any consistent set. The
 paper's decks use g/cm³ for density, cm for length and 10 µs for time, so

@@ -339,6 +339,14 @@ def test_unreadable_files(tmp_path):
     assert "invalid TOML" in problem and "line 1" in problem
 
 
+def test_a_deck_starting_with_a_utf8_bom_reads(tmp_path):
+    """Some Windows editors start a UTF-8 file with a byte order mark: it is not TOML's
+    but is no reason to refuse the deck."""
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + SOD.encode())
+    assert load_deck(path) == load_deck(write_deck(tmp_path))
+
+
 def test_deck_json_schema_has_the_top_level_keys():
     schema = deck_json_schema()
     assert set(schema["properties"]) == {

@@ -86,9 +86,10 @@ def deck_json_schema() -> dict[str, Any]:
 
 
 def _read_toml(path: Path) -> dict[str, Any]:
+    """The TOML document at ``path`` (UTF-8, a leading byte order mark ignored: some
+    editors write one)."""
     try:
-        with open(path, "rb") as file:
-            return tomllib.load(file)
+        return tomllib.loads(Path(path).read_bytes().decode("utf-8-sig"))
     except OSError as error:
         raise DeckError([f"{path}: cannot read deck: {error.strerror}"]) from None
     except UnicodeDecodeError:
