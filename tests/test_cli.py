@@ -4,6 +4,7 @@ No simulation runs here: `spsim.run` is replaced by a stand-in where a test need
 """
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -106,6 +107,20 @@ def test_validate_refuses_threads_this_machine_lacks(tmp_path):
         "(NUMBA_NUM_THREADS, by default the machine's cores)\n"
     )
     assert invoke("validate", path, "--set", f"run.threads={most}").exit_code == 0
+
+
+@pytest.mark.parametrize("value", ["0", "-2", "two"])
+def test_a_bad_numba_num_threads_is_bad_input(value):
+    """NUMBA_NUM_THREADS, which numba reads as it loads, below 1 or not a number: exit 2
+    and one line naming it, not numba's traceback."""
+    command = [sys.executable, "-m", "spsim", "validate", str(CONFIGS / "sod.toml")]
+    env = {**os.environ, "NUMBA_NUM_THREADS": value}
+    done = subprocess.run(command, capture_output=True, text=True, env=env, check=False)
+    assert (done.returncode, done.stdout) == (2, ""), done.stderr
+    assert done.stderr == (
+        f"error: NUMBA_NUM_THREADS = {value!r}: must be a whole number of at least 1 "
+        "(the threads the kernels may use; unset, all cores)\n"
+    )
 
 
 def assert_bad_input(result, *texts: str) -> None:
