@@ -1,7 +1,8 @@
 """The `spsim` command line: run, resume, status, compare, validate, schema, export, plot.
 
 Exit codes: 0 ok, 1 the simulation failed, 2 bad input (deck, options, output folder),
-130 interrupted (Ctrl-C), 143 terminated (SIGTERM, e.g. a batch system's time limit).
+130 interrupted (Ctrl-C), 143 terminated (SIGTERM, e.g. a batch system's time limit, or
+SIGHUP, the terminal closed).
 """
 
 import json
@@ -32,7 +33,7 @@ EXIT_TERMINATED = 143  # 128 + SIGTERM
 
 
 def _terminate(signum, frame) -> None:
-    stop.request(stop.Terminated)
+    stop.request(stop.HungUp if signum == signal.SIGHUP else stop.Terminated)
 
 
 def _interrupt(signum, frame) -> None:
@@ -40,19 +41,17 @@ def _interrupt(signum, frame) -> None:
 
 
 def _terminate_now(signum, frame) -> NoReturn:
-    raise stop.Terminated()
+    raise stop.HungUp() if signum == signal.SIGHUP else stop.Terminated()
 
 
 def _catch_stops(now: bool = False) -> None:
-    """Ctrl-C and SIGTERM stop a run after its cycle (``spsim.stop``), or with ``now``
-    (compare, which waits on its runs) at once."""
+    """Ctrl-C, SIGTERM and SIGHUP (handled as SIGTERM) stop a run after its cycle
+    (``spsim.stop``), or with ``now`` (compare, which waits on its runs) at once."""
     stop.clear()
-    if now:
-        signal.signal(signal.SIGTERM, _terminate_now)
-        signal.signal(signal.SIGINT, signal.default_int_handler)
-    else:
-        signal.signal(signal.SIGTERM, _terminate)
-        signal.signal(signal.SIGINT, _interrupt)
+    terminate = _terminate_now if now else _terminate
+    signal.signal(signal.SIGTERM, terminate)
+    signal.signal(signal.SIGHUP, terminate)
+    signal.signal(signal.SIGINT, signal.default_int_handler if now else _interrupt)
 
 
 def _stopped(stopped: KeyboardInterrupt) -> NoReturn:

@@ -548,7 +548,8 @@ def execute(
         status, message = "ok", ""
     except KeyboardInterrupt as stopped:
         terminated = isinstance(stopped, stops.Terminated)
-        status, message = "interrupted", "terminated (SIGTERM)" if terminated else "interrupted"
+        status = "interrupted"
+        message = f"terminated ({stopped.signal_name})" if terminated else "interrupted"
         if output is not None:
             try:
                 checkpoint(last=True)

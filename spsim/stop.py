@@ -1,4 +1,4 @@
-"""Stopping a run from outside (Ctrl-C, SIGTERM) at a safe point.
+"""Stopping a run from outside (Ctrl-C, SIGTERM, SIGHUP) at a safe point.
 
 A signal handler that raises does so where the interpreter happens to be:
 in a callback whose exceptions Python ignores (a weakref, or llvmlite's
@@ -10,6 +10,14 @@ time loop raises it after the cycle (``raise_if_requested``).
 
 class Terminated(KeyboardInterrupt):
     """SIGTERM: stopped from outside, handled as an interrupt (run.json says so)."""
+
+    signal_name = "SIGTERM"
+
+
+class HungUp(Terminated):
+    """SIGHUP (the terminal or ssh session closed): handled as SIGTERM."""
+
+    signal_name = "SIGHUP"
 
 
 _requested: list[type[KeyboardInterrupt]] = []

@@ -262,9 +262,11 @@ def test_failed_simulation_exits_1(tmp_path, fake_run):
     assert result.stderr == "error: dt collapsed at t = 0.01\n"
 
 
-def test_terminated_run_exits_143_and_says_so(tmp_path):
-    """SIGTERM (a batch system's limit) stops a real run like Ctrl-C: exit 143, the
-    output kept, run.json status "interrupted"."""
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP], ids=["SIGTERM", "SIGHUP"])
+def test_terminated_run_exits_143_and_says_so(tmp_path, signum):
+    """SIGTERM (a batch system's limit), or SIGHUP (its terminal or ssh session closed),
+    stops a real run like Ctrl-C: exit 143, the output kept, run.json status
+    "interrupted" naming the signal, no temporary file left."""
     out = tmp_path / "o"
     deck = CONFIGS / "paper" / "test4_converging_shell.toml"
     command = [sys.executable, "-m", "spsim", "run", str(deck), "--out", str(out), "--quiet"]
@@ -273,12 +275,14 @@ def test_terminated_run_exits_143_and_says_so(tmp_path):
         while not (out / "history.csv").exists() and time.monotonic() < deadline:
             time.sleep(0.1)
         time.sleep(0.5)  # into the time loop
-        proc.send_signal(signal.SIGTERM)
+        proc.send_signal(signum)
         stderr = proc.communicate(timeout=60)[1]
     assert proc.returncode == 143, stderr
     assert stderr.strip().endswith("terminated")
-    assert json.loads((out / "run.json").read_text())["status"] == "interrupted"
+    info = json.loads((out / "run.json").read_text())
+    assert (info["status"], info["message"]) == ("interrupted", f"terminated ({signum.name})")
     assert (out / "fields.xdmf").exists()
+    assert not list(out.rglob("*.tmp"))
 
 
 def test_interrupted_run_exits_130(tmp_path, fake_run):
