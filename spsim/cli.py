@@ -472,11 +472,12 @@ def export(
     ] = False,
 ) -> None:
     """Write every snapshot of DIR (fields and particles) in a format meshio writes."""
-    from spsim.export import check_format, export_run
+    from spsim.export import check_finished, check_format, export_run
     from spsim.results import ResultError
 
     try:
         check_format(fmt)
+        check_finished(folder)  # before reading: a live run's writer would race it
         result = _result(folder)
         written = export_run(result, fmt, out, overwrite)
     except ResultError as error:

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 import spsim
-from spsim.io.folder import FolderError, check_folder
+from spsim.io.folder import FolderError, check_folder, holder_text, live_holder
 from spsim.results import Fields, Particles, Result, ResultError
 
 # --format -> (meshio's format name, file extension, whether ParaView reads it in a .pvd)
@@ -51,6 +51,16 @@ def default_out(result: Result, fmt: str) -> Path:
 def check_format(fmt: str) -> None:
     if fmt not in FORMATS:
         raise ResultError(f"--format {fmt}: unknown format (formats: {', '.join(FORMATS)})")
+
+
+def check_finished(folder: Path) -> None:
+    """``ResultError`` if the run in ``folder`` is alive: its writer would race the
+    export."""
+    if live_holder(folder) is not None:
+        raise ResultError(
+            f"{folder}: the run is still running{holder_text(folder)}; export it when it "
+            "has finished or stopped"
+        )
 
 
 def check_out(out: Path, overwrite: bool) -> None:
@@ -95,6 +105,7 @@ def export_run(result: Result, fmt: str, out: Path | None = None, overwrite: boo
     (default ``<run folder>/export/<fmt>``); returns ``out``.  ``ResultError`` for bad
     input, found before anything is written."""
     check_format(fmt)
+    check_finished(result.folder)
     out = Path(out) if out is not None else default_out(result, fmt)
     check_out(out, overwrite)
     times = result.times

@@ -348,3 +348,25 @@ def test_help_shows_flags_as_flags():
     text = invoke("run", "--help").output
     assert "--quiet " in text and "--overwrite " in text and "<bool>" not in text
     assert "--restart DIR" in text
+
+
+def test_export_of_a_run_still_running_is_refused(tmp_path):
+    """A live run's folder (its lock held) is not exported: its writer would race the
+    export; exit 2, saying so, and nothing written."""
+    import socket
+
+    from spsim.io.folder import FolderLock
+
+    run_dir = tmp_path / "run"
+    lock = FolderLock.acquired(run_dir)
+    (run_dir / "run.json").write_text(json.dumps({"status": "running"}))
+    try:
+        result = invoke("export", run_dir)
+    finally:
+        lock.release()
+    assert result.exit_code == 2 and result.stdout == ""
+    assert result.stderr == (
+        f"error: {run_dir}: the run is still running (pid {os.getpid()} on "
+        f"{socket.gethostname()}); export it when it has finished or stopped\n"
+    )
+    assert sorted(p.name for p in run_dir.iterdir()) == [".spsim.lock", "run.json"]

@@ -77,7 +77,7 @@ class FolderLock:
                     os.close(fd)
                     raise FolderError(
                         f"output folder {self.folder} is in use by a running spsim"
-                        f"{_holder_text(self.folder)}: wait for it to end, or choose "
+                        f"{holder_text(self.folder)}: wait for it to end, or choose "
                         "another with --out DIR"
                     ) from None
                 time.sleep(0.02)
@@ -146,7 +146,8 @@ def live_holder(folder: Path) -> dict | None:
         os.close(fd)
 
 
-def _holder_text(folder: Path) -> str:
+def holder_text(folder: Path) -> str:
+    """`` (pid N on HOST)`` of the live run holding ``folder``, or ''."""
     holder = live_holder(folder) or {}
     if "pid" not in holder:
         return ""
@@ -167,7 +168,7 @@ def check_folder(folder: Path, overwrite: bool, marker: str = "run.json") -> Non
     holder = live_holder(folder)
     if holder is not None:
         raise FolderError(
-            f"output folder {folder} is in use by a running spsim{_holder_text(folder)}: "
+            f"output folder {folder} is in use by a running spsim{holder_text(folder)}: "
             "not touching it; wait for it to end, or choose another with --out DIR"
         )
     check_contents(folder, overwrite, marker)
