@@ -152,6 +152,21 @@ def test_a_read_only_folder_is_bad_input(tmp_path):
             assert line == f"error: cannot create output folder {out}: Read-only file system"
 
 
+def test_a_full_disk_at_the_start_is_bad_input_and_leaves_nothing(small_disk):
+    """A disk already full when the run locks its folder: exit 2, one line, and neither
+    the folder the run would have made nor its lock file left behind."""
+    existing = small_disk / "empty"
+    existing.mkdir()
+    fill(small_disk)
+    for out in (existing, small_disk / "new"):
+        result = invoke("run", *ARGS, "--out", out)
+        assert result.exit_code == 2, result.output
+        (line,) = result.stderr.splitlines()
+        assert line == f"error: cannot write in output folder {out}: No space left on device"
+    assert sorted(p.name for p in small_disk.iterdir()) == ["empty", "filler"]
+    assert list(existing.iterdir()) == []
+
+
 def test_out_below_a_regular_file_is_bad_input(tmp_path):
     (tmp_path / "file").write_text("")
     result = invoke("run", *ARGS, "--out", tmp_path / "file" / "o")

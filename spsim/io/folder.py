@@ -91,8 +91,8 @@ class FolderLock:
             text = json.dumps({"pid": os.getpid(), "host": socket.gethostname()}) + "\n"
             os.pwrite(fd, text.encode(), 0)
             os.posix_fallocate(fd, 0, SPARE_ROOM)
-        except OSError as error:
-            self.release()
+        except OSError as error:  # a full disk: leave nothing of ours behind
+            self.abandon()
             raise FolderError(
                 f"cannot write in output folder {self.folder}: {error.strerror}"
             ) from None
