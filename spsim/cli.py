@@ -345,6 +345,10 @@ def compare(
     """Run a deck once per method and write compare.md, compare.csv and the plots."""
     from spsim.compare.problem import compare_problems
 
+    method_sets = [o for o in overrides or [] if o.partition("=")[0].strip() == "run.method"]
+    if method_sets:
+        _fail([f"--set {o}: compare sets each run's method: choose them with --methods"
+               for o in method_sets])  # fmt: skip
     base = _load(deck, overrides)
     chosen = _methods(methods, base)
     decks, problems = {}, []

@@ -300,6 +300,9 @@ def test_a_ctrl_c_while_compare_draws_its_report_is_quiet(tmp_path, monkeypatch)
     [
         (("[[material]]", "[[material]]\nfoo = 1"), (), "material[0].foo: unknown key"),
         (('name = "gas"\neos', 'name = "gas"\neos'), ("--methods", "sp,euler"), "--methods"),
+        (("particles = { per_cell = 1 }", ""), ("--methods", "egak", "--set", "run.method=sp"),
+         "error: --set run.method=sp: compare sets each run's method: choose them with "
+         "--methods\n"),
         (("particles = { per_cell = 1 }", ""), (), 'run.method = "sp": needs particles'),
         (('history_max = ["kinetic_energy"]', 'history_max = ["nope"]'), (),
          'compare.history_max[0] = "nope": no such history.csv column'),
