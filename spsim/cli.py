@@ -364,8 +364,19 @@ def compare(
     if problems:
         _fail(problems)
     out_dir = out or Path("out") / "compare" / deck.stem
-    _or_fail(check_folder, out_dir, overwrite, "compare.csv")
-    lock = _or_fail(claim_folder, out_dir, overwrite, "compare.csv")
+    command = shlex.join(
+        ["spsim", "compare", str(deck), "--methods", ",".join(chosen)]
+        + [arg for override in overrides or [] for arg in ("--set", override)]
+        + (["--ranks", str(ranks)] if ranks > 1 else [])
+        + ["--out", str(out_dir)]
+    )
+    _or_fail(check_folder, out_dir, overwrite, COMPARE_MARKERS)
+    lock = _or_fail(claim_folder, out_dir, overwrite, COMPARE_MARKERS)
+    try:
+        _mark_compare_folder(out_dir, command, chosen)
+    except OutputError as error:  # a full disk at the start: bad input, nothing left
+        lock.abandon()
+        _fail([str(error)])
     from spsim.compare.driver import run_methods
     from spsim.compare.plots import draw_plots
     from spsim.compare.report import method_row, write_csv, write_markdown
@@ -379,12 +390,6 @@ def compare(
     started = time.perf_counter()
     workers = jobs or max(1, min(len(chosen), (os.cpu_count() or 1) // ranks))
     _catch_stops(now=True)
-    command = shlex.join(
-        ["spsim", "compare", str(deck), "--methods", ",".join(chosen)]
-        + [arg for override in overrides or [] for arg in ("--set", override)]
-        + (["--ranks", str(ranks)] if ranks > 1 else [])
-        + ["--out", str(out_dir)]
-    )
     try:  # a stop while the report is drawn, too: no tables
         results = run_methods(deck, chosen, overrides or [], out_dir, workers, finished, ranks)
         rows = [method_row(decks[method], results[method]) for method in chosen]
@@ -395,6 +400,8 @@ def compare(
     except KeyboardInterrupt as stopped:
         (out_dir / "compare.csv").unlink(missing_ok=True)
         _stopped(stopped)
+    finally:
+        lock.release()
     failed = [method for method in chosen if not results[method].ok]
     if not quiet:
         typer.echo(
@@ -402,9 +409,21 @@ def compare(
             f"{'; failed: ' + ', '.join(failed) if failed else ''}; report in {out_dir}",
             err=True,
         )
-    lock.release()
     if failed:
         raise typer.Exit(EXIT_FAILED)
+
+
+COMPARE_MARKER = "compare.json"  # marks a folder as compare's (for --overwrite) ...
+COMPARE_MARKERS = (COMPARE_MARKER, "compare.csv")  # ... as compare.csv did before it
+
+
+def _mark_compare_folder(out_dir: Path, command: str, methods: list[str]) -> None:
+    """Write ``COMPARE_MARKER`` into ``out_dir``: what compare runs there, before it runs,
+    so that a compare stopped before its tables leaves a folder --overwrite replaces."""
+    from spsim.io.runinfo import write_run_json
+
+    about = {"spsim_version": __version__, "command": command, "methods": methods}
+    write_run_json(out_dir / COMPARE_MARKER, about)
 
 
 def _rank_problems(ranks: int, decks: dict[str, Deck]) -> list[str]:

@@ -295,6 +295,28 @@ def test_a_ctrl_c_while_compare_draws_its_report_is_quiet(tmp_path, monkeypatch)
     assert (out / "egak" / "run.json").is_file() and not (out / "compare.csv").exists()
 
 
+def test_an_interrupted_compare_folder_is_reused_with_overwrite(tmp_path, monkeypatch):
+    """A compare stopped before its tables leaves a folder that --overwrite replaces
+    (compare.json, written as compare starts, marks it), and that without it is kept."""
+    import spsim.compare.plots
+
+    def interrupted(*args):
+        raise KeyboardInterrupt
+
+    deck, out = write_deck(tmp_path, TUBE), tmp_path / "cmp"
+    args = ("compare", deck, "--methods", "egak", "--out", out, "--quiet")
+    monkeypatch.setattr(spsim.compare.plots, "draw_plots", interrupted)
+    assert invoke(*args).exit_code == 130
+    monkeypatch.undo()
+    assert not (out / "compare.csv").exists()
+    refused = invoke(*args)
+    assert refused.exit_code == 2 and "--overwrite" in refused.stderr
+    result = invoke(*args, "--overwrite")
+    assert result.exit_code == 0, result.output
+    assert [row["status"] for row in read_csv(out / "compare.csv")] == ["ok"]
+    assert json.loads((out / "compare.json").read_text())["methods"] == ["egak"]
+
+
 @pytest.mark.parametrize(
     ("edit", "args", "message"),
     [

@@ -26,6 +26,8 @@ LOCK_NAME = ".spsim.lock"
 SPARE_ROOM = 64 * 1024
 # A reader (`spsim status`) holds the lock shared for a moment: wait that long.
 LOCK_PATIENCE = 0.5
+# The file that marks a folder as spsim's (run.json, export.json, ...), or its names.
+Marker = str | tuple[str, ...]
 
 
 class FolderError(Exception):
@@ -154,10 +156,10 @@ def holder_text(folder: Path) -> str:
     return f" (pid {holder['pid']} on {holder.get('host', '?')})"
 
 
-def check_folder(folder: Path, overwrite: bool, marker: str = "run.json") -> None:
+def check_folder(folder: Path, overwrite: bool, marker: Marker = "run.json") -> None:
     """Raise ``FolderError`` unless ``folder`` may be written: absent, empty (but for the
-    lock), or a folder of spsim's (one holding ``marker``) to overwrite whose run is not
-    alive."""
+    lock), or a folder of spsim's (one holding ``marker``, or one of its names) to
+    overwrite whose run is not alive."""
     folder = Path(folder)
     if not folder.exists():
         if any(parent.exists() and not parent.is_dir() for parent in folder.parents):
@@ -174,7 +176,7 @@ def check_folder(folder: Path, overwrite: bool, marker: str = "run.json") -> Non
     check_contents(folder, overwrite, marker)
 
 
-def check_contents(folder: Path, overwrite: bool, marker: str = "run.json") -> None:
+def check_contents(folder: Path, overwrite: bool, marker: Marker = "run.json") -> None:
     """A folder holding more than the lock may only be overwritten, and only if spsim's."""
     if not _contents(Path(folder)):
         return
@@ -183,10 +185,11 @@ def check_contents(folder: Path, overwrite: bool, marker: str = "run.json") -> N
             f"output folder {folder} already exists and is not empty: "
             "choose another with --out DIR, or replace it with --overwrite"
         )
-    if not (Path(folder) / marker).is_file():
+    names = (marker,) if isinstance(marker, str) else marker
+    if not any((Path(folder) / name).is_file() for name in names):
         raise FolderError(
             f"output folder {folder} does not look like an spsim output folder "
-            f"(no {marker}): not overwriting it; choose another with --out DIR"
+            f"(no {' or '.join(names)}): not overwriting it; choose another with --out DIR"
         )
 
 
@@ -204,7 +207,7 @@ def empty_folder(folder: Path) -> None:
         raise FolderError(f"cannot empty output folder {folder}: {error.strerror}") from None
 
 
-def claim_folder(folder: Path, overwrite: bool, marker: str = "run.json") -> FolderLock:
+def claim_folder(folder: Path, overwrite: bool, marker: Marker = "run.json") -> FolderLock:
     """Lock ``folder`` for this process, check it under the lock and empty it; the lock
     is held until ``release``."""
     lock = FolderLock(folder)
