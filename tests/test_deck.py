@@ -120,6 +120,32 @@ BAD_DECKS = [
     ),
     (("rho = 1.0\np = 1.0", "rho = 1.0\np = 1.0\nu = [1e200, 0]"), "region[0].p", "not finite"),
     (("x = [0.0, 1.0]", "x = [1.0, 1.0000000000000002]"), "mesh.x", "cannot be told apart"),
+    (
+        (
+            "p = 0.1\n",
+            'p = 0.1\n\n[[region]]\nmaterial = "gas"\nrho = 1.0\np = 1.0\n'
+            'shape = { kind = "box", x = [2.0, 3.0], y = [0.0, 0.1] }\n',
+        ),
+        "region[2]: lies wholly outside the mesh (x = [0.0, 1.0], y = [0.0, 0.1])",
+        "it would paint no cell",
+    ),  # fmt: skip
+]
+
+# Shapes of a third region of SOD that lie wholly outside its mesh, x = [0, 1], y = [0, 0.1]
+OUTSIDE_SHAPES = [
+    '{ kind = "box", x = [-1.0, 0.0], y = [0.0, 0.1] }',  # touching is not overlapping
+    '{ kind = "circle", center = [1.1, 0.2], radius = 0.14 }',  # its bounding box overlaps
+    '{ kind = "annulus", center = [0.5, 0.0], r_inner = 0.6, r_outer = 0.7 }',  # in its hole
+    '{ kind = "half_plane", point = [0.0, 0.2], normal = [0.0, -1.0] }',
+    '{ kind = "polygon", points = [[1.3, -0.1], [0.95, 0.15], [1.3, 0.15]] }',  # past a corner
+]
+# ... and that have some of it, however little
+INSIDE_SHAPES = [
+    '{ kind = "box", x = [-1.0, 0.01], y = [0.0, 0.1] }',
+    '{ kind = "circle", center = [1.1, 0.2], radius = 0.15 }',
+    '{ kind = "annulus", center = [0.5, 0.0], r_inner = 0.5, r_outer = 0.7 }',
+    '{ kind = "half_plane", point = [0.0, 0.09], normal = [0.0, -1.0] }',
+    '{ kind = "polygon", points = [[1.3, -0.1], [0.9, 0.15], [1.3, 0.15]] }',
 ]
 
 
@@ -337,6 +363,19 @@ def test_unreadable_files(tmp_path):
     assert problems_of(binary) == [f"{binary}: cannot read deck: not UTF-8 text"]
     (problem,) = problems_of(write_deck(tmp_path, "[run\nt_end = 1\n"))
     assert "invalid TOML" in problem and "line 1" in problem
+
+
+@pytest.mark.parametrize("shape", OUTSIDE_SHAPES + INSIDE_SHAPES)
+def test_a_region_wholly_outside_the_mesh_is_an_error(tmp_path, shape):
+    region = f'\n[[region]]\nmaterial = "gas"\nshape = {shape}\nrho = 1.0\np = 1.0\n'
+    path = write_deck(tmp_path, SOD + region)
+    if shape in INSIDE_SHAPES:
+        assert load_deck(path).region[2].rho == 1.0
+        return
+    assert problems_of(path) == [
+        f"{path}: region[2]: lies wholly outside the mesh (x = [0.0, 1.0], y = [0.0, 0.1]): "
+        "it would paint no cell"
+    ]
 
 
 def test_a_deck_starting_with_a_utf8_bom_reads(tmp_path):

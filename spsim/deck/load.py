@@ -57,10 +57,15 @@ def deck_from_document(raw: dict[str, Any], path: Path) -> Deck:
     problems = running_problems(deck)
     if problems:
         raise DeckError(
-            [f"{path}: {_format_path(loc)} = {_format_value(value)}: {reason}"
+            [f"{path}: {_format_path(loc)}{_shown(value)}: {reason}"
              for loc, value, reason in problems]
         )  # fmt: skip
     return deck
+
+
+def _shown(value: Any) -> str:
+    """`` = VALUE`` of a problem's value, '' for None (none to show)."""
+    return "" if value is None else f" = {_format_value(value)}"
 
 
 def _deck_order(raw: dict[str, Any], loc: Location) -> list[int]:

@@ -3,8 +3,9 @@
 A deck that passes these builds and takes its first cycle: its arrays fit in the
 machine's memory (estimated from the mesh, the materials and the particles, compared
 with the physical memory or the process's memory limit, whichever is smaller), its
-mesh resolves at float precision, and every region's and inflow's state has a finite
-pressure, sound speed and energy under its material's EOS.
+mesh resolves at float precision, every region has some of the mesh to paint, and
+every region's and inflow's state has a finite pressure, sound speed and energy under
+its material's EOS.
 """
 
 import math
@@ -16,6 +17,7 @@ import numpy as np
 from spsim.deck.models import Deck, Inflow, Location
 from spsim.eos import eos_from_deck, point_state
 from spsim.mesh import GHOSTS
+from spsim.shapes import shape_from_deck
 
 # Float arrays of the mesh's index space, the set-up's and the first cycles' temporaries
 # included: an upper bound of 36 + 22 per material (the peak memory tracemalloc sees in
@@ -64,7 +66,8 @@ def _bytes(count: float) -> str:
 
 
 def running_problems(deck: Deck) -> list[tuple[Location, object, str]]:
-    """(key, value, reason) of every reason the deck cannot run."""
+    """(key, value, reason) of every reason the deck cannot run (value None: none to
+    show)."""
     needed, available = memory_needed(deck), machine_memory()
     if needed > available:
         reason = (
@@ -72,7 +75,7 @@ def running_problems(deck: Deck) -> list[tuple[Location, object, str]]:
             f"materials and particles), more than this machine's {_bytes(available)}"
         )
         return [(("mesh", "cells"), list(deck.mesh.cells), reason)]
-    problems = _mesh_problems(deck)
+    problems = _mesh_problems(deck) + _outside_problems(deck)
     eos_of = {m.name: (k, m.eos) for k, m in enumerate(deck.material)}
     states = [(("region", i), region) for i, region in enumerate(deck.region)]
     for side in ("xmin", "xmax", "ymin", "ymax"):
@@ -101,6 +104,18 @@ def _mesh_problems(deck: Deck) -> list[tuple[Location, object, str]]:
             reason = f"{n} cells of width {width:.3g} cannot be told apart at float precision"
             problems.append((("mesh", axis), [low, high], reason))
     return problems
+
+
+def _outside_problems(deck: Deck) -> list[tuple[Location, object, str]]:
+    """The regions that lie wholly outside the mesh: a mistake (a unit, a sign or an
+    axis), as they would paint nothing."""
+    x, y = deck.mesh.x, deck.mesh.y
+    reason = f"lies wholly outside the mesh (x = {list(x)}, y = {list(y)}): it would paint no cell"
+    return [
+        (("region", i), None, reason)
+        for i, region in enumerate(deck.region)
+        if not shape_from_deck(region.shape).meets(x, y)
+    ]
 
 
 def _state_problem(eos, state) -> str | None:
