@@ -164,11 +164,15 @@ validate` and `spsim run` refuse (exit 2) a mesh whose arrays would not fit in
 memory (`mesh.cells = [100000, 100000]: the run needs about 4.64 TB of memory
 (estimated from the cells, materials and particles), more than this machine's
 25.3 GB`; the machine's figure is its physical memory or the process's cgroup
-limit), a mesh whose cells cannot be told apart at float precision, a region or
-inflow whose state gives a non-finite specific energy, pressure, sound speed or
-energy per volume under its material's EOS (`region[0].p = 10000000000.0: its
-specific internal energy is not finite (inf) (material[0].eos, rho = 1e-300)`),
-and (at `run`) a first time step below the collapse limit 1e-12 `run.t_end`.
+limit), a mesh whose cells cannot be told apart at float precision, a region
+that lies wholly outside the mesh (`region[2]: lies wholly outside the mesh (x =
+[0.0, 1.0], y = [0.0, 0.1]): it would paint no cell`), regions that leave some of
+a cell uncovered (`sod.toml: region: cell (5, 0) at (0.275, 0.025) is 80% outside
+every region; add an "everywhere" region first`), a region or inflow whose state
+gives a non-finite specific energy, pressure, sound speed or energy per volume
+under its material's EOS (`region[0].p = 10000000000.0: its specific internal
+energy is not finite (inf) (material[0].eos, rho = 1e-300)`), and (at `run`) a
+first time step below the collapse limit 1e-12 `run.t_end`.
 """
 
 

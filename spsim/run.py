@@ -92,7 +92,7 @@ def prepare(deck: Deck, deck_path: Path, block: "Block | None" = None) -> Simula
         else:
             state = initial_state(mesh, deck.region, names, eos_list)
     except UncoveredCells as error:
-        raise DeckError([f"{deck_path.name}: {error}"]) from None
+        raise error.deck_error(deck_path) from None
     grid = (mesh, state, eos_list, boundaries, deck.hydro, deck.run)
     if deck.run.method == "egak":
         solver = GridHydro(*grid) if block is None else block.solver(*grid)

@@ -10,10 +10,13 @@ density and energy the volume- and mass-weighted means.  Node velocities are
 the regions' momentum over their mass in the node's quarter cells.
 """
 
+from pathlib import Path
+
 import numba
 import numpy as np
 
-from spsim.mesh import Mesh
+from spsim.deck import Deck, DeckError
+from spsim.mesh import Mesh, build_mesh
 from spsim.particles.boxes import one_or_two_boxes
 from spsim.particles.pieces import fit_cut
 from spsim.remap.advection import node_mass
@@ -232,13 +235,16 @@ def region_energy(region, eos) -> float:
 class UncoveredCells(ValueError):
     """Some cells are not (fully) covered by any region."""
 
+    def deck_error(self, deck_path: Path) -> DeckError:
+        """This, as the deck at ``deck_path``'s problem."""
+        return DeckError([f"{Path(deck_path).name}: {self}"])
 
-def initial_state(mesh: Mesh, regions, material_names, eos_list, first_cell=(0, 0)) -> State:
-    """State at t = 0: per-material fractions, densities and energies, node velocities.
-    ``first_cell``: the index of the mesh's first cell in the whole grid (a block's, for
-    the messages); ``UncoveredCells.cell`` is the first uncovered one in that index."""
-    shapes = [shape_from_deck(region.shape) for region in regions]
-    fractions = region_fractions(mesh, shapes)
+
+def check_covered(mesh: Mesh, fractions: np.ndarray, first_cell=(0, 0)) -> None:
+    """Raise ``UncoveredCells`` unless the regions' ``fractions`` (``region_fractions``)
+    cover every cell wholly.  ``first_cell``: the index of the mesh's first cell in the
+    whole grid (a block's, for the messages); ``UncoveredCells.cell`` is the first
+    uncovered one in that index."""
     covered = fractions.sum(axis=0)
     if np.any(covered < 1.0 - 1e-12):
         i, j = np.argwhere(covered < 1.0 - 1e-12)[0]
@@ -251,6 +257,22 @@ def initial_state(mesh: Mesh, regions, material_names, eos_list, first_cell=(0, 
         )
         error.cell = cell
         raise error
+
+
+def check_deck_covered(deck: Deck) -> None:
+    """``check_covered`` of the deck's regions on its whole grid, without building the
+    state (``spsim validate``: what a run of the deck checks first)."""
+    mesh = build_mesh(deck.mesh.geometry, deck.mesh.x, deck.mesh.y, deck.mesh.cells)
+    check_covered(mesh, region_fractions(mesh, [shape_from_deck(r.shape) for r in deck.region]))
+
+
+def initial_state(mesh: Mesh, regions, material_names, eos_list, first_cell=(0, 0)) -> State:
+    """State at t = 0: per-material fractions, densities and energies, node velocities;
+    ``UncoveredCells`` (``check_covered``, ``first_cell`` its) if the regions leave some
+    of a cell uncovered."""
+    shapes = [shape_from_deck(region.shape) for region in regions]
+    fractions = region_fractions(mesh, shapes)
+    check_covered(mesh, fractions, first_cell)
     state = State.zeros(len(material_names), mesh.shape)
     cells = mesh.interior
     for m, name in enumerate(material_names):

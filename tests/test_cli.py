@@ -123,6 +123,22 @@ def test_a_bad_numba_num_threads_is_bad_input(value):
     )
 
 
+def test_validate_refuses_cells_no_region_covers_as_run_does(tmp_path):
+    """A deck whose regions leave cells uncovered: validate says what run says (exit 2,
+    the same line), so a deck that validates runs."""
+    path = write_deck(tmp_path, SOD.replace('kind = "everywhere"', 'kind = "box", x = [0, 0.26], '
+                                            "y = [0, 0.1]"))  # fmt: skip
+    ran = invoke("run", path, "--out", tmp_path / "o")
+    validated = invoke("validate", path)
+    assert (validated.exit_code, validated.stdout) == (2, "")
+    assert validated.stderr == (
+        "error: sod.toml: region: cell (5, 0) at (0.275, 0.025) is 80% outside every region; "
+        'add an "everywhere" region first\n'
+    )
+    assert (ran.exit_code, ran.stderr) == (2, validated.stderr)
+    assert not (tmp_path / "o").exists()
+
+
 def assert_bad_input(result, *texts: str) -> None:
     assert result.exit_code == 2, result.output
     assert result.stderr.startswith("error: ")
