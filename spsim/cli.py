@@ -5,6 +5,7 @@ Exit codes: 0 ok, 1 the simulation failed, 2 bad input (deck, options, output fo
 SIGHUP, the terminal closed).
 """
 
+import contextlib
 import json
 import os
 import shlex
@@ -14,6 +15,12 @@ from pathlib import Path
 from typing import Annotated, NoReturn
 
 import typer
+from typer.core import TyperGroup
+
+try:  # typer's own copy of click (typer >= 0.20), else click itself
+    from typer._click import exceptions as click_errors
+except ImportError:
+    from click import exceptions as click_errors
 
 from spsim import __version__, stop
 from spsim.deck import Deck, DeckError, deck_json_schema, load_deck
@@ -62,7 +69,45 @@ def _stopped(stopped: KeyboardInterrupt) -> NoReturn:
     raise typer.Exit(EXIT_TERMINATED if terminated else EXIT_INTERRUPTED) from None
 
 
+class _UsageError(click_errors.UsageError):
+    """A usage error told as every other error: one ``error:`` line."""
+
+    def show(self, file=None) -> None:
+        message = self.format_message().rstrip(".")
+        where = f"; see {self.ctx.command_path} --help" if self.ctx is not None else ""
+        if launched_rank() == 0:  # of an MPI run's ranks, rank 0 tells
+            typer.echo(f"error: {message[:1].lower()}{message[1:]}{where}", err=True)
+
+
+# click >= 8.2 shows a command's help, given no arguments, through a usage error
+_HELP_SHOWN = getattr(click_errors, "NoArgsIsHelpError", ())
+
+
+@contextlib.contextmanager
+def _usage_errors_told_as_ours():
+    try:
+        yield
+    except click_errors.UsageError as error:
+        if isinstance(error, (_UsageError, _HELP_SHOWN)):
+            raise
+        raise _UsageError(error.format_message(), error.ctx) from None
+
+
+class _Commands(TyperGroup):
+    """spsim's commands: a usage error (a missing argument, an unknown option or command,
+    a value of the wrong type) is one ``error:`` line too, exit 2."""
+
+    def make_context(self, *args, **kwargs):
+        with _usage_errors_told_as_ours():
+            return super().make_context(*args, **kwargs)
+
+    def invoke(self, ctx):
+        with _usage_errors_told_as_ours():
+            return super().invoke(ctx)
+
+
 app = typer.Typer(
+    cls=_Commands,
     help="spsim: a 2D multi-material Eulerian hydrocode driven by TOML decks.",
     no_args_is_help=True,
     add_completion=False,

@@ -386,3 +386,24 @@ def test_export_of_a_run_still_running_is_refused(tmp_path):
         f"{socket.gethostname()}); export it when it has finished or stopped\n"
     )
     assert sorted(p.name for p in run_dir.iterdir()) == [".spsim.lock", "run.json"]
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["run"], "missing argument 'DECK'; see spsim run --help"),
+        (["run", "d.toml", "--bogus"], "no such option: --bogus (Possible options: --out); see "
+         "spsim run --help"),
+        (["compare", "d.toml", "--jobs", "x"], "invalid value for '--jobs': Input should be a "
+         "valid integer, unable to parse string as an integer; see spsim compare --help"),
+        (["status", "a", "b"], "got unexpected extra argument(s) (b); see spsim status --help"),
+        (["frobnicate"], "no such command 'frobnicate'; see spsim --help"),
+    ],
+)  # fmt: skip
+def test_a_usage_error_is_one_error_line_as_every_other(args, message):
+    """A missing argument, an unknown option or command, a value of the wrong type: one
+    ``error:`` line, exit 2, in the form of every other error."""
+    done = subprocess.run(
+        [sys.executable, "-m", "spsim", *args], capture_output=True, text=True, check=False
+    )
+    assert (done.returncode, done.stdout, done.stderr) == (2, "", f"error: {message}\n")
