@@ -259,12 +259,15 @@ def resume(
     quiet: QuietOption = False,
 ) -> None:
     """Continue the run in DIR from its newest checkpoint, with the deck it ran."""
+    from spsim.io.runinfo import read_run_json
+
     try:
-        info = json.loads((folder / "run.json").read_text())
+        info = read_run_json(folder / "run.json")
         loaded = Deck.model_validate_json(json.dumps(info["resolved_deck"]), strict=True)
-    except (OSError, ValueError, KeyError) as error:
-        _fail([f"{folder}: not the output folder of an spsim run ({error})"])
-    _simulate(loaded, Path(info["deck"]), folder, quiet, overwrite=False, restart=True)
+        deck_path = Path(info["deck"])
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        _fail([f"{folder}: not the output folder of an spsim run (run.json: {error})"])
+    _simulate(loaded, deck_path, folder, quiet, overwrite=False, restart=True)
 
 
 def _or_fail(check, *args):
@@ -312,8 +315,10 @@ def status(
 ) -> None:
     """Say how the run in DIR stands: alive or dead, time reached, last snapshot and
     checkpoint."""
+    from spsim.io.runinfo import read_run_json
+
     try:
-        info = json.loads((folder / "run.json").read_text())
+        info = read_run_json(folder / "run.json")
     except (OSError, ValueError) as error:
         _fail([f"{folder}: no readable run.json ({error})"])
     holder = live_holder(folder)

@@ -23,6 +23,7 @@ import h5py
 import numpy as np
 
 from spsim.io.h5file import recover_abandoned
+from spsim.io.runinfo import read_run_json
 
 if TYPE_CHECKING:
     from spsim.deck import Deck
@@ -391,7 +392,7 @@ class Result:
         """run.json: the resolved deck, status, message, cycles, final time, wall time...
         (read again at every access: a running run rewrites it)."""
         try:
-            return json.loads((self.folder / "run.json").read_text())
+            return read_run_json(self.folder / "run.json")
         except (OSError, ValueError) as error:
             raise ResultError(f"{self.folder}: no readable run.json ({error})") from None
 

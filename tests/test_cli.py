@@ -407,3 +407,13 @@ def test_a_usage_error_is_one_error_line_as_every_other(args, message):
         [sys.executable, "-m", "spsim", *args], capture_output=True, text=True, check=False
     )
     assert (done.returncode, done.stdout, done.stderr) == (2, "", f"error: {message}\n")
+
+
+@pytest.mark.parametrize("command", ["status", "resume", "export", "plot"])
+def test_a_run_json_that_is_not_a_table_is_bad_input(tmp_path, command):
+    """A run.json that is JSON but not an object: one error line naming it, exit 2."""
+    (tmp_path / "run.json").write_text("[]")
+    result = invoke(command, tmp_path)
+    assert (result.exit_code, result.stdout) == (2, ""), result.output
+    assert result.stderr.startswith(f"error: {tmp_path}: ") and "run.json" in result.stderr
+    assert result.stderr.count("\n") == 1

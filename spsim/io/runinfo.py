@@ -1,4 +1,4 @@
-"""Run metadata (`run.json`) and atomic text-file replacement."""
+"""Run metadata (`run.json`), read and written, and atomic text-file replacement."""
 
 from __future__ import annotations
 
@@ -37,6 +37,15 @@ def _to_json(value: Any) -> Any:
     if isinstance(value, Path):
         return str(value)
     raise TypeError(f"run info value of type {type(value).__name__} is not JSON serialisable")
+
+
+def read_run_json(path: Path) -> dict[str, Any]:
+    """The run information at ``path``; ``OSError`` if unreadable, ``ValueError`` if it
+    is not JSON or not a JSON object."""
+    info = json.loads(Path(path).read_text())
+    if not isinstance(info, dict):
+        raise ValueError(f"not a JSON object but a {type(info).__name__}")
+    return info
 
 
 def write_run_json(path: Path, info: Mapping) -> None:
