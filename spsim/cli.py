@@ -17,7 +17,7 @@ from typing import Annotated, NoReturn
 import typer
 from typer.core import TyperGroup
 
-try:  # typer's own copy of click (typer >= 0.20), else click itself
+try:  # the copy of click that recent typer carries, else click itself
     from typer._click import exceptions as click_errors
 except ImportError:
     from click import exceptions as click_errors
