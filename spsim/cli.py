@@ -1,9 +1,11 @@
 """The `spsim` command line: run, resume, status, compare, validate, schema, export, plot.
 
 Exit codes: 0 ok, 1 the simulation failed, 2 bad input (deck, options, output folder),
-130 interrupted (Ctrl-C), 143 terminated (SIGTERM, e.g. a batch system's time limit).
+130 interrupted (Ctrl-C), 143 terminated (SIGTERM, e.g. a batch system's time limit, or
+SIGHUP, the terminal closed).
 """
 
+import contextlib
 import json
 import os
 import shlex
@@ -13,6 +15,12 @@ from pathlib import Path
 from typing import Annotated, NoReturn
 
 import typer
+from typer.core import TyperGroup
+
+try:  # the copy of click that recent typer carries, else click itself
+    from typer._click import exceptions as click_errors
+except ImportError:
+    from click import exceptions as click_errors
 
 from spsim import __version__, stop
 from spsim.deck import Deck, DeckError, deck_json_schema, load_deck
@@ -32,7 +40,7 @@ EXIT_TERMINATED = 143  # 128 + SIGTERM
 
 
 def _terminate(signum, frame) -> None:
-    stop.request(stop.Terminated)
+    stop.request(stop.HungUp if signum == signal.SIGHUP else stop.Terminated)
 
 
 def _interrupt(signum, frame) -> None:
@@ -40,19 +48,17 @@ def _interrupt(signum, frame) -> None:
 
 
 def _terminate_now(signum, frame) -> NoReturn:
-    raise stop.Terminated()
+    raise stop.HungUp() if signum == signal.SIGHUP else stop.Terminated()
 
 
 def _catch_stops(now: bool = False) -> None:
-    """Ctrl-C and SIGTERM stop a run after its cycle (``spsim.stop``), or with ``now``
-    (compare, which waits on its runs) at once."""
+    """Ctrl-C, SIGTERM and SIGHUP (handled as SIGTERM) stop a run after its cycle
+    (``spsim.stop``), or with ``now`` (compare, which waits on its runs) at once."""
     stop.clear()
-    if now:
-        signal.signal(signal.SIGTERM, _terminate_now)
-        signal.signal(signal.SIGINT, signal.default_int_handler)
-    else:
-        signal.signal(signal.SIGTERM, _terminate)
-        signal.signal(signal.SIGINT, _interrupt)
+    terminate = _terminate_now if now else _terminate
+    signal.signal(signal.SIGTERM, terminate)
+    signal.signal(signal.SIGHUP, terminate)
+    signal.signal(signal.SIGINT, signal.default_int_handler if now else _interrupt)
 
 
 def _stopped(stopped: KeyboardInterrupt) -> NoReturn:
@@ -63,7 +69,45 @@ def _stopped(stopped: KeyboardInterrupt) -> NoReturn:
     raise typer.Exit(EXIT_TERMINATED if terminated else EXIT_INTERRUPTED) from None
 
 
+class _UsageError(click_errors.UsageError):
+    """A usage error told as every other error: one ``error:`` line."""
+
+    def show(self, file=None) -> None:
+        message = self.format_message().rstrip(".")
+        where = f"; see {self.ctx.command_path} --help" if self.ctx is not None else ""
+        if launched_rank() == 0:  # of an MPI run's ranks, rank 0 tells
+            typer.echo(f"error: {message[:1].lower()}{message[1:]}{where}", err=True)
+
+
+# click >= 8.2 shows a command's help, given no arguments, through a usage error
+_HELP_SHOWN = getattr(click_errors, "NoArgsIsHelpError", ())
+
+
+@contextlib.contextmanager
+def _usage_errors_told_as_ours():
+    try:
+        yield
+    except click_errors.UsageError as error:
+        if isinstance(error, (_UsageError, _HELP_SHOWN)):
+            raise
+        raise _UsageError(error.format_message(), error.ctx) from None
+
+
+class _Commands(TyperGroup):
+    """spsim's commands: a usage error (a missing argument, an unknown option or command,
+    a value of the wrong type) is one ``error:`` line too, exit 2."""
+
+    def make_context(self, *args, **kwargs):
+        with _usage_errors_told_as_ours():
+            return super().make_context(*args, **kwargs)
+
+    def invoke(self, ctx):
+        with _usage_errors_told_as_ours():
+            return super().invoke(ctx)
+
+
 app = typer.Typer(
+    cls=_Commands,
     help="spsim: a 2D multi-material Eulerian hydrocode driven by TOML decks.",
     no_args_is_help=True,
     add_completion=False,
@@ -131,10 +175,15 @@ def main(
 def validate(deck: DeckArgument, overrides: SetOption = None) -> None:
     """Check a deck (after --set overrides) without running it."""
     from spsim.api import threads_problem
+    from spsim.setup import UncoveredCells, check_deck_covered
 
     loaded = _load(deck, overrides)
     if loaded.run.threads is not None and (problem := threads_problem(loaded.run.threads)):
         _fail([f"{deck}: {problem}"])
+    try:
+        check_deck_covered(loaded)
+    except UncoveredCells as error:
+        _fail(error.deck_error(deck).problems)
     nx, ny = loaded.mesh.cells
     materials = ", ".join(material.name for material in loaded.material)
     summary = f"method {loaded.run.method}, mesh {nx}x{ny} {loaded.mesh.geometry}"
@@ -210,12 +259,15 @@ def resume(
     quiet: QuietOption = False,
 ) -> None:
     """Continue the run in DIR from its newest checkpoint, with the deck it ran."""
+    from spsim.io.runinfo import read_run_json
+
     try:
-        info = json.loads((folder / "run.json").read_text())
+        info = read_run_json(folder / "run.json")
         loaded = Deck.model_validate_json(json.dumps(info["resolved_deck"]), strict=True)
-    except (OSError, ValueError, KeyError) as error:
-        _fail([f"{folder}: not the output folder of an spsim run ({error})"])
-    _simulate(loaded, Path(info["deck"]), folder, quiet, overwrite=False, restart=True)
+        deck_path = Path(info["deck"])
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        _fail([f"{folder}: not the output folder of an spsim run (run.json: {error})"])
+    _simulate(loaded, deck_path, folder, quiet, overwrite=False, restart=True)
 
 
 def _or_fail(check, *args):
@@ -263,8 +315,10 @@ def status(
 ) -> None:
     """Say how the run in DIR stands: alive or dead, time reached, last snapshot and
     checkpoint."""
+    from spsim.io.runinfo import read_run_json
+
     try:
-        info = json.loads((folder / "run.json").read_text())
+        info = read_run_json(folder / "run.json")
     except (OSError, ValueError) as error:
         _fail([f"{folder}: no readable run.json ({error})"])
     holder = live_holder(folder)
@@ -346,6 +400,10 @@ def compare(
     """Run a deck once per method and write compare.md, compare.csv and the plots."""
     from spsim.compare.problem import compare_problems
 
+    method_sets = [o for o in overrides or [] if o.partition("=")[0].strip() == "run.method"]
+    if method_sets:
+        _fail([f"--set {o}: compare sets each run's method: choose them with --methods"
+               for o in method_sets])  # fmt: skip
     base = _load(deck, overrides)
     chosen = _methods(methods, base)
     decks, problems = {}, []
@@ -361,8 +419,19 @@ def compare(
     if problems:
         _fail(problems)
     out_dir = out or Path("out") / "compare" / deck.stem
-    _or_fail(check_folder, out_dir, overwrite, "compare.csv")
-    lock = _or_fail(claim_folder, out_dir, overwrite, "compare.csv")
+    command = shlex.join(
+        ["spsim", "compare", str(deck), "--methods", ",".join(chosen)]
+        + [arg for override in overrides or [] for arg in ("--set", override)]
+        + (["--ranks", str(ranks)] if ranks > 1 else [])
+        + ["--out", str(out_dir)]
+    )
+    _or_fail(check_folder, out_dir, overwrite, COMPARE_MARKERS)
+    lock = _or_fail(claim_folder, out_dir, overwrite, COMPARE_MARKERS)
+    try:
+        _mark_compare_folder(out_dir, command, chosen)
+    except OutputError as error:  # a full disk at the start: bad input, nothing left
+        lock.abandon()
+        _fail([str(error)])
     from spsim.compare.driver import run_methods
     from spsim.compare.plots import draw_plots
     from spsim.compare.report import method_row, write_csv, write_markdown
@@ -376,12 +445,6 @@ def compare(
     started = time.perf_counter()
     workers = jobs or max(1, min(len(chosen), (os.cpu_count() or 1) // ranks))
     _catch_stops(now=True)
-    command = shlex.join(
-        ["spsim", "compare", str(deck), "--methods", ",".join(chosen)]
-        + [arg for override in overrides or [] for arg in ("--set", override)]
-        + (["--ranks", str(ranks)] if ranks > 1 else [])
-        + ["--out", str(out_dir)]
-    )
     try:  # a stop while the report is drawn, too: no tables
         results = run_methods(deck, chosen, overrides or [], out_dir, workers, finished, ranks)
         rows = [method_row(decks[method], results[method]) for method in chosen]
@@ -392,6 +455,8 @@ def compare(
     except KeyboardInterrupt as stopped:
         (out_dir / "compare.csv").unlink(missing_ok=True)
         _stopped(stopped)
+    finally:
+        lock.release()
     failed = [method for method in chosen if not results[method].ok]
     if not quiet:
         typer.echo(
@@ -399,9 +464,21 @@ def compare(
             f"{'; failed: ' + ', '.join(failed) if failed else ''}; report in {out_dir}",
             err=True,
         )
-    lock.release()
     if failed:
         raise typer.Exit(EXIT_FAILED)
+
+
+COMPARE_MARKER = "compare.json"  # marks a folder as compare's (for --overwrite) ...
+COMPARE_MARKERS = (COMPARE_MARKER, "compare.csv")  # ... as compare.csv did before it
+
+
+def _mark_compare_folder(out_dir: Path, command: str, methods: list[str]) -> None:
+    """Write ``COMPARE_MARKER`` into ``out_dir``: what compare runs there, before it runs,
+    so that a compare stopped before its tables leaves a folder --overwrite replaces."""
+    from spsim.io.runinfo import write_run_json
+
+    about = {"spsim_version": __version__, "command": command, "methods": methods}
+    write_run_json(out_dir / COMPARE_MARKER, about)
 
 
 def _rank_problems(ranks: int, decks: dict[str, Deck]) -> list[str]:
@@ -473,11 +550,12 @@ def export(
     ] = False,
 ) -> None:
     """Write every snapshot of DIR (fields and particles) in a format meshio writes."""
-    from spsim.export import check_format, export_run
+    from spsim.export import check_finished, check_format, export_run
     from spsim.results import ResultError
 
     try:
         check_format(fmt)
+        check_finished(folder)  # before reading: a live run's writer would race it
         result = _result(folder)
         written = export_run(result, fmt, out, overwrite)
     except ResultError as error:

@@ -4,6 +4,7 @@ No simulation runs here: `spsim.run` is replaced by a stand-in where a test need
 """
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -106,6 +107,36 @@ def test_validate_refuses_threads_this_machine_lacks(tmp_path):
         "(NUMBA_NUM_THREADS, by default the machine's cores)\n"
     )
     assert invoke("validate", path, "--set", f"run.threads={most}").exit_code == 0
+
+
+@pytest.mark.parametrize("value", ["0", "-2", "two"])
+def test_a_bad_numba_num_threads_is_bad_input(value):
+    """NUMBA_NUM_THREADS, which numba reads as it loads, below 1 or not a number: exit 2
+    and one line naming it, not numba's traceback."""
+    command = [sys.executable, "-m", "spsim", "validate", str(CONFIGS / "sod.toml")]
+    env = {**os.environ, "NUMBA_NUM_THREADS": value}
+    done = subprocess.run(command, capture_output=True, text=True, env=env, check=False)
+    assert (done.returncode, done.stdout) == (2, ""), done.stderr
+    assert done.stderr == (
+        f"error: NUMBA_NUM_THREADS = {value!r}: must be a whole number of at least 1 "
+        "(the threads the kernels may use; unset, all cores)\n"
+    )
+
+
+def test_validate_refuses_cells_no_region_covers_as_run_does(tmp_path):
+    """A deck whose regions leave cells uncovered: validate says what run says (exit 2,
+    the same line), so a deck that validates runs."""
+    path = write_deck(tmp_path, SOD.replace('kind = "everywhere"', 'kind = "box", x = [0, 0.26], '
+                                            "y = [0, 0.1]"))  # fmt: skip
+    ran = invoke("run", path, "--out", tmp_path / "o")
+    validated = invoke("validate", path)
+    assert (validated.exit_code, validated.stdout) == (2, "")
+    assert validated.stderr == (
+        "error: sod.toml: region: cell (5, 0) at (0.275, 0.025) is 80% outside every region; "
+        'add an "everywhere" region first\n'
+    )
+    assert (ran.exit_code, ran.stderr) == (2, validated.stderr)
+    assert not (tmp_path / "o").exists()
 
 
 def assert_bad_input(result, *texts: str) -> None:
@@ -247,9 +278,11 @@ def test_failed_simulation_exits_1(tmp_path, fake_run):
     assert result.stderr == "error: dt collapsed at t = 0.01\n"
 
 
-def test_terminated_run_exits_143_and_says_so(tmp_path):
-    """SIGTERM (a batch system's limit) stops a real run like Ctrl-C: exit 143, the
-    output kept, run.json status "interrupted"."""
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP], ids=["SIGTERM", "SIGHUP"])
+def test_terminated_run_exits_143_and_says_so(tmp_path, signum):
+    """SIGTERM (a batch system's limit), or SIGHUP (its terminal or ssh session closed),
+    stops a real run like Ctrl-C: exit 143, the output kept, run.json status
+    "interrupted" naming the signal, no temporary file left."""
     out = tmp_path / "o"
     deck = CONFIGS / "paper" / "test4_converging_shell.toml"
     command = [sys.executable, "-m", "spsim", "run", str(deck), "--out", str(out), "--quiet"]
@@ -258,12 +291,14 @@ def test_terminated_run_exits_143_and_says_so(tmp_path):
         while not (out / "history.csv").exists() and time.monotonic() < deadline:
             time.sleep(0.1)
         time.sleep(0.5)  # into the time loop
-        proc.send_signal(signal.SIGTERM)
+        proc.send_signal(signum)
         stderr = proc.communicate(timeout=60)[1]
     assert proc.returncode == 143, stderr
     assert stderr.strip().endswith("terminated")
-    assert json.loads((out / "run.json").read_text())["status"] == "interrupted"
+    info = json.loads((out / "run.json").read_text())
+    assert (info["status"], info["message"]) == ("interrupted", f"terminated ({signum.name})")
     assert (out / "fields.xdmf").exists()
+    assert not list(out.rglob("*.tmp"))
 
 
 def test_interrupted_run_exits_130(tmp_path, fake_run):
@@ -329,3 +364,56 @@ def test_help_shows_flags_as_flags():
     text = invoke("run", "--help").output
     assert "--quiet " in text and "--overwrite " in text and "<bool>" not in text
     assert "--restart DIR" in text
+
+
+def test_export_of_a_run_still_running_is_refused(tmp_path):
+    """A live run's folder (its lock held) is not exported: its writer would race the
+    export; exit 2, saying so, and nothing written."""
+    import socket
+
+    from spsim.io.folder import FolderLock
+
+    run_dir = tmp_path / "run"
+    lock = FolderLock.acquired(run_dir)
+    (run_dir / "run.json").write_text(json.dumps({"status": "running"}))
+    try:
+        result = invoke("export", run_dir)
+    finally:
+        lock.release()
+    assert result.exit_code == 2 and result.stdout == ""
+    assert result.stderr == (
+        f"error: {run_dir}: the run is still running (pid {os.getpid()} on "
+        f"{socket.gethostname()}); export it when it has finished or stopped\n"
+    )
+    assert sorted(p.name for p in run_dir.iterdir()) == [".spsim.lock", "run.json"]
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["run"], "missing argument 'DECK'; see spsim run --help"),
+        (["run", "d.toml", "--bogus"], "no such option: --bogus (Possible options: --out); see "
+         "spsim run --help"),
+        (["compare", "d.toml", "--jobs", "x"], "invalid value for '--jobs': Input should be a "
+         "valid integer, unable to parse string as an integer; see spsim compare --help"),
+        (["status", "a", "b"], "got unexpected extra argument(s) (b); see spsim status --help"),
+        (["frobnicate"], "no such command 'frobnicate'; see spsim --help"),
+    ],
+)  # fmt: skip
+def test_a_usage_error_is_one_error_line_as_every_other(args, message):
+    """A missing argument, an unknown option or command, a value of the wrong type: one
+    ``error:`` line, exit 2, in the form of every other error."""
+    done = subprocess.run(
+        [sys.executable, "-m", "spsim", *args], capture_output=True, text=True, check=False
+    )
+    assert (done.returncode, done.stdout, done.stderr) == (2, "", f"error: {message}\n")
+
+
+@pytest.mark.parametrize("command", ["status", "resume", "export", "plot"])
+def test_a_run_json_that_is_not_a_table_is_bad_input(tmp_path, command):
+    """A run.json that is JSON but not an object: one error line naming it, exit 2."""
+    (tmp_path / "run.json").write_text("[]")
+    result = invoke(command, tmp_path)
+    assert (result.exit_code, result.stdout) == (2, ""), result.output
+    assert result.stderr.startswith(f"error: {tmp_path}: ") and "run.json" in result.stderr
+    assert result.stderr.count("\n") == 1

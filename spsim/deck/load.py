@@ -57,10 +57,15 @@ def deck_from_document(raw: dict[str, Any], path: Path) -> Deck:
     problems = running_problems(deck)
     if problems:
         raise DeckError(
-            [f"{path}: {_format_path(loc)} = {_format_value(value)}: {reason}"
+            [f"{path}: {_format_path(loc)}{_shown(value)}: {reason}"
              for loc, value, reason in problems]
         )  # fmt: skip
     return deck
+
+
+def _shown(value: Any) -> str:
+    """`` = VALUE`` of a problem's value, '' for None (none to show)."""
+    return "" if value is None else f" = {_format_value(value)}"
 
 
 def _deck_order(raw: dict[str, Any], loc: Location) -> list[int]:
@@ -86,9 +91,10 @@ def deck_json_schema() -> dict[str, Any]:
 
 
 def _read_toml(path: Path) -> dict[str, Any]:
+    """The TOML document at ``path`` (UTF-8, a leading byte order mark ignored: some
+    editors write one)."""
     try:
-        with open(path, "rb") as file:
-            return tomllib.load(file)
+        return tomllib.loads(Path(path).read_bytes().decode("utf-8-sig"))
     except OSError as error:
         raise DeckError([f"{path}: cannot read deck: {error.strerror}"]) from None
     except UnicodeDecodeError:
