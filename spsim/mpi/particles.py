@@ -94,7 +94,8 @@ class BlockParticleHydro(BlockHydro, ParticleHydro):
         axis = "cell_i" if di == 1 else "cell_j"
 
         def part(mask, shift):
-            fields = {name: values[mask] for name, values in store.fields().items()}
+            chosen = np.flatnonzero(mask)  # a few layers of cells: index, not mask, each field
+            fields = {name: values[chosen] for name, values in store.fields().items()}
             fields[axis] = fields[axis] + shift
             return fields
 
