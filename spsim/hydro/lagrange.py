@@ -67,7 +67,11 @@ def pdv(
                 mat_energy1[m, i, j] = (
                     mat_energy0[m, i, j] - work - viscous[col] if held else mat_energy0[m, i, j]
                 )
-    return row_min_ratio.min()
+    # the rows in a loop: numba would make .min() a parallel loop, one more to compile
+    smallest = np.inf
+    for row in range(nx):
+        smallest = min(smallest, row_min_ratio[row])
+    return smallest
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")

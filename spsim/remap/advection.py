@@ -11,6 +11,7 @@ import numpy as np
 
 from spsim.mesh import GHOSTS
 from spsim.remap.interfaces import PURE
+from spsim.tuples import run_time
 
 
 @numba.njit(cache=True, inline="always")
@@ -66,7 +67,8 @@ def advect_materials(
     """
     # Each row's work is a kernel of its own, compiled for each direction with (di, dj)
     # constant: every index along the row is then provably non-negative, so numba drops
-    # its wraparound test (see spsim.mesh).
+    # its wraparound test (see spsim.mesh).  A bare prange index is passed as np.uint64, the
+    # type numba's parallel loop gives it (its first pass, int64): one compile, not two.
     for row in numba.prange(nx + 2 * GHOSTS - di):
         if di == 1:
             _material_fluxes_row(
@@ -76,8 +78,8 @@ def advect_materials(
             )  # fmt: skip
         else:
             _material_fluxes_row(
-                row, nx, ny, 0, 1, order, pre_vol, fraction, mat_volume_flux, mat_density,
-                mat_energy, mat_mass_flux, mat_energy_flux, mass_flux, particle_face,
+                np.uint64(row), nx, ny, 0, 1, order, pre_vol, fraction, mat_volume_flux,
+                mat_density, mat_energy, mat_mass_flux, mat_energy_flux, mass_flux, particle_face,
                 particle_mass_flux, particle_energy_flux,
             )  # fmt: skip
     for row in numba.prange(nx):
@@ -237,7 +239,7 @@ def advect_momentum(
                 GHOSTS + row, ny, 0, 1, order, mass_flux, node_mass_pre, xvel, yvel,
                 node_flux, momentum_flux_x, momentum_flux_y, kinetic_flux,
             )  # fmt: skip
-    emptied = np.zeros(nx + 1, np.int64)
+    emptied = np.empty(nx + 1, np.int64)  # np.zeros would be one more parallel loop
     for row in numba.prange(nx + 1):
         if di == 1:
             emptied[row] = _update_momentum_row(
@@ -256,9 +258,12 @@ def advect_momentum(
             continue
         beyond += emptied_nodes(
             nx, ny, di, dj, node_mass_pre, xvel, yvel, node_flux, momentum_flux_x,
-            momentum_flux_y, kinetic_flux, kinetic_loss, first_giver, last_giver, False,
+            momentum_flux_y, kinetic_flux, kinetic_loss, first_giver, last_giver, run_time(False),
         )  # fmt: skip
-    if emptied.sum() + beyond == 0:
+    anywhere = beyond  # and in the grid: a loop, as .sum() would be one more parallel loop
+    for row in range(nx + 1):
+        anywhere += emptied[row]
+    if anywhere == 0:
         return
     for row in numba.prange(nx + 1):
         for col in range(ny + 1):
@@ -268,7 +273,7 @@ def advect_momentum(
             )  # fmt: skip
     emptied_nodes(
         nx, ny, di, dj, node_mass_pre, xvel, yvel, node_flux, momentum_flux_x,
-        momentum_flux_y, kinetic_flux, kinetic_loss, givers[0], givers[1], True,
+        momentum_flux_y, kinetic_flux, kinetic_loss, givers[0], givers[1], run_time(True),
     )  # fmt: skip
 
 
@@ -344,10 +349,11 @@ def emptied_nodes(
     sweep empties: their leftovers kept (``keep_leftovers``), or with ``clear``, once
     the nodes beside them took them, at rest and zero.  Returns how many."""
     rows = max(last - first + 1, 0) if di == 1 else nx + 1
-    counts = np.zeros(rows, np.int64)
+    counts = np.empty(rows, np.int64)  # np.zeros would be one more parallel loop
     for row in numba.prange(rows):
         i = first + row if di == 1 else GHOSTS + row
         low, high = (GHOSTS, GHOSTS + ny) if di == 1 else (first, last)
+        counts[row] = 0
         for j in range(low, high + 1):
             if not mass_after(node_mass_pre, node_flux, i, j, di, dj)[1]:
                 continue
@@ -359,7 +365,10 @@ def emptied_nodes(
                     node_mass_pre, xvel, yvel, momentum_flux_x, momentum_flux_y, kinetic_flux,
                     kinetic_loss, i, j, di, dj,
                 )  # fmt: skip
-    return counts.sum()
+    emptied = 0
+    for row in range(rows):  # a loop: .sum() would be one more parallel loop too
+        emptied += counts[row]
+    return emptied
 
 
 @numba.njit(cache=True, inline="always")

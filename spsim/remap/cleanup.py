@@ -23,6 +23,7 @@ import numpy as np
 
 from spsim.mesh import GHOSTS
 from spsim.totals import cell_speed_squared
+from spsim.tuples import run_time
 
 
 @numba.njit(cache=True)
@@ -44,7 +45,7 @@ def renormalise_fractions(nx, ny, fraction, mat_density):
     """Scale every cell's fractions to sum to one, densities the other way (masses
     kept); returns the largest |sum(beta) - 1| scaled away."""
     nmat = fraction.shape[0]
-    row_error = np.zeros(nx)  # per row, then over the rows: thread-independent
+    row_error = np.empty(nx)  # per row, then over the rows: thread-independent
     for row in numba.prange(nx):
         i = GHOSTS + row
         largest = 0.0
@@ -59,7 +60,11 @@ def renormalise_fractions(nx, ny, fraction, mat_density):
                     fraction[m, i, j] /= total
                     mat_density[m, i, j] *= total
         row_error[row] = largest
-    return row_error.max()
+    # the rows in a loop: numba would make .max() a parallel loop, one more to compile
+    largest = -np.inf
+    for row in range(nx):
+        largest = max(largest, row_error[row])
+    return largest
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
@@ -99,7 +104,7 @@ def choose_receivers(
                 # beta = fraction / rest, once the earlier fragments are gone
                 if not clean[m] or not 0.0 < fraction[m, i, j] < cutoff * rest:
                     continue
-                best, chosen = cutoff, -1
+                best, chosen = cutoff, run_time(-1)  # not a constant: one _neighbour
                 for d in range(4):
                     a, b = _neighbour(i, j, d)
                     if i_lo <= a < i_hi and j_lo <= b < j_hi and fraction[m, a, b] > best:
@@ -135,7 +140,7 @@ def take_fragments(
     nmat, ni, nj = fraction.shape
     i_lo, i_hi, j_lo, j_hi = inside
     for i in numba.prange(ni):  # no change first, which the cells outside the interior keep
-        _no_change(i, 0, nj, received_mass, received_energy, gone, volume_scale)
+        _no_change(np.uint64(i), 0, nj, received_mass, received_energy, gone, volume_scale)
     for row in numba.prange(nx):
         i = GHOSTS + row
         # the row's fragments go, material by material (each cell's in material order)

@@ -11,6 +11,7 @@ normalised to sum to one and no material gives more volume than it has.
 """
 
 import numba
+import numpy as np
 
 from spsim.remap.plic import line_constant, strip_fraction, youngs_normal
 
@@ -45,8 +46,9 @@ def reconstruct_interfaces(
     every material's interface normal and line constant.  ``dx``, ``dy``: the spacing
     of the normals' stencil (``Mesh.spacing``, the same in every block of the grid)."""
     nmat, ni, nj = fraction.shape
-    for i in numba.prange(ni - 1):
-        for j in range(nj - 1):
+    for row in numba.prange(ni - 1):
+        i = np.uint64(row)  # the parallel loop's index type (first typed int64): callees
+        for j in range(nj - 1):  # compile once
             pure_material[i, j] = -1
             for m in range(nmat):
                 if fraction[m, i, j] >= PURE:
