@@ -20,3 +20,9 @@ PARTICLE_KERNELS = "transport.transport_faces-*.nbi"
 # Taken when spsim is imported (``spsim/__init__.py``), before any kernel compiles.
 CACHED_AT_IMPORT = kernels_cached()
 PARTICLES_CACHED_AT_IMPORT = kernels_cached(PARTICLE_KERNELS)
+
+
+def cold(particles: bool = False) -> bool:
+    """Whether a run (with ``particles``: of a particle method) found no kernels of its
+    method cached when spsim was imported: it compiles them."""
+    return not CACHED_AT_IMPORT or (particles and not PARTICLES_CACHED_AT_IMPORT)

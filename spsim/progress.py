@@ -66,10 +66,7 @@ class RunProgress:
         imported (a fresh install), or, for a run with ``particles``, none of the
         particle methods' (their first run after grid-only ones): the run then compiles
         them, for a minute or more."""
-        cached = kernel_cache.CACHED_AT_IMPORT
-        if particles:
-            cached = cached and kernel_cache.PARTICLES_CACHED_AT_IMPORT
-        if not self.quiet and not cached:
+        if not self.quiet and kernel_cache.cold(particles):
             print("spsim: compiling kernels, first run only (numba caches them)",
                   file=self.stream, flush=True)  # fmt: skip
 

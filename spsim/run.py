@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 import numba
 
 import spsim
+from spsim import precompile
 from spsim import stop as stops
 from spsim.checkpoint import Checkpoint, CheckpointWriter, OutputState, read_checkpoint, restore
 from spsim.deck import Deck, DeckError
@@ -69,7 +70,10 @@ class Simulation:
 
 def prepare(deck: Deck, deck_path: Path, block: "Block | None" = None) -> Simulation:
     """Build mesh, EOS, boundaries, initial state and solver of a deck (no I/O); with
-    ``block``, those of this MPI rank's block of the grid (``spsim.mpi``)."""
+    ``block``, those of this MPI rank's block of the grid (``spsim.mpi``).  A serial
+    run's first starts compiling its kernels in parallel (``spsim.precompile``)."""
+    if block is None:
+        precompile.start(deck.run.method)
     names = [material.name for material in deck.material]
     eos_list = [eos_from_deck(material.eos) for material in deck.material]
     mesh = build_mesh(
@@ -468,6 +472,7 @@ def execute(
     checkpoints = CheckpointSchedule(deck.output.checkpoint_every, state.time)
     reporter = RunProgress(progress, deck.run.t_end, deck.output.progress_every)
     reporter.compiling(carries_particles(deck))
+    precompile.finish()
     started, first_cycle = time.perf_counter(), state.cycle
     halo_since = block.sent() if block is not None else None
     status, message, output_fault = "failed", "internal error", False
