@@ -47,8 +47,10 @@ def reconstruct_interfaces(
     of the normals' stencil (``Mesh.spacing``, the same in every block of the grid)."""
     nmat, ni, nj = fraction.shape
     for row in numba.prange(ni - 1):
-        i = np.uint64(row)  # the parallel loop's index type (first typed int64): callees
-        for j in range(nj - 1):  # compile once
+        # the type the parallel loop gives its index (its first typing: int64), so that
+        # the callees compile once
+        i = np.uint64(row)
+        for j in range(nj - 1):
             pure_material[i, j] = -1
             for m in range(nmat):
                 if fraction[m, i, j] >= PURE:
