@@ -704,81 +704,89 @@ def transport_band(s, cells, P, moved, faces, first_slot, provisional_ident, cou
 
 
 @numba.njit(cache=True)
-def band_faces(s, faces, band, bands):
-    """The faces of band ``band`` of ``bands``: its share of the sweep's lines (j for a
-    sweep along x, i along y), every face along them."""
+def band_faces(s, faces, first_lines, band):
+    """The faces of band ``band``: its lines (j for a sweep along x, i along y) from
+    ``first_lines[band]`` to ``first_lines[band + 1]``, every face along them."""
     if s.di == 1:
-        lines = faces[3] - faces[2]
-        low, high = faces[2] + band * lines // bands, faces[2] + (band + 1) * lines // bands
-        return faces[0], faces[1], low, high
-    lines = faces[1] - faces[0]
-    low, high = faces[0] + band * lines // bands, faces[0] + (band + 1) * lines // bands
-    return low, high, faces[2], faces[3]
+        return faces[0], faces[1], first_lines[band], first_lines[band + 1]
+    return first_lines[band], first_lines[band + 1], faces[2], faces[3]
 
 
 @numba.njit(cache=True)
-def band_rooms(s, faces, bands, nmat):
-    """Per band (`band_faces`), the most particles its faces can make: one per particle
-    of its faces' cells and one per face and material."""
+def line_bands(s, faces, bands, nmat):
+    """The sweep's lines in ``bands`` runs of about equal work (`transport_faces`): a
+    line's is its faces with a flux and its cells' particles.  Returns each band's first
+    line, then the end, and each band's room: the most particles its faces can make, one
+    per particle of its cells and one per face and material."""
+    lines = (faces[2], faces[3]) if s.di == 1 else (faces[0], faces[1])
+    along = (faces[0], faces[1]) if s.di == 1 else (faces[2], faces[3])
+    work = np.zeros(lines[1] - lines[0], dtype=np.int64)
+    particles = np.zeros_like(work)
+    for i in range(faces[0] - s.di, faces[1]):  # in memory order, the donors' row too
+        for j in range(faces[2] - s.dj, faces[3]):
+            line = (j if s.di == 1 else i) - lines[0]
+            cell = i * s.nj + j
+            particles[line] += s.offsets[cell + 1] - s.offsets[cell]
+            if i >= faces[0] and j >= faces[2] and s.volume_flux[i, j] != 0.0:
+                work[line] += 1
+    work += particles
+    total = work.sum()
+    first_lines = np.empty(bands + 1, dtype=np.int64)
     rooms = np.zeros(bands, dtype=np.int64)
+    line, done = 0, 0
     for band in range(bands):
-        i_lo, i_hi, j_lo, j_hi = band_faces(s, faces, band, bands)
-        rooms[band] = (i_hi - i_lo) * (j_hi - j_lo) * nmat
-        for i in range(i_lo - s.di, i_hi):
-            for j in range(j_lo - s.dj, j_hi):
-                cell = i * s.nj + j
-                rooms[band] += s.offsets[cell + 1] - s.offsets[cell]
-    return rooms
+        first_lines[band] = lines[0] + line
+        while line < work.size and (done + work[line]) * bands <= total * (band + 1):
+            done += work[line]
+            rooms[band] += particles[line] + (along[1] - along[0]) * nmat
+            line += 1
+        if band == bands - 1:  # the last takes what is left
+            while line < work.size:
+                rooms[band] += particles[line] + (along[1] - along[0]) * nmat
+                line += 1
+    first_lines[bands] = lines[1]
+    return first_lines, rooms
 
 
 @numba.njit(cache=True)
-def serial_idents(s, faces, counts, n, first, P, slots, made, band_slot):
-    """The new particles' idents as a serial pass over the faces in row order gives them
-    out (face by face, i then j): ``s.first_ident`` becomes each face's first, and the
-    provisional idents (``first`` + the slot each was made in, less ``n``) of the
-    particles ``P`` holds, their mothers' too, become them; the bands' new particles
-    (``made[b]`` from slot ``band_slot[b]``) move to the slots from ``n`` on, in band
-    order.  Returns the count of new particles."""
-    s, P = by_reference(s), by_reference(P)
-    if made.size == 1:  # one band: the slots and idents are already the serial ones
-        for i in range(faces[0], faces[1]):
-            for j in range(faces[2], faces[3]):
-                s.first_ident[i, j] += first - n
-        return made[0]
+def serial_idents(s, faces, counts, n, first, final):
+    """The idents a serial pass over the faces in row order (face by face, i then j)
+    gives out: ``s.first_ident`` (each face's first slot on entry) becomes each face's
+    first ident, and ``final[k - n]`` the ident of the particle made in slot k.
+    Returns their count."""
+    s = by_reference(s)
     total = 0
-    final_first = np.empty_like(counts)
-    for i in range(faces[0], faces[1]):
-        for j in range(faces[2], faces[3]):
-            final_first[i, j] = first + total
-            total += counts[i, j]
-    # the final ident of the particle made in slot k: its face's first, plus its place
-    final = np.empty(slots - n, dtype=np.int64)
     for i in range(faces[0], faces[1]):
         for j in range(faces[2], faces[3]):
             for k in range(counts[i, j]):
-                final[s.first_ident[i, j] + k - n] = final_first[i, j] + k
-    for i in range(faces[0], faces[1]):
-        for j in range(faces[2], faces[3]):
-            s.first_ident[i, j] = final_first[i, j]
-    for p in range(n):  # a daughter made at a face may hold her mother's slot
-        renumber(P, p, first, final)
-    to = n
-    for band in range(made.size):
-        for k in range(band_slot[band], band_slot[band] + made[band]):
-            renumber(P, k, first, final)
-            swap(P, k, to)  # to <= k: slot to is free, or an earlier band's
-            to += 1
+                final[s.first_ident[i, j] + k - n] = first + total + k
+            s.first_ident[i, j] = first + total
+            total += counts[i, j]
     return total
 
 
 @numba.njit(cache=True)
-def renumber(P, p, first, final):
-    """Particle p's ident and mother, if provisional (from ``first`` on), become their
-    entries in ``final``."""
-    if P.ident[p] >= first:
-        P.ident[p] = final[P.ident[p] - first]
-    if P.mother[p] >= first:
-        P.mother[p] = final[P.mother[p] - first]
+def gather_new(P, n, made, band_slot):
+    """The bands' new particles (``made[b]`` from slot ``band_slot[b]``) to the slots
+    from ``n`` on, in band order."""
+    P = by_reference(P)
+    to = n
+    for band in range(made.size):
+        for k in range(band_slot[band], band_slot[band] + made[band]):
+            swap(P, k, to)  # to <= k: slot to is free, or an earlier band's
+            to += 1
+
+
+@numba.njit(cache=True)
+def renumber(P, start, stop, first, final):
+    """The idents and mothers of particles ``start .. stop - 1`` that are provisional
+    (from ``first`` on) become their entries in ``final``."""
+    P = by_reference(P)
+    for p in range(start, stop):
+        if P.ident[p] >= first:
+            P.ident[p] = final[P.ident[p] - first]
+        if P.mother[p] >= first:
+            P.mother[p] = final[P.mother[p] - first]
 
 
 @numba.njit(cache=True, parallel=True)
@@ -803,27 +811,37 @@ def transport_faces(s, faces, cells, P, moved, n, next_ident, bands):
     ``next_ident``.
 
     A face reads and writes only the particles and fluxes of its line along the sweep,
-    so ``bands`` bands of lines (one per thread: a band's rows are runs in memory) are
-    taken in parallel (`transport_band`), each into slots of its own (`band_rooms`), and
-    the new particles then get the idents a serial pass gives them (`serial_idents`):
+    so ``bands`` bands of lines (one per thread: a band's rows are runs in memory) of
+    about equal work (`line_bands`) are taken in parallel (`transport_band`), each into
+    slots of its own, and the new particles then get the idents a serial pass gives
+    them (`serial_idents`, `renumber`) and the slots after ``n`` (`gather_new`):
     every particle is the one band's, only their slots differ, and sorting by cell and
     ident (``ParticleStore.sort_by_cell``, before every step that reads the particles in
     their order) makes them one.  The result does not depend on the count of bands."""
     nmat = s.mat_volume_flux.shape[0]
-    for p in range(n):
+    for p in numba.prange(n):
         moved[p] = False
-    rooms = band_rooms(s, faces, bands, nmat)
+    first_lines, rooms = line_bands(s, faces, bands, nmat)
     band_slot = n + np.cumsum(rooms) - rooms
-    slots = n + rooms.sum()
     made = np.zeros_like(rooms)
     counts = np.zeros_like(s.first_ident)
     for band in numba.prange(bands):
         made[band] = transport_band(
-            s, cells, P, moved, band_faces(s, faces, band, bands), band_slot[band],
+            s, cells, P, moved, band_faces(s, faces, first_lines, band), band_slot[band],
             next_ident + band_slot[band] - n, counts,
         )  # fmt: skip
     for band in range(bands):
         if made[band] > rooms[band]:
             raise RuntimeError("a band of the transport made more particles than it has room for")
-    total = serial_idents(s, faces, counts, n, next_ident, P, slots, made, band_slot)
+    if bands == 1:  # the slots and idents are already the serial ones
+        for i in range(faces[0], faces[1]):
+            for j in range(faces[2], faces[3]):
+                s.first_ident[i, j] += next_ident - n
+        return n + made[0], next_ident + made[0]
+    final = np.empty(rooms.sum(), dtype=np.int64)
+    total = serial_idents(s, faces, counts, n, next_ident, final)
+    for band in numba.prange(bands):  # a daughter made at a face may hold her mother's slot
+        renumber(P, band * n // bands, (band + 1) * n // bands, next_ident, final)
+        renumber(P, band_slot[band], band_slot[band] + made[band], next_ident, final)
+    gather_new(P, n, made, band_slot)
     return n + total, next_ident + total
