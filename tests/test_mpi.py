@@ -368,6 +368,23 @@ def particle_snapshots(folder: Path) -> list[tuple[float, int, dict[str, np.ndar
     return snapshots
 
 
+def assert_same_particles(read, expected) -> None:
+    """The same particles, every field of each (matched by ident)."""
+    assert read.count == expected.count
+    by_ident, serial_by_ident = np.argsort(read["ident"]), np.argsort(expected["ident"])
+    for name in expected:
+        assert np.array_equal(read[name][by_ident], expected[name][serial_by_ident]), name
+
+
+def history_rows(folder: Path, serial_dir: Path):
+    """The rows of a run's history.csv and of the serial run's, with the same columns
+    and as many."""
+    rows = np.genfromtxt(folder / "history.csv", delimiter=",", names=True)
+    serial_rows = np.genfromtxt(serial_dir / "history.csv", delimiter=",", names=True)
+    assert rows.dtype.names == serial_rows.dtype.names and rows.size == serial_rows.size
+    return rows, serial_rows
+
+
 def assert_particles_as_serial(serial_dir: Path, mpi_dir: Path, ranks: int) -> None:
     """Every field and every particle's every quantity bit-identical to the serial
     run's, the same idents; each rank's particles in its own file; history.csv's
@@ -387,13 +404,9 @@ def assert_particles_as_serial(serial_dir: Path, mpi_dir: Path, ranks: int) -> N
     serial_result, result = spsim.open(serial_dir), spsim.open(mpi_dir)
     assert np.array_equal(result.particle_times, serial_result.particle_times)
     expected, read = serial_result.particles().load(), result.particles().load()
-    assert read.count == expected.count and sorted(read) == sorted(expected)
-    by_ident, serial_by_ident = np.argsort(read["ident"]), np.argsort(expected["ident"])
-    for name in expected:
-        assert np.array_equal(read[name][by_ident], expected[name][serial_by_ident]), name
-    rows = np.genfromtxt(mpi_dir / "history.csv", delimiter=",", names=True)
-    serial_rows = np.genfromtxt(serial_dir / "history.csv", delimiter=",", names=True)
-    assert rows.dtype.names == serial_rows.dtype.names and rows.size == serial_rows.size
+    assert sorted(read) == sorted(expected)
+    assert_same_particles(read, expected)
+    rows, serial_rows = history_rows(mpi_dir, serial_dir)
     # momentum's scale: |p| <= sqrt(2 M K)
     momentum = np.sqrt(2.0 * serial_rows["mass"].max() * serial_rows["kinetic_energy"].max())
     for name in rows.dtype.names:
@@ -876,14 +889,8 @@ def assert_restarts_as_serial(serial_dir: Path, out: Path, tmp_path: Path, layou
         assert np.array_equal(result.particle_times, serial_result.particle_times)
         for k in range(len(cycles)):
             expected = serial_result.particles(index=k).load()
-            read = result.particles(index=k).load()
-            assert read.count == expected.count
-            by_ident, serial_by_ident = np.argsort(read["ident"]), np.argsort(expected["ident"])
-            for name in expected:
-                assert np.array_equal(read[name][by_ident], expected[name][serial_by_ident]), name
-    rows = np.genfromtxt(out / "history.csv", delimiter=",", names=True)
-    serial_rows = np.genfromtxt(serial_dir / "history.csv", delimiter=",", names=True)
-    assert rows.dtype.names == serial_rows.dtype.names and rows.size == serial_rows.size
+            assert_same_particles(result.particles(index=k).load(), expected)
+    rows, serial_rows = history_rows(out, serial_dir)
     for name in ("time", "dt", "cycle", *(["particles"] if particles else [])):
         assert np.array_equal(rows[name], serial_rows[name]), name
     if shutil.which("pvpython") is None:
