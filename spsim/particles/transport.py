@@ -676,30 +676,39 @@ def transport_band(s, cells, P, moved, faces, first_slot, provisional_ident, cou
     tally = by_reference(Tally(sums[0], sums[1], sums[2]))
     free = by_reference(Free(sums[3], sums[4], sums[5]))
     n, next_ident = first_slot, provisional_ident
+    # the face loop's own arrays as locals (read through s, a store to any array reloads them)
+    first_ident, particle_face, carried = s.first_ident, s.particle_face, s.carried
+    volume_flux, mat_volume_flux = s.volume_flux, s.mat_volume_flux
+    particle_mass_flux, particle_energy_flux = s.particle_mass_flux, s.particle_energy_flux
     for i in range(faces[0], faces[1]):
         for j in range(faces[2], faces[3]):
-            s.first_ident[i, j] = n
+            first_ident[i, j] = n
+            counts[i, j] = 0
             for m in range(nmat):
-                s.particle_face[m, i, j] = s.carried[m]
+                particle_face[m, i, j] = carried[m]
+            if volume_flux[i, j] == 0.0:  # nothing crosses: the empty tally's fluxes,
+                for m in range(nmat):  # signed as face_of signs no flux (-1)
+                    mat_volume_flux[m, i, j] = -0.0
+                    particle_mass_flux[m, i, j] = -0.0
+                    particle_energy_flux[m, i, j] = -0.0
+                continue
             sums[:3] = 0.0  # the tally
             f, donor_inside = face_of(s, cells, i, j)
-            if s.volume_flux[i, j] == 0.0:
-                pass
-            elif not donor_inside:
+            if not donor_inside:
                 # Matter entering from outside the grid is particle-free: carried materials
                 # become particles where the acceptor holds them so.
                 for m in range(nmat):
-                    free.share[m] = abs(s.mat_volume_flux[m, i, j])
+                    free.share[m] = abs(mat_volume_flux[m, i, j])
                 _, n, next_ident = free_materials_give(
                     P, moved, tally, s, f, free.share, n, next_ident
                 )
             else:
                 n, next_ident = through_face(P, moved, tally, free, s, f, n, next_ident)
-            counts[i, j] = n - s.first_ident[i, j]
+            counts[i, j] = n - first_ident[i, j]
             for m in range(nmat):
-                s.mat_volume_flux[m, i, j] = f.sign * tally.volume[m]
-                s.particle_mass_flux[m, i, j] = f.sign * tally.mass[m]
-                s.particle_energy_flux[m, i, j] = f.sign * tally.energy[m]
+                mat_volume_flux[m, i, j] = f.sign * tally.volume[m]
+                particle_mass_flux[m, i, j] = f.sign * tally.mass[m]
+                particle_energy_flux[m, i, j] = f.sign * tally.energy[m]
     return n - first_slot
 
 
