@@ -182,8 +182,8 @@ class ParticleStore:
         count = int(np.count_nonzero(keep))
         if count == self._n:
             return
-        for names in FIELDS_BY_DTYPE:
-            _compact_fields(tuple(self._data[name] for name in names), keep)
+        for arrays in _by_dtype(self._data):
+            _compact_fields(arrays, keep)
         self._n = count
 
     def remove(self, mask: np.ndarray) -> None:
@@ -223,19 +223,21 @@ class ParticleStore:
         self._gather_into_spares(order)
 
     def _gather_into_spares(self, order: np.ndarray) -> None:
-        """Position k of every field becomes the particle at ``order[k]``: the fields
-        are gathered in parallel (`_gather_fields`)
-        into spare arrays of the same capacity, which then become the backing arrays
-        (the old ones are the next spares)."""
+        """Position k of every field becomes the particle at ``order[k]``: the fields are
+        gathered in parallel (`_gather_fields`) into spare arrays of the same capacity,
+        which then become the backing arrays (the old ones are the next spares)."""
         for name, array in self._data.items():
             if self._spare.get(name) is None:
                 self._spare[name] = np.empty_like(array)
-        for names in FIELDS_BY_DTYPE:
-            _gather_fields(
-                tuple(self._data[name] for name in names), order,
-                tuple(self._spare[name] for name in names),
-            )  # fmt: skip
+        for sources, targets in zip(_by_dtype(self._data), _by_dtype(self._spare), strict=True):
+            _gather_fields(sources, order, targets)
         self._data, self._spare = self._spare, self._data
+
+
+def _by_dtype(arrays: dict[str, np.ndarray]) -> list[tuple[np.ndarray, ...]]:
+    """The fields' ``arrays`` as one tuple per dtype (``FIELDS_BY_DTYPE``), as the
+    kernels over every field take them."""
+    return [tuple(arrays[name] for name in names) for names in FIELDS_BY_DTYPE]
 
 
 def _field_property(name: str) -> property:
