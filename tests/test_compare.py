@@ -151,6 +151,23 @@ def test_polygon_fractions_are_exact():
         np.testing.assert_allclose(fractions, cross_fraction(x, x, shift), atol=1e-12)
 
 
+def test_polygon_fractions_are_whole_away_from_the_edges():
+    """A 4096-gon disc on 120^2: the quadrant areas' differences carry round-off of
+    about 1e-9 of a cell (it once made far cells 'mixed'); cells the boundary does not
+    meet are exactly 0 or 1, and the fractions still sum to the polygon's area."""
+    angle = np.linspace(0.0, 2.0 * np.pi, 4096, endpoint=False)
+    disc = np.array([9.8, 9.8]) + 1.5 * np.column_stack([np.cos(angle), np.sin(angle)])
+    nodes = np.linspace(0.0, 12.0, 121)
+    fractions = polygon_fractions(disc, nodes, nodes)
+    centres = 0.5 * (nodes[1:] + nodes[:-1])
+    radius = np.hypot(*np.meshgrid(centres - 9.8, centres - 9.8, indexing="ij"))
+    away = np.abs(radius - 1.5) > 0.1 * np.sqrt(2.0)
+    np.testing.assert_array_equal(fractions[away], (radius[away] < 1.5).astype(float))
+    x, y = disc.T
+    area = 0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)
+    assert fractions.sum() * 0.1**2 == pytest.approx(area, rel=1e-13)
+
+
 def write_deck_from_paper(name: str) -> Path:
     return Path(__file__).resolve().parent.parent / "configs" / "paper" / name
 

@@ -41,12 +41,44 @@ def polygon_area_below(points, X, Y):
     return -orientation * _integral_of_min(px, qx, py, qy, X, Y).sum(axis=-1)
 
 
+def cells_met(points, x_nodes, y_nodes) -> np.ndarray:
+    """Which cells of the grid (nx, ny) an edge of the polygon meets, or may: each edge
+    cut into pieces no longer than the smallest cell side, the cells that a piece's
+    bounding box touches (sides included; at most 3 x 3) are marked."""
+    start = np.asarray(points, dtype=float)
+    end = np.roll(start, -1, axis=0)
+    step = min(np.diff(x_nodes).min(), np.diff(y_nodes).min())
+    pieces = np.maximum(1, np.ceil(np.hypot(*(end - start).T) / step)).astype(np.int64)
+    edge = np.repeat(np.arange(start.shape[0]), pieces)
+    first = np.cumsum(pieces) - pieces
+    along = (np.arange(edge.size) - first[edge]) / pieces[edge]
+    a = start[edge] + along[:, None] * (end - start)[edge]
+    b = start[edge] + (along + 1.0 / pieces[edge])[:, None] * (end - start)[edge]
+    low, high = np.minimum(a, b), np.maximum(a, b)
+    i_low = np.maximum(np.searchsorted(x_nodes, low[:, 0], "left") - 1, 0)
+    i_high = np.minimum(np.searchsorted(x_nodes, high[:, 0], "right"), x_nodes.size - 1)
+    j_low = np.maximum(np.searchsorted(y_nodes, low[:, 1], "left") - 1, 0)
+    j_high = np.minimum(np.searchsorted(y_nodes, high[:, 1], "right"), y_nodes.size - 1)
+    met = np.zeros((x_nodes.size - 1, y_nodes.size - 1), dtype=bool)
+    for di in range(3):
+        for dj in range(3):
+            inside = (i_low + di < i_high) & (j_low + dj < j_high)
+            met[i_low[inside] + di, j_low[inside] + dj] = True
+    return met
+
+
 def polygon_fractions(points, x_nodes, y_nodes) -> np.ndarray:
-    """Fraction of each cell of the grid (nx, ny) covered by the polygon."""
+    """Fraction of each cell of the grid (nx, ny) covered by the polygon.  The
+    differences of the quadrant areas carry their round-off (about 1e-9 of a cell for
+    a 4096-gon on 120^2): a cell no edge meets is inside or outside, so exactly 1 or 0."""
+    x_nodes, y_nodes = np.asarray(x_nodes, dtype=float), np.asarray(y_nodes, dtype=float)
     X, Y = np.meshgrid(x_nodes, y_nodes, indexing="ij")
     below = polygon_area_below(points, X, Y)
     area = below[1:, 1:] - below[:-1, 1:] - below[1:, :-1] + below[:-1, :-1]
-    return area / np.outer(np.diff(x_nodes), np.diff(y_nodes))
+    fractions = area / np.outer(np.diff(x_nodes), np.diff(y_nodes))
+    whole = ~cells_met(points, x_nodes, y_nodes)
+    fractions[whole] = np.round(fractions[whole])
+    return fractions
 
 
 def shape_vertices(shape) -> np.ndarray:
