@@ -39,14 +39,10 @@ def set_material_state(
 ):  # fmt: skip
     """Material m's fraction, density and specific energy in cell (i, j) from its
     volume, mass and internal energy there (none left: all zero)."""
-    if volume <= 0.0:
-        fraction[m, i, j] = 0.0
-        mat_density[m, i, j] = 0.0
-        mat_energy[m, i, j] = 0.0
-        return
-    fraction[m, i, j] = volume / cell_volume
-    mat_density[m, i, j] = mass / volume
-    mat_energy[m, i, j] = energy / mass if mass > 0.0 else 0.0
+    held = volume > 0.0  # selects, not branches: the loops that call this vectorise
+    fraction[m, i, j] = volume / cell_volume if held else 0.0
+    mat_density[m, i, j] = mass / volume if held else 0.0
+    mat_energy[m, i, j] = energy / mass if held and mass > 0.0 else 0.0
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
@@ -167,9 +163,9 @@ def _update_materials_row(
     """``advect_materials``' conservative update of the interior cells of row i, along the
     constant direction (di, dj)."""
     nmat = fraction.shape[0]
-    for col in range(ny):
-        j = GHOSTS + col
-        for m in range(nmat):
+    for m in range(nmat):  # material by material along the row: the loop vectorises
+        for col in range(ny):
+            j = GHOSTS + col
             pre_volume = fraction[m, i, j] * pre_vol[i, j]
             post_volume = pre_volume + mat_volume_flux[m, i, j] - mat_volume_flux[m, i + di, j + dj]
             pre_mass = mat_density[m, i, j] * pre_volume
