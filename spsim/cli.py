@@ -12,7 +12,7 @@ import shlex
 import signal
 import time
 from pathlib import Path
-from typing import Annotated, NoReturn
+from typing import Annotated, Any, NoReturn
 
 import typer
 from typer.core import TyperGroup
@@ -23,7 +23,7 @@ except ImportError:
     from click import exceptions as click_errors
 
 from spsim import __version__, stop
-from spsim.deck import Deck, DeckError, deck_json_schema, load_deck
+from spsim.deck import Deck, DeckError, deck_json_schema, load_deck, override_sets
 from spsim.io.errors import OutputError
 from spsim.io.folder import (
     FolderError,
@@ -331,7 +331,7 @@ def status(
         alive = holder is not None
         who = f"pid {info.get('pid')} on {info.get('host')}"
         state = f"running ({who}, alive)" if alive else f"killed (was running as {who})"
-    t_end = info.get("resolved_deck", {}).get("run", {}).get("t_end")
+    t_end = _lookup(info, "resolved_deck", "run", "t_end")
     t = info.get("t_final", info.get("t_reached"))
     lines = [f"{folder}: {state}"]
     if info.get("message"):
@@ -341,11 +341,19 @@ def status(
         lines.append(f"  last snapshot: t = {info['last_snapshot']}")
     checkpoint = info.get("last_checkpoint")
     if checkpoint:
-        lines.append(
-            f"  last checkpoint: {checkpoint['path']} (t = {checkpoint['time']}, "
-            f"cycle {checkpoint['cycle']})"
-        )
+        path, time, cycle = (_lookup(checkpoint, key) for key in ("path", "time", "cycle"))
+        lines.append(f"  last checkpoint: {path} (t = {time}, cycle {cycle})")
     typer.echo("\n".join(lines))
+
+
+def _lookup(table: Any, *keys: str) -> Any:
+    """table[keys[0]][keys[1]]...: None where a key is missing or a level is not a
+    table (a run.json edited or written by another version)."""
+    for key in keys:
+        if not isinstance(table, dict):
+            return None
+        table = table.get(key)
+    return table
 
 
 METHODS = ("egak", "pic", "sp")
@@ -400,7 +408,7 @@ def compare(
     """Run a deck once per method and write compare.md, compare.csv and the plots."""
     from spsim.compare.problem import compare_problems
 
-    method_sets = [o for o in overrides or [] if o.partition("=")[0].strip() == "run.method"]
+    method_sets = [o for o in overrides or [] if override_sets(o, ("run", "method"))]
     if method_sets:
         _fail([f"--set {o}: compare sets each run's method: choose them with --methods"
                for o in method_sets])  # fmt: skip

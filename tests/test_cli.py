@@ -409,6 +409,17 @@ def test_a_usage_error_is_one_error_line_as_every_other(args, message):
     assert (done.returncode, done.stdout, done.stderr) == (2, "", f"error: {message}\n")
 
 
+def test_status_reads_a_run_json_of_unexpected_shape(tmp_path):
+    """Tables where status expects values, or values where it expects tables (a run.json
+    edited by hand or by another version): it says what it can, not a traceback."""
+    info = {"status": "ok", "resolved_deck": ["not", "a", "table"], "last_checkpoint": 3}
+    (tmp_path / "run.json").write_text(json.dumps(info))
+    result = invoke("status", tmp_path)
+    assert result.exit_code == 0, result.output
+    assert "t = None of None" in result.stdout
+    assert "last checkpoint: None (t = None, cycle None)" in result.stdout
+
+
 @pytest.mark.parametrize("command", ["status", "resume", "export", "plot"])
 def test_a_run_json_that_is_not_a_table_is_bad_input(tmp_path, command):
     """A run.json that is JSON but not an object: one error line naming it, exit 2."""

@@ -342,6 +342,8 @@ def test_an_interrupted_compare_folder_is_reused_with_overwrite(tmp_path, monkey
         (("particles = { per_cell = 1 }", ""), ("--methods", "egak", "--set", "run.method=sp"),
          "error: --set run.method=sp: compare sets each run's method: choose them with "
          "--methods\n"),
+        (("particles = { per_cell = 1 }", ""), ("--set", 'run={ method = "pic" }'),
+         "error: --set run={ method = \"pic\" }: compare sets each run's method"),
         (("particles = { per_cell = 1 }", ""), (), 'run.method = "sp": needs particles'),
         (('history_max = ["kinetic_energy"]', 'history_max = ["nope"]'), (),
          'compare.history_max[0] = "nope": no such history.csv column'),

@@ -5,7 +5,7 @@ from pathlib import Path
 import pytest
 from pydantic import BaseModel
 
-from spsim.deck import DeckError, deck_json_schema, load_deck, models
+from spsim.deck import DeckError, deck_json_schema, load_deck, models, override_sets
 from spsim.deck.models import Deck, HalfPlane, Hydro, IdealGas, Inflow, Outflow, Wall
 
 SOD = """\
@@ -446,3 +446,20 @@ def test_a_time_step_bound_below_the_collapse_limit_is_named(tmp_path, key):
     (problem,) = problems_of(deck, (f"run.{key}=1e-20",))
     assert f"run.{key} = 1e-20: must be at least {1e-12 * t_end:.6g}" in problem
     assert load_deck(deck, (f"run.{key}={1e-12 * t_end}",)).run.model_dump()[key] > 0
+
+
+@pytest.mark.parametrize(
+    ("override", "sets"),
+    [
+        ("run.method=sp", True),
+        (" run . method = sp", False),  # keys "run " and " method": the deck check refuses them
+        ("run.method = sp", True),
+        ('run={ method = "sp", t_end = 1.0 }', True),
+        ("run={ t_end = 1.0 }", False),
+        ("run.t_end=1.0", False),
+        ("run=sp", False),
+        ("mesh.cells=[10, 10]", False),
+    ],
+)
+def test_override_sets_finds_a_key_or_a_table_holding_it(override, sets):
+    assert override_sets(override, ("run", "method")) is sets

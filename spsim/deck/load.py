@@ -118,6 +118,24 @@ def _apply_overrides(raw: dict[str, Any], overrides: Sequence[str]) -> None:
         raise DeckError(problems)
 
 
+def override_sets(override: str, keys: Sequence[str | int]) -> bool:
+    """Whether the `--set` string ``override`` sets the deck value at ``keys`` (e.g.
+    ("run", "method")): by that key, or by a table that holds it (`run={method="sp"}`)."""
+    key, _, text = override.partition("=")
+    try:
+        parts = _parse_key(key.strip())
+    except ValueError:
+        return False  # not a key: load_deck reports it
+    if list(keys[: len(parts)]) != parts:
+        return False
+    value: Any = _parse_value(text.strip())
+    for part in keys[len(parts) :]:
+        if not isinstance(value, dict) or part not in value:
+            return False
+        value = value[part]
+    return True
+
+
 def _parse_key(key: str) -> list[str | int]:
     """`material.0.eos.gamma` or `material[0].eos.gamma` -> ['material', 0, 'eos', 'gamma']."""
     parts: list[str | int] = []
