@@ -31,7 +31,7 @@ from spsim.io.folder import (
     claim_folder,
     live_holder,
 )
-from spsim.mpi import launched_rank
+from spsim.mpi import communicator, launched_rank
 
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
@@ -284,8 +284,9 @@ def _simulate(
     """``spsim.api.run``, every way out an exit code."""
     from spsim import api
 
-    _catch_stops()
     try:
+        communicator()  # MPI, when launched on ranks, starts here: it takes SIGHUP over,
+        _catch_stops()  # so the stops are caught after it
         api.run_deck(deck, deck_path, out_dir, progress=not quiet, overwrite=overwrite,
                      restart=restart)  # fmt: skip
     except DeckError as error:

@@ -794,12 +794,18 @@ def _rank_process(launcher: int, rank: int) -> int:
 
 
 @needs_mpi
-@pytest.mark.parametrize("target", ["mpiexec", "rank 1"])
-def test_sigterm_stops_every_rank_readable_and_resumable(serial_sod_long, tmp_path, target):
-    """SIGTERM to mpiexec (a batch system's time limit), or to one rank's process only:
-    every rank stops before the same cycle, exit 143, run.json "interrupted", told once,
-    every block readable, a checkpoint written; ``--restart`` on the same ranks then
-    finishes the run bit-identical to the uninterrupted serial one."""
+@pytest.mark.parametrize(
+    ("target", "signum"),
+    [("mpiexec", signal.SIGTERM), ("rank 1", signal.SIGTERM), ("rank 1", signal.SIGHUP)],
+)
+def test_sigterm_stops_every_rank_readable_and_resumable(
+    serial_sod_long, tmp_path, target, signum
+):
+    """SIGTERM to mpiexec (a batch system's time limit), or SIGTERM or SIGHUP to one
+    rank's process only: every rank stops before the same cycle, exit 143, run.json
+    "interrupted" by that signal, told once, every block readable, a checkpoint written;
+    ``--restart`` on the same ranks then finishes the run bit-identical to the
+    uninterrupted serial one."""
     out = tmp_path / "run"
     command = [MPIEXEC, "-n", "2", sys.executable, "-m", "spsim", "run", str(SOD), "--out",
                str(out), "--quiet", "--set", SOD_LONG[0]]  # fmt: skip
@@ -810,14 +816,14 @@ def test_sigterm_stops_every_rank_readable_and_resumable(serial_sod_long, tmp_pa
         assert run.poll() is None and time.monotonic() < deadline, "the run ended early"
         time.sleep(0.05)
     if target == "mpiexec":
-        run.send_signal(signal.SIGTERM)
+        run.send_signal(signum)
     else:
-        os.kill(_rank_process(run.pid, 1), signal.SIGTERM)
+        os.kill(_rank_process(run.pid, 1), signum)
     _, stderr = run.communicate(timeout=120)
     assert run.returncode == 143, stderr
     assert stderr.count("terminated") == 1
     info = json.loads((out / "run.json").read_text())
-    assert info["status"] == "interrupted" and "SIGTERM" in info["message"]
+    assert (info["status"], info["message"]) == ("interrupted", f"terminated ({signum.name})")
     assert info["t_reached"] < 0.2
     stopped_at = info["cycles"]
     assert info["last_checkpoint"]["cycle"] == stopped_at  # written at the stop

@@ -401,14 +401,12 @@ class Block:
 
     def raise_if_stop_requested(self) -> None:
         """``stop.raise_if_requested`` of the whole run: a stop recorded on any rank
-        stops every rank before the same cycle (SIGTERM before Ctrl-C)."""
-        pending = stops.pending()
-        kind = 0 if pending is None else 2 if issubclass(pending, stops.Terminated) else 1
-        agreed = max(self.comm.allgather(kind))
-        if agreed == 2:
-            raise stops.Terminated()
-        if agreed == 1:
-            raise KeyboardInterrupt()
+        stops every rank before the same cycle, as the same kind (SIGTERM before SIGHUP
+        before Ctrl-C)."""
+        kinds = (None, KeyboardInterrupt, stops.HungUp, stops.Terminated)
+        agreed = kinds[max(self.comm.allgather(kinds.index(stops.pending())))]
+        if agreed is not None:
+            raise agreed()
 
 
 class BlockHydro(GridHydro):
