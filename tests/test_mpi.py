@@ -798,9 +798,7 @@ def _rank_process(launcher: int, rank: int) -> int:
     ("target", "signum"),
     [("mpiexec", signal.SIGTERM), ("rank 1", signal.SIGTERM), ("rank 1", signal.SIGHUP)],
 )
-def test_sigterm_stops_every_rank_readable_and_resumable(
-    serial_sod_long, tmp_path, target, signum
-):
+def test_sigterm_stops_every_rank_readable_and_resumable(serial_sod_long, tmp_path, target, signum):
     """SIGTERM to mpiexec (a batch system's time limit), or SIGTERM or SIGHUP to one
     rank's process only: every rank stops before the same cycle, exit 143, run.json
     "interrupted" by that signal, told once, every block readable, a checkpoint written;
