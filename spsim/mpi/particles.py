@@ -64,7 +64,8 @@ class SerialOrder:
 def _runs(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """For each entry, the indices of the first and the last entry of its run of equal
     ``key``."""
-    starts = np.r_[True, key[1:] != key[:-1]]
+    starts = np.ones(key.size, dtype=bool)
+    starts[1:] = key[1:] != key[:-1]
     run = np.cumsum(starts) - 1
     first = np.flatnonzero(starts)
     last = np.r_[first[1:], key.size] - 1
@@ -114,11 +115,14 @@ class BlockParticleHydro(BlockHydro, ParticleHydro):
         own = (g <= i) & (i < g + block.nx) & (g <= j) & (j < g + block.ny)
         store.remove(~own)
         faces, _ = self.transport_range(di)
-        fi, fj = np.meshgrid(np.arange(faces[0], faces[1]), np.arange(faces[2], faces[3]),
-                             indexing="ij")  # fmt: skip
-        fi, fj = fi.ravel(), fj.ravel()  # the faces in the transport's order
-        first = self.work.first_ident[fi, fj]
-        counts = np.diff(np.append(first, store.next_ident))
+        face_first = self.work.first_ident[faces[0] : faces[1], faces[2] : faces[3]].ravel()
+        face_counts = np.diff(face_first, append=store.next_ident)
+        # The faces that gave out idents, in the transport's order (row order): those
+        # that gave none take no part in any count below, nor own any ident.
+        giving = np.flatnonzero(face_counts)
+        first, counts = face_first[giving], face_counts[giving]
+        fi, fj = np.divmod(giving, faces[3] - faces[2])
+        fi, fj = fi + faces[0], fj + faces[2]
         column = fi - g + block.i0  # the group: the face column, or the cells' column
         if di == 1:
             owner_column = np.searchsorted([r[0] for r in block.x_ranges], column, "right") - 1
