@@ -151,7 +151,7 @@ class CheckpointWriter:
                 "dt": state.dt,
                 "dt_unclipped": solver.dt_unclipped,
                 "limiting_cell": [int(k) for k in solver.limiting_cell],
-                "floor_energy": getattr(solver, "floor_energy", 0.0),
+                "floor_energy": solver.floor_energy,
             },
             "output": asdict(output),
             "ranks": list(ranks),
@@ -316,12 +316,11 @@ def restore(sim, checkpoint: Checkpoint) -> None:
     state.dt = checkpoint.counters["dt"]
     solver.dt_unclipped = checkpoint.counters["dt_unclipped"]
     solver.limiting_cell = tuple(checkpoint.counters["limiting_cell"])
-    if hasattr(solver, "floor_energy"):
-        solver.floor_energy = checkpoint.counters["floor_energy"]
-        if block is not None and checkpoint.ranks == list(block.layout):
-            solver.floor_energy = checkpoint.counters["floor_energy_blocks"][block.rank]
-        elif block is not None:  # other blocks than the checkpoint's: rank 0 has the sum
-            solver.floor_energy = solver.floor_energy if block.rank == 0 else 0.0
+    solver.floor_energy = checkpoint.counters["floor_energy"]
+    if block is not None and checkpoint.ranks == list(block.layout):
+        solver.floor_energy = checkpoint.counters["floor_energy_blocks"][block.rank]
+    elif block is not None:  # other blocks than the checkpoint's: rank 0 has the sum
+        solver.floor_energy = solver.floor_energy if block.rank == 0 else 0.0
     if block is not None:
         block.first_layout = tuple(checkpoint.output.layout)
     if set(checkpoint.solver) != set(_solver_arrays(solver)):

@@ -18,6 +18,8 @@ material absent from a cell (rho = 0) has P = c = 0.
 Vacuum: P = c = 0.
 """
 
+from typing import NamedTuple
+
 import numba
 import numpy as np
 
@@ -128,6 +130,44 @@ class Vacuum:
 
     def energy_from_pressure(self, rho: float, p: float) -> float:
         return 0.0
+
+
+class EnergyFloor(NamedTuple):
+    """Each material's cold curve, the lowest specific energy a heat gain may leave it
+    at (``floored``): zero for a gas, e_c(rho) where ``cold`` (Mie-Grueneisen, of
+    constants ``rho0``, ``c0``, ``n``, ``tension``)."""
+
+    cold: np.ndarray
+    rho0: np.ndarray
+    c0: np.ndarray
+    n: np.ndarray
+    tension: np.ndarray
+
+
+def energy_floors(eos_list) -> EnergyFloor:
+    """The `EnergyFloor` of the materials of ``eos_list``, in order."""
+
+    def constant(name, default):
+        """Each material's Mie-Grueneisen constant ``name``, ``default`` for the others."""
+        return np.array([getattr(eos, name, default) for eos in eos_list])
+
+    cold = np.array([isinstance(eos, MieGruneisen) for eos in eos_list], dtype=np.bool_)
+    return EnergyFloor(
+        cold, constant("rho0", 1.0), constant("c0", 0.0), constant("n", 2.0),
+        constant("tension", False).astype(np.bool_),
+    )  # fmt: skip
+
+
+@numba.njit(cache=True, inline="always")
+def floored(floor, m, rho, energy, gain):
+    """Material m's specific energy ``energy`` (at density ``rho``) after a heat ``gain``
+    (< 0 where the momentum remap made kinetic energy), kept at or above its cold curve,
+    or where it is already below, not lowered further: a gas's energy never turns
+    negative, nor a solid's thermal part."""
+    cold = 0.0
+    if floor.cold[m]:
+        cold = mie_gruneisen_cold(rho, floor.rho0[m], floor.c0[m], floor.n[m], floor.tension[m])[1]
+    return max(energy + gain, min(energy, cold))
 
 
 def point_state(eos, rho: float, e: float) -> tuple[float, float]:

@@ -11,7 +11,7 @@ import numba
 import numpy as np
 
 from spsim.deck.models import SMALLEST_DT
-from spsim.eos import MieGruneisen
+from spsim.eos import MieGruneisen, energy_floors
 from spsim.hydro.boundary import Boundaries
 from spsim.hydro.lagrange import accelerate, extend_velocity_into_void, pdv
 from spsim.hydro.mixture import fraction_weighted_sum, mix_state
@@ -21,7 +21,7 @@ from spsim.mesh import GHOSTS, Mesh
 from spsim.particles.band import interface_band, leave_band, mark_holding
 from spsim.particles.combine import combine_particles
 from spsim.particles.fragments import absorb_fragments
-from spsim.particles.lagrange import move_particles
+from spsim.particles.lagrange import keep_in_cells, move_particles
 from spsim.particles.remap import (
     gain_energy,
     particles_to_cells,
@@ -77,6 +77,10 @@ class GridHydro:
         self.dt_min = SMALLEST_DT * run.t_end
         self.work = RemapWork(len(eos_list), mesh.shape, self.carries_particles)
         self.carried = np.zeros(len(eos_list), dtype=np.bool_)  # materials particles carry
+        # where they hold them: nowhere (set per sweep by the particle pipelines)
+        self.holds = np.zeros((len(eos_list), *mesh.shape), dtype=np.bool_)
+        self.energy_floor = energy_floors(eos_list)
+        self.floor_energy = 0.0  # added by the cold-curve floors (history.csv's floor_energy)
         self.limiting_cell = (0, 0)
         self.dt_unclipped = 0.0
         # The largest |sum(beta) - 1| the fragment cleanups renormalised away this cycle.
@@ -257,7 +261,10 @@ class GridHydro:
         )  # fmt: skip
         self._fill(("xvel", s.xvel1), ("yvel", s.yvel1))
         if self.conserve_total_energy:
-            deposit_kinetic_loss(nx, ny, w.kinetic_loss, s.fraction, s.mat_density1, s.mat_energy1)
+            self.floor_energy += deposit_kinetic_loss(
+                nx, ny, w.kinetic_loss, w.post_vol, s.fraction, s.mat_density1, s.mat_energy1,
+                self.energy_floor, self.carried, self.holds,
+            )  # fmt: skip
             self.particles_gain_energy()
         if multi_material:
             # cells hold post_vol, not V, after the first sweep; the carried materials'
@@ -342,9 +349,7 @@ class ParticleHydro(GridHydro):
         self.keeps_volume = np.array([isinstance(e, MieGruneisen) for e in eos_list])
         self.volume_scale = np.ones(mesh.shape)
         self.store = ParticleStore()
-        self.floor_energy = 0.0  # added by pic's cold-curve floor (_floor_energies)
         nmat = len(eos_list)
-        self.holds = np.zeros((nmat, *mesh.shape), dtype=np.bool_)
         self.in_band = np.zeros((nmat, *mesh.shape), dtype=np.bool_)
         self.moved = np.zeros(0, dtype=np.bool_)
         self.sums = [np.zeros((nmat, *mesh.shape)) for _ in range(3)]
@@ -444,10 +449,15 @@ class ParticleHydro(GridHydro):
 
     def particles_gain_energy(self) -> None:
         p = self.store
-        gain_energy(p.cell_i, p.cell_j, self.work.kinetic_loss, p.energy)
+        self.floor_energy += gain_energy(
+            p.cell_i, p.cell_j, p.material, p.density, p.volume, self.work.kinetic_loss,
+            self.energy_floor, p.energy,
+        )  # fmt: skip
 
     def after_remap(self) -> None:
         m, s, p = self.mesh, self.state, self.store
+        if not self.split:
+            keep_in_cells(m.x_all, m.y_all, p.cell_i, p.cell_j, p.x, p.y)
         offsets = self._offsets()
         combine_particles(
             self.split, m.rz, offsets, m.shape[1], m.x_all, m.y_all, m.volume.ravel(),

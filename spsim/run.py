@@ -125,10 +125,10 @@ def carries_particles(deck: Deck) -> bool:
 
 
 def history_columns(deck: Deck) -> list[str]:
-    """Columns of history.csv: totals, the particle count (pic, sp), the energy pic's
-    cold-curve floor added, each material's totals, then the deck's diagnostics."""
-    columns = list(HISTORY_COLUMNS) + (["particles"] if carries_particles(deck) else [])
-    columns += ["floor_energy"] if deck.run.method == "pic" else []
+    """Columns of history.csv: totals, the energy the cold-curve floors added, the
+    particle count (pic, sp), each material's totals, then the deck's diagnostics."""
+    columns = list(HISTORY_COLUMNS) + ["floor_energy"]
+    columns += ["particles"] if carries_particles(deck) else []
     for material in deck.material:
         columns += [f"mass_{material.name}", f"internal_energy_{material.name}"]
     return columns + [d.name for d in deck.diagnostic]
@@ -149,13 +149,15 @@ def history_row(sim: Simulation) -> dict[str, float]:
         "kinetic_energy": kinetic, "total_energy": internal + kinetic,
         "fraction_sum_error": sim.solver.fraction_sum_error,
     }  # fmt: skip
+    floor = sim.solver.floor_energy
+    if sim.block is not None:
+        (floor,) = sim.block.sum_in_rank_order(floor)
+    row["floor_energy"] = floor
     if carries_particles(deck):
-        count, floor = len(sim.solver.store), sim.solver.floor_energy
+        count = len(sim.solver.store)
         if sim.block is not None:
-            count, floor = sim.block.sum_in_rank_order(count, floor)
+            (count,) = sim.block.sum_in_rank_order(count)
         row["particles"] = count
-        if deck.run.method == "pic":
-            row["floor_energy"] = floor
     for k, material in enumerate(deck.material):
         row[f"mass_{material.name}"] = per_material[k, 0]
         row[f"internal_energy_{material.name}"] = per_material[k, 1]

@@ -4,7 +4,7 @@ finite differences of the pressure, and the p -> e inversion."""
 import numpy as np
 import pytest
 
-from spsim.eos import IdealGas, MieGruneisen
+from spsim.eos import IdealGas, MieGruneisen, energy_floors, floored
 
 # Paper test 4's shell (rho0 = 10, c0 = 4, n = 5, gamma = 2), with and without tension.
 SHELL = {"rho0": 10.0, "c0": 4.0, "n": 5.0, "gamma": 2.0}
@@ -88,3 +88,20 @@ def test_cold_energy_is_the_isentrope_through_rho0():
     slope = (eos.cold_energy(rho[1:4] + h) - eos.cold_energy(rho[1:4] - h)) / (2 * h)
     assert slope == pytest.approx(p[1:4] / rho[1:4] ** 2, rel=1e-7)
     assert (IdealGas(1.4).cold_energy(rho) == 0.0).all()
+
+
+def test_a_heat_gain_stops_at_the_cold_curve():
+    """``floored``: a gain (a loss where negative) is added whole while it leaves the
+    energy at or above the cold curve (zero for a gas, e_c(rho) for Mie-Grueneisen);
+    below, the energy stops there, and an energy already below is not lowered further."""
+    metal = MieGruneisen(8.9, 4.0, 4.0, 2.0, False)
+    floor = energy_floors([IdealGas(1.4), metal])
+    assert floored(floor, 0, 1.0, 0.5, -0.2) == 0.5 + -0.2  # added whole, bit for bit
+    assert floored(floor, 0, 1.0, 0.5, -0.7) == 0.0
+    assert floored(floor, 0, 1.0, -0.1, -0.2) == -0.1  # already below: not lowered
+    assert floored(floor, 0, 1.0, -0.1, 0.3) == -0.1 + 0.3  # a gain always counts
+    rho = np.array([9.5])
+    cold = metal.cold_energy(rho)[0]
+    assert cold > 0.0
+    assert floored(floor, 1, 9.5, cold + 0.1, -0.05) == cold + 0.1 + -0.05
+    assert floored(floor, 1, 9.5, cold + 0.1, -0.5) == cold

@@ -2,13 +2,15 @@
 'correct' means here"): Sod's tube, the paper's steady shock, a closed box,
 and a uniform stream."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
-from simulate import CONFIGS, cell_centres_x, cell_field, run
+from simulate import CONFIGS, cell_centres_x, cell_field, load, run
 
 from spsim.compare.exact.riemann import GasState, cell_average, riemann_solution
 from spsim.compare.metrics import crossing_position, l1_error, observed_orders
-from spsim.run import history_row
+from spsim.run import OutputSchedule, history_row, prepare, time_steps
 
 SOD = CONFIGS / "sod.toml"
 SOD_LEFT = GasState(1.0, 0.0, 1.0, 1.4)
@@ -90,6 +92,36 @@ def test_energy_fix_is_what_conserves_energy():
     start = history_row(run(deck, overrides, cycles=1))
     end = history_row(run(deck, overrides, cycles=200))
     assert end["total_energy"] < start["total_energy"] * (1.0 - 1e-4)
+
+
+COLD_STREAM = {
+    "run": {"t_end": 0.015},
+    "mesh": {"x": [0.0, 1.0], "y": [0.0, 0.1], "cells": [20, 2]},  # walls all round
+    "material": [{"name": "gas", "eos": {"kind": "ideal_gas", "gamma": 1.4},
+                  "particles": {"per_cell": 4}}],
+    "region": [{"material": "gas", "shape": {"kind": "everywhere"}, "rho": 1.0, "p": 1e-3,
+                "u": [10.0, 0.0]}],
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("method", ["egak", "sp"])
+def test_a_cold_gas_leaving_a_wall_keeps_its_energy_positive(method):
+    """A cold gas (Mach 370) pulling away from a wall: where the second-order momentum
+    remap makes kinetic energy, the energy fix took it from the heat, down to e = -3.5
+    (P = -0.24) from 0.0025.  The heat now stops at the cold curve (zero): e >= 0 in
+    every cell and cycle, and total energy less what that floor added is conserved."""
+    deck = load({**COLD_STREAM, "run": {**COLD_STREAM["run"], "method": method}})
+    sim = prepare(deck, Path("test.toml"))
+    start = history_row(sim)
+    lowest = np.inf
+    for _ in time_steps(sim, OutputSchedule(deck.output, deck.run.t_end)):
+        lowest = min(lowest, sim.state.mat_energy0[(0, *sim.mesh.interior)].min())
+    end = history_row(sim)
+    assert lowest >= 0.0
+    assert end["floor_energy"] > 1e-3 * start["total_energy"]  # the floor did act
+    assert end["total_energy"] - end["floor_energy"] == pytest.approx(
+        start["total_energy"], rel=1e-13
+    )
 
 
 UNIFORM_STREAM = {

@@ -173,6 +173,42 @@ def test_pic_runs_the_converging_shell():
         assert (store.energy[mine] >= cold).all()
 
 
+NEAR_VACUUM = {
+    "run": {"method": "pic", "t_end": 0.05},
+    "mesh": {"x": [0.0, 1.0], "y": [0.0, 1.0], "cells": [8, 8]},  # walls all round
+    "material": [
+        {"name": "gas", "eos": {"kind": "ideal_gas", "gamma": 1.4}, "particles": {"per_cell": 4}},
+        {"name": "thin", "eos": {"kind": "ideal_gas", "gamma": 1.4},
+         "particles": {"per_cell": 4}},
+    ],
+    "region": [
+        {"material": "thin", "shape": {"kind": "everywhere"}, "rho": 1e-6, "p": 1e-6},
+        {"material": "gas", "shape": {"kind": "circle", "center": [0.5, 0.5], "radius": 0.2},
+         "rho": 1.0, "p": 1000.0},
+    ],
+}  # fmt: skip
+
+
+def test_pic_particles_stay_in_the_box_expanding_into_near_vacuum():
+    """A gas disc expanding into a near-vacuum in a closed box, pic: every particle
+    stays in its cell, the box's walls included, and finite.  Particles that left their
+    cell through a face that did not take them read their velocities extrapolated
+    beyond it: 32 sat behind a wall at cycle 14, 72 had NaN positions at cycle 93.
+    Total energy less the cold-curve floor's additions is conserved."""
+    sim = run(NEAR_VACUUM, cycles=1)
+    start = history_row(sim)
+    sim = run(NEAR_VACUUM)
+    store, m = sim.solver.store, sim.mesh
+    x, y, i, j = store.x, store.y, store.cell_i, store.cell_j
+    assert np.isfinite(store.u).all() and np.isfinite(store.v).all()
+    assert ((m.x_all[i] <= x) & (x <= m.x_all[i + 1])).all()
+    assert ((m.y_all[j] <= y) & (y <= m.y_all[j + 1])).all()
+    end = history_row(sim)
+    assert end["total_energy"] - end["floor_energy"] == pytest.approx(
+        start["total_energy"] - start["floor_energy"], rel=1e-13
+    )
+
+
 def test_pic_floor_raises_only_the_particles_below_the_cold_curve():
     """raise_to_cold_curve: a particle below its cold energy goes onto it, one above
     keeps its energy; the energy returned is the particles' mass times what they

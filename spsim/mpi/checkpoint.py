@@ -78,7 +78,7 @@ def _whole_solver(block, solver, shape):
     whole = block.gather_whole({f"{name}/{k}": a for (name, k), a in grid.items()})
     store = getattr(solver, "store", None)
     particles = block.gather_particles(store) if store is not None else None
-    floors = block.comm.gather(getattr(solver, "floor_energy", 0.0), root=0)
+    floors = block.comm.gather(solver.floor_energy, root=0)
     if block.rank != 0:
         return None
     fields = {}

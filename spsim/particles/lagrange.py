@@ -118,3 +118,16 @@ def move_particles(
                 volume[p] *= rho_old / rho_new  # eq. 7: V_xi changes as 1/rho_xi
             energy[p] += mat_energy1[k, i, j] - mat_energy0[k, i, j]  # eq. 6
             peak_pressure[p] = max(peak_pressure[p], mat_pressure[k, i, j])
+
+
+@numba.njit(cache=True, parallel=True)
+def keep_in_cells(x_all, y_all, cell_i, cell_j, x, y):
+    """PIC: a particle whose centre left its cell through a face that did not take it
+    (a wall, the axis, or a face whose flux goes the other way: the momentum scaling,
+    eq. 4, can move a particle against its cell's flow) is put back on that face.  Left
+    out there, it read its velocity by extrapolating the bilinear interpolation beyond
+    its cell, and could run away through a wall without limit."""
+    for p in numba.prange(x.size):
+        i, j = cell_i[p], cell_j[p]
+        x[p] = min(max(x[p], x_all[i]), x_all[i + 1])
+        y[p] = min(max(y[p], y_all[j]), y_all[j + 1])

@@ -2,7 +2,9 @@
 particles' share of the remap's returned kinetic energy."""
 
 import numba
+import numpy as np
 
+from spsim.eos import floored
 from spsim.remap.advection import cell_kinetic_gain, set_material_state
 
 
@@ -96,13 +98,31 @@ def scale_particle_volumes(cell_i, cell_j, material, scaled, volume_scale, densi
             density[p] *= s
 
 
+# The particles' sums in a fixed count of runs, then the runs in order: the same sum
+# whatever the thread count.
+SUMMED_RUNS = 64
+
+
 @numba.njit(cache=True, parallel=True, error_model="numpy")
-def gain_energy(cell_i, cell_j, kinetic_loss, energy):
+def gain_energy(cell_i, cell_j, material, density, volume, kinetic_loss, floor, energy):
     """Each particle gains its cell's specific energy from the kinetic energy the
     momentum remap dissipates (``cell_kinetic_gain``), as every material with mass in
-    the cell does (``deposit_kinetic_loss``)."""
-    for p in numba.prange(cell_i.size):
-        energy[p] += cell_kinetic_gain(kinetic_loss, cell_i[p], cell_j[p])
+    the cell does, down to its cold curve at the particle's density at most
+    (``deposit_kinetic_loss``, ``floored``).  Returns the energy the floor added."""
+    n = cell_i.size
+    run_added = np.empty(SUMMED_RUNS)
+    for run in numba.prange(SUMMED_RUNS):
+        added = 0.0
+        for p in range(run * n // SUMMED_RUNS, (run + 1) * n // SUMMED_RUNS):
+            gain = cell_kinetic_gain(kinetic_loss, cell_i[p], cell_j[p])
+            raised = floored(floor, material[p], density[p], energy[p], gain)
+            added += density[p] * volume[p] * (raised - (energy[p] + gain))
+            energy[p] = raised
+        run_added[run] = added
+    total = 0.0
+    for run in range(SUMMED_RUNS):
+        total += run_added[run]
+    return total
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")

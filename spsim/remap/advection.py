@@ -9,6 +9,7 @@ lies between node (i, j) and node (i + di, j + dj).
 import numba
 import numpy as np
 
+from spsim.eos import floored
 from spsim.mesh import GHOSTS
 from spsim.remap.interfaces import PURE
 from spsim.tuples import run_time
@@ -439,23 +440,42 @@ def cell_kinetic_gain(kinetic_loss, i, j):
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
-def deposit_kinetic_loss(nx, ny, kinetic_loss, fraction, mat_density, mat_energy):
+def deposit_kinetic_loss(
+    nx, ny, kinetic_loss, volume, fraction, mat_density, mat_energy, floor, carried, holds
+):  # fmt: skip
     """Add the remap's kinetic-energy loss to the cells' internal energy.
 
     Each node's loss is shared by its cells in proportion to the quarter-cell
     masses that make up its dual cell, so a cell gains a quarter of the
     specific loss of each of its four nodes (``cell_kinetic_gain``), every material
     with mass alike (the particles of the cell gain it too: ``gain_energy``), and
-    total energy is conserved.
+    total energy is conserved.  Where the loss is negative (the second-order momentum
+    remap made kinetic energy) and would take a material below its cold curve, it
+    stops there (``floored``: a cold gas in fast flow, Noh's inflow, went to negative
+    pressure).  Returns the energy that floor added, over the materials not held as
+    particles (``carried`` and ``holds``: their particles' own floor counts for them),
+    in cells of ``volume``: total energy less it is conserved.
     """
     nmat = fraction.shape[0]
+    row_added = np.empty(nx)  # per row, then in order: thread-independent
     for row in numba.prange(nx):
         i = GHOSTS + row
-        # material by material along the row, a select and not a branch: the loops
+        added = 0.0
+        # material by material along the row, selects and not branches: the loops
         # vectorise (512^2, one thread: 0.47 -> 0.19 ms a call, one material)
         for m in range(nmat):
             for col in range(ny):
                 j = GHOSTS + col
                 gain = cell_kinetic_gain(kinetic_loss, i, j)
-                held = fraction[m, i, j] > 0.0 and mat_density[m, i, j] > 0.0
-                mat_energy[m, i, j] = mat_energy[m, i, j] + gain if held else mat_energy[m, i, j]
+                rho, energy = mat_density[m, i, j], mat_energy[m, i, j]
+                held = fraction[m, i, j] > 0.0 and rho > 0.0
+                raised = floored(floor, m, rho, energy, gain)
+                counted = held and not (carried[m] and holds[m, i, j])
+                mass = fraction[m, i, j] * rho * volume[i, j]
+                added += mass * (raised - (energy + gain)) if counted else 0.0
+                mat_energy[m, i, j] = raised if held else energy
+        row_added[row] = added
+    total = 0.0
+    for row in range(nx):
+        total += row_added[row]
+    return total
