@@ -670,7 +670,7 @@ def transport_band(s, cells, P, moved, faces, first_slot, provisional_ident, cou
     on, with idents from ``provisional_ident`` on (one slot and one ident each);
     ``s.first_ident[i, j]`` receives the first slot of face (i, j) and ``counts[i, j]``
     how many particles it made.  Returns the count of them."""
-    s, P, (moved, counts) = by_reference(s), by_reference(P), borrowed((moved, counts))
+    moved, counts = borrowed((moved, counts))
     nmat = s.mat_volume_flux.shape[0]
     sums = np.zeros((6, nmat))  # a face's Tally, then its Free
     tally = by_reference(Tally(sums[0], sums[1], sums[2]))
@@ -790,7 +790,6 @@ def gather_new(P, n, made, band_slot):
 def renumber(P, start, stop, first, final):
     """The idents and mothers of particles ``start .. stop - 1`` that are provisional
     (from ``first`` on) become their entries in ``final``."""
-    P = by_reference(P)
     for p in range(start, stop):
         if P.ident[p] >= first:
             P.ident[p] = final[P.ident[p] - first]
@@ -831,13 +830,20 @@ def transport_faces(s, faces, cells, P, moved, n, next_ident, bands):
     for p in numba.prange(n):
         moved[p] = False
     first_lines, rooms = line_bands(s, faces, bands, nmat)
-    band_slot = n + np.cumsum(rooms) - rooms
-    made = np.zeros_like(rooms)
-    counts = np.zeros_like(s.first_ident)
+    # plain loops and np.empty: an array expression or np.zeros here is one more parallel
+    # loop to compile
+    band_slot, made = np.empty_like(rooms), np.empty_like(rooms)
+    slot = n
+    for band in range(bands):
+        band_slot[band] = slot
+        slot += rooms[band]
+    counts = np.empty_like(s.first_ident)  # each band writes its faces' counts
+    # the tuples' addresses, not their ~300 flattened arrays, into the parallel loops
+    sweep, particles = by_reference(s), by_reference(P)
     for band in numba.prange(bands):
         made[band] = transport_band(
-            s, cells, P, moved, band_faces(s, faces, first_lines, band), band_slot[band],
-            next_ident + band_slot[band] - n, counts,
+            sweep, cells, particles, moved, band_faces(sweep, faces, first_lines, band),
+            band_slot[band], next_ident + band_slot[band] - n, counts,
         )  # fmt: skip
     for band in range(bands):
         if made[band] > rooms[band]:
@@ -847,10 +853,10 @@ def transport_faces(s, faces, cells, P, moved, n, next_ident, bands):
             for j in range(faces[2], faces[3]):
                 s.first_ident[i, j] += next_ident - n
         return n + made[0], next_ident + made[0]
-    final = np.empty(rooms.sum(), dtype=np.int64)
+    final = np.empty(slot - n, dtype=np.int64)
     total = serial_idents(s, faces, counts, n, next_ident, final)
     for band in numba.prange(bands):  # a daughter made at a face may hold her mother's slot
-        renumber(P, band * n // bands, (band + 1) * n // bands, next_ident, final)
-        renumber(P, band_slot[band], band_slot[band] + made[band], next_ident, final)
+        renumber(particles, band * n // bands, (band + 1) * n // bands, next_ident, final)
+        renumber(particles, band_slot[band], band_slot[band] + made[band], next_ident, final)
     gather_new(P, n, made, band_slot)
     return n + total, next_ident + total
