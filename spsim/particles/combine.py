@@ -692,30 +692,31 @@ def combine_particles(
     the particles (``COMBINED_RUNS``), each as a serial pass would (`combine_cells`): the
     result does not depend on the thread count.
     """
+    C = by_reference(
+        Combination(
+            boxes, rz, nj, x_all, y_all, cell_volume_flat, fraction_flat, cell_size, x, y, u,
+            v, extent_x, extent_y, cut_s, cut_t, cut_d, material, cell_i, density, energy,
+            volume, mother, daughter, ident, x0, y0, peak_pressure,
+        )
+    )  # fmt: skip
     bounds = equal_shares(offsets, COMBINED_RUNS)
     for run in numba.prange(COMBINED_RUNS):
         first, last = bounds[run], bounds[run + 1]
-        combine_cells(
-            boxes, rz, offsets, nj, x_all, y_all, cell_volume_flat, fraction_flat, cell_size,
-            merge_distance, small_volume, max_per_cell, x, y, u, v, extent_x, extent_y,
-            cut_s, cut_t, cut_d, material, cell_i, density, energy, volume, mother, daughter,
-            ident, x0, y0, peak_pressure, first, last,
-        )  # fmt: skip
+        combine_cells(C, offsets, merge_distance, small_volume, max_per_cell, first, last)
 
 
 @numba.njit(cache=True)
-def combine_cells(
-    boxes, rz, offsets, nj, x_all, y_all, cell_volume_flat, fraction_flat, cell_size,
-    merge_distance, small_volume, max_per_cell, x, y, u, v, extent_x, extent_y, cut_s, cut_t,
-    cut_d, material,
-    cell_i, density, energy, volume, mother, daughter, ident, x0, y0, peak_pressure, first,
-    last,
-):  # fmt: skip
+def combine_cells(C, offsets, merge_distance, small_volume, max_per_cell, first, last):
     """`combine_particles` in the cells ``first .. last - 1``, which it alone reads and
     writes.  The steps are kernels of their own on the arrays' `Combination`, which they
-    take `by_reference`: passed by value, a call flattens its ~30 arrays into ~200
-    arguments.
+    take `by_reference` (as this does from `combine_particles`): passed by value, a call
+    flattens its ~30 arrays into ~200 arguments.
     """
+    # the fields this reads itself, as locals (read through C, a store reloads them)
+    boxes, nj, x_all, y_all, cell_size = C.boxes, C.nj, C.x_all, C.y_all, C.cell_size
+    cell_volume_flat, fraction_flat = C.cell_volume_flat, C.fraction_flat
+    x, y, cut_s, cut_t, cut_d, material = C.x, C.y, C.cut_s, C.cut_t, C.cut_d, C.material
+    cell_i, volume, mother, daughter, ident = C.cell_i, C.volume, C.mother, C.daughter, C.ident
 
     most = 0  # scratch for one cell's pieces of a material (rebuild)
     for cell in range(first, last):
@@ -724,38 +725,6 @@ def combine_cells(
     edges_x = np.empty(2 * most, dtype=np.float64)
     edges_y = np.empty(2 * most, dtype=np.float64)
     covered = np.zeros((2 * most, 2 * most), dtype=np.bool_)
-    C = by_reference(
-        Combination(
-            boxes,
-            rz,
-            nj,
-            x_all,
-            y_all,
-            cell_volume_flat,
-            fraction_flat,
-            cell_size,
-            x,
-            y,
-            u,
-            v,
-            extent_x,
-            extent_y,
-            cut_s,
-            cut_t,
-            cut_d,
-            material,
-            cell_i,
-            density,
-            energy,
-            volume,
-            mother,
-            daughter,
-            ident,
-            x0,
-            y0,
-            peak_pressure,
-        )
-    )  # the caller holds the arrays
 
     for cell in range(first, last):
         start, stop = offsets[cell], offsets[cell + 1]
