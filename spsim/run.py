@@ -149,15 +149,13 @@ def history_row(sim: Simulation) -> dict[str, float]:
         "kinetic_energy": kinetic, "total_energy": internal + kinetic,
         "fraction_sum_error": sim.solver.fraction_sum_error,
     }  # fmt: skip
-    floor = sim.solver.floor_energy
-    if sim.block is not None:
-        (floor,) = sim.block.sum_in_rank_order(floor)
-    row["floor_energy"] = floor
+    particles = [len(sim.solver.store)] if carries_particles(deck) else []
+    counts = [sim.solver.floor_energy, *particles]
+    if sim.block is not None:  # one reduction for both
+        counts = sim.block.sum_in_rank_order(*counts)
+    row["floor_energy"] = counts[0]
     if carries_particles(deck):
-        count = len(sim.solver.store)
-        if sim.block is not None:
-            (count,) = sim.block.sum_in_rank_order(count)
-        row["particles"] = count
+        row["particles"] = counts[1]
     for k, material in enumerate(deck.material):
         row[f"mass_{material.name}"] = per_material[k, 0]
         row[f"internal_energy_{material.name}"] = per_material[k, 1]
