@@ -210,6 +210,16 @@ def test_output_times_must_increase(tmp_path):
     assert "output.times[1] = 0.1: must be greater than the time before it (0.1)" in result.stderr
 
 
+def test_output_times_after_t_end_are_bad_input(tmp_path):
+    """A snapshot time the run never reaches (it was accepted and silently not written)."""
+    result = spsim("validate", CONFIGS / "sod.toml", "--set", "output.times=[0.1, 5.0]")
+    assert result.returncode == 2
+    assert "output.times[1] = 5.0: is after run.t_end = 0.2: the run never reaches it" in (
+        result.stderr
+    )
+    assert spsim("validate", CONFIGS / "sod.toml", "--set", "output.times=[0.2]").returncode == 0
+
+
 def test_checkpoints_by_simulation_time_and_wall_clock(tmp_path):
     """checkpoint_every.time: after the first cycle past each multiple; .minutes: by the
     wall clock (here at every cycle); the last two kept."""

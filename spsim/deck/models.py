@@ -824,6 +824,10 @@ class Deck(_Model):
             if self.run.method == "pic" and material.particles.band != "all":
                 reason = "near-interface particles (section 7) need run.method = 'sp'"
                 problems.append((("material", i, "particles", "band"), reason))
+        for k, time in enumerate(self.output.times):
+            if time > self.run.t_end:
+                reason = f"is after run.t_end = {self.run.t_end}: the run never reaches it"
+                problems.append((("output", "times", k), reason))
         if self.run.method != "egak" and all(m.particles is None for m in self.material):
             reason = "needs particles: give at least one material a particles table"
             problems.append((("run", "method"), reason))
