@@ -16,6 +16,7 @@ from spsim.particles.store import cell_sums
 from spsim.totals import conserved_totals
 
 ROUND_OFF = 1e-12
+SMALLEST_NORMAL = float(np.finfo(np.float64).tiny)
 QUANTITIES = ("volume", "mass", "internal energy")
 
 
@@ -46,14 +47,17 @@ def particle_mismatch(
                 particles[1, m] = sum_mass[m, i, j]
                 particles[2, m] = sum_energy[m, i, j]
             for q in range(3):
-                scale = 0.0
+                # the cell's total, but no less than the smallest normal double: a cold
+                # gas's energies can be subnormal (test 3's ambient under pic, 7e-323 a
+                # particle), where sums keep no relative precision
+                scale = SMALLEST_NORMAL
                 for m in range(nmat):
                     scale += abs(grid[q, m]) + abs(particles[q, m])
                 for m in range(nmat):
                     if not carried[m] or (near_interface[m] and particles[0, m] == 0.0):
                         continue
                     mismatch = abs(particles[q, m] - grid[q, m])
-                    relative = mismatch / scale if scale > 0.0 else mismatch
+                    relative = mismatch / scale
                     if relative > worst:
                         worst, where = relative, (q, m, i, j)
     return worst, where[0], where[1], where[2], where[3]

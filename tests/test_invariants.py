@@ -12,7 +12,13 @@ from typer.testing import CliRunner
 
 from spsim.cli import app
 from spsim.deck import DeckError
-from spsim.invariants import InvariantViolation, closed_box, pure_translation
+from spsim.invariants import (
+    ROUND_OFF,
+    InvariantViolation,
+    closed_box,
+    particle_mismatch,
+    pure_translation,
+)
 from spsim.methods import GridHydro, ParticleHydro
 
 DECKS = sorted(
@@ -33,6 +39,25 @@ def test_invariants_hold_on_shipped_decks(deck, method):
         return
     sim = run(CONFIGS / deck, overrides, cycles=3)
     assert sim.checks is not None and sim.state.cycle == 3
+
+
+@pytest.mark.parametrize(("cell_energy", "particle_energy", "fails"), [
+    (6.4e-323, 7e-323, False),  # a cold gas's subnormal energies: no relative precision
+    (1.0, 1.0 + 1e-10, True),
+])  # fmt: skip
+def test_particle_mismatch_is_relative_to_a_normal_scale(cell_energy, particle_energy, fails):
+    """The mismatch of eq. 8's internal energy is relative to the cell's total, but no
+    less than the smallest normal double (pic's test 3 on 40^2 stopped on 6.4e-323
+    against 7e-323, a 'mismatch' of 3 %)."""
+    shape = (1, 3, 3)
+    fraction, density, energy = np.ones(shape), np.ones(shape), np.full(shape, cell_energy)
+    sums = [np.ones(shape), np.ones(shape), np.full(shape, particle_energy)]
+    worst, quantity, *_ = particle_mismatch(
+        1, 1, 1, np.array([True]), np.array([False]), np.ones(shape[1:]), fraction, density,
+        energy, *sums,
+    )  # fmt: skip
+    assert (worst > ROUND_OFF) is fails
+    assert quantity == 2  # the internal energy's is the largest
 
 
 def test_pure_translation_and_closed_box_are_read_from_the_deck():
