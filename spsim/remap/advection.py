@@ -461,8 +461,9 @@ def deposit_kinetic_loss(
     for row in numba.prange(nx):
         i = GHOSTS + row
         added = 0.0
-        # material by material along the row, selects and not branches: the loops
-        # vectorise (512^2, one thread: 0.47 -> 0.19 ms a call, one material)
+        # material by material along the row, selects and not branches (512^2, one
+        # thread, one material, a call: 0.58 ms; 0.19 before the floor, whose sum does
+        # not vectorise, and 0.47 with branches)
         for m in range(nmat):
             for col in range(ny):
                 j = GHOSTS + col
