@@ -777,6 +777,7 @@ def combine_cells(C, offsets, merge_distance, small_volume, max_per_cell, first,
     # While a material has more than its max_per_cell particles in a cell, its
     # smallest particle there joins a neighbour (cells do not interact, so this can
     # follow the criteria in all cells).
+    i, j = first // nj, first % nj  # of the cell, stepped along (a division per cell is slow)
     for cell in range(first, last):
         start, stop = offsets[cell], offsets[cell + 1]
         for k in range(max_per_cell.size):
@@ -795,6 +796,8 @@ def combine_cells(C, offsets, merge_distance, small_volume, max_per_cell, first,
                 fit_material(C, members, start, stop, cell, k)
             if boxes and count == 1 and fraction_flat[k, cell] >= PURE:
                 # The one particle of a material that fills its cell: the cell's box.
-                i, j = cell // nj, cell % nj
                 set_box(C, smallest, x_all[i], x_all[i + 1], y_all[j], y_all[j + 1])
                 cut_s[smallest], cut_t[smallest], cut_d[smallest] = 0.0, 0.0, 0.0
+        j += 1
+        if j == nj:
+            i, j = i + 1, 0
