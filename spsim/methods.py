@@ -104,8 +104,10 @@ class GridHydro:
         the mixture fields, pressures and sound speeds match the materials.
         """
         s = self.state
-        self._fill(("fraction", s.fraction), ("mat_density", s.mat_density0))
-        self._fill(("mat_energy", s.mat_energy0))
+        self._fill(
+            ("fraction", s.fraction), ("mat_density", s.mat_density0),
+            ("mat_energy", s.mat_energy0),
+        )  # fmt: skip
         self._material_eos(s.mat_density0, s.mat_energy0)
         mix_state(
             s.fraction, s.mat_density0, s.mat_energy0, s.mat_pressure, s.mat_soundspeed,
@@ -272,8 +274,10 @@ class GridHydro:
             sum_error = self._clean_fragments_of(w.post_vol, ~self.carried)
             self.fraction_sum_error = max(self.fraction_sum_error, sum_error)
             self.fragments_cleaned()
-        self._fill(("fraction", s.fraction), ("mat_density", s.mat_density1))
-        self._fill(("mat_energy", s.mat_energy1))
+        self._fill(
+            ("fraction", s.fraction), ("mat_density", s.mat_density1),
+            ("mat_energy", s.mat_energy1),
+        )  # fmt: skip
 
     def _extend_into_void(self, xvel, yvel) -> None:
         m = self.mesh

@@ -3,8 +3,14 @@
 import numpy as np
 import pytest
 
-from spsim.hydro.boundary import COPY, EVEN, FIXED, MIRROR, ODD, fill_ghosts
+from spsim.hydro.boundary import ALL_SIDES, COPY, EVEN, FIXED, MIRROR, ODD, XMIN, YMAX
+from spsim.hydro.boundary import fill_ghosts as fill_stack
 from spsim.mesh import GHOSTS as G
+
+
+def fill_ghosts(field, nx, ny, node, modes, values):
+    """One field's ghosts on all four sides."""
+    fill_stack(field[np.newaxis], nx, ny, node, modes, values[np.newaxis], ALL_SIDES, XMIN, YMAX)
 
 
 def numbered(nx, ny):

@@ -68,16 +68,22 @@ def _side_span(side, nx, ny, node):
 
 
 @numba.njit(cache=True)
-def fill_ghosts(field, nx, ny, node, modes, values):
-    """Fill the ghost layers of a cell field (``node=False``) or a node field.
+def fill_ghosts(stack, nx, ny, node, modes, values, physical, first_side, last_side):
+    """Fill the ghost layers of every field of ``stack`` (one per material, or one) of cell
+    fields (``node=False``) or node fields, outside the ``physical`` sides among
+    ``first_side .. last_side`` (all four in serial; an MPI block fills its x sides, has
+    its neighbours', then its y sides).  ``values[m]``: field m's value per side.
 
     The x sides are filled first over every row, then the y sides over every
     column, so the corners take the y sides' values.  (The sides are run-time
     values: one compiled ``_fill_side`` serves every side and field.)
     """
-    for side in range(4):
-        start, far, step, x_side = _side_span(side, nx, ny, node)
-        _fill_side(field, start, far, step, modes[side], values[side], x_side, node)
+    for m in range(stack.shape[0]):
+        for side in range(first_side, last_side + 1):
+            if physical[side]:
+                start, far, step, x_side = _side_span(side, nx, ny, node)
+                field = stack[m]
+                _fill_side(field, start, far, step, modes[side], values[m, side], x_side, node)
 
 
 @numba.njit(cache=True)
@@ -159,11 +165,9 @@ class Boundaries:
         (``fill_flux_ghosts``); (di, 1 - di) is the sweep's direction."""
         fill_flux_ghosts(flux, nx, ny, di, self.modes["density"], ALL_SIDES)
 
-    def fill(self, name, field, nx, ny):
-        """Fill the ghosts of the field called ``name`` (material fields: every material)."""
+    def fill(self, name, field, nx, ny, physical=ALL_SIDES, sides=(XMIN, YMAX)):
+        """Fill the ghosts of the field called ``name`` (material fields: every material)
+        outside the ``physical`` sides among ``sides`` (first and last: ``fill_ghosts``)."""
+        stack = field.reshape(-1, *field.shape[-2:])
         node = name in NODE_FIELDS
-        if name in MATERIAL_FIELDS:
-            for m in range(field.shape[0]):
-                fill_ghosts(field[m], nx, ny, node, self.modes[name], self.values[name][m])
-        else:
-            fill_ghosts(field, nx, ny, node, self.modes[name], self.values[name][0])
+        fill_ghosts(stack, nx, ny, node, self.modes[name], self.values[name], physical, *sides)

@@ -34,7 +34,6 @@ from spsim.hydro.boundary import (
     XMIN,
     YMAX,
     YMIN,
-    _fill_side,
     fill_flux_ghosts,
 )
 from spsim.io.layouts import layout_file
@@ -83,6 +82,7 @@ class Block:
         self.top = self.rank + px if self.cy < py - 1 else None
         # by side XMIN, XMAX, YMIN, YMAX: whether it is the grid's (a physical boundary)
         self.physical = [n is None for n in (self.left, self.right, self.bottom, self.top)]
+        self.physical_sides = np.array(self.physical, dtype=np.bool_)  # as kernels take it
         # the blocks of the run that began the output ((1, 1): a serial run), which a
         # restart may change (``checkpoint.restore``)
         self.first_layout = self.layout
@@ -240,29 +240,16 @@ class Block:
             fields.append((stack, name in NODE_FIELDS, name))
         for sides, axis in (((XMIN, XMAX), 1), ((YMIN, YMAX), 2)):
             if physical:
-                for stack, node, name in fields:
-                    modes, values = boundaries.modes[name], boundaries.values[name]
-                    for m, field in enumerate(stack):
-                        self._fill_physical(field, node, modes, values[m], sides)
+                for stack, _, name in fields:
+                    boundaries.fill(name, stack, self.nx, self.ny, self.physical_sides, sides)
             self._exchange(fields, axis)
-
-    def _fill_physical(self, field, node, modes, values, sides) -> None:
-        g = GHOSTS
-        x_last, y_last = g + self.nx - 1 + node, g + self.ny - 1 + node
-        where = {
-            XMIN: (g, x_last, -1, True), XMAX: (x_last, g, 1, True),
-            YMIN: (g, y_last, -1, False), YMAX: (y_last, g, 1, False),
-        }  # fmt: skip
-        for side in sides:
-            if self.physical[side]:
-                start, far, step, along_x = where[side]
-                _fill_side(field, start, far, step, modes[side], values[side], along_x, node)
 
     def fill_flux(self, boundaries, flux, di: int) -> None:
         """``fill_flux_ghosts`` on the physical sides; on the others the ghost faces'
         fluxes are the block's own, computed from the neighbours' cells as in serial."""
-        physical = np.array(self.physical, dtype=np.bool_)
-        fill_flux_ghosts(flux, self.nx, self.ny, di, boundaries.modes["density"], physical)
+        fill_flux_ghosts(
+            flux, self.nx, self.ny, di, boundaries.modes["density"], self.physical_sides
+        )
 
     def exchange_flux(self, boundaries, flux, di: int) -> None:
         """A sweep's face fluxes beyond the block as the serial grid has them: images of
