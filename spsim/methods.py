@@ -30,8 +30,8 @@ from spsim.particles.remap import (
     share_material_state,
 )
 from spsim.particles.seeding import seed_particles
-from spsim.particles.store import ParticleStore, cell_sums
-from spsim.particles.transport import REMOVED, Sweep, grid_faces, transport_faces
+from spsim.particles.store import REMOVED, ParticleStore, cell_sums
+from spsim.particles.transport import Sweep, grid_faces, transport_faces
 from spsim.remap.advection import (
     advect_materials,
     advect_momentum,
@@ -470,9 +470,11 @@ class ParticleHydro(GridHydro):
             p.cut_s, p.cut_t, p.cut_d, p.material, p.cell_i, p.density, p.energy, p.volume,
             p.mother, p.daughter, p.ident, p.x0, p.y0, p.peak_pressure,
         )  # fmt: skip
-        p.remove(p.cell_i == REMOVED)
-        if not self.split:
+        if not self.split:  # pic's floors read every particle: the combined-away go first
+            p.remove(p.cell_i == REMOVED)
             self._floor_energies()
+        # Otherwise the combined-away particles (cell_i = REMOVED) stay out of the sums and
+        # go with the cleanup's: one pass over the store, not two.
         nmat = len(self.eos_list)
         sum_volume, sum_mass, sum_energy = self.sums
         cell_sums(
@@ -491,6 +493,8 @@ class ParticleHydro(GridHydro):
             )  # fmt: skip
         if len(self.eos_list) > 1:
             self._clean_fragments()
+        else:
+            p.remove(p.cell_i == REMOVED)
         if self.near_interface.any():
             self._follow_interface()
         if self.split:
@@ -527,7 +531,7 @@ class ParticleHydro(GridHydro):
             p.material, p.cell_i, p.cell_j, p.density, p.energy, p.volume, w.received_mass,
             w.received_energy, w.gone, REMOVED,
         )  # fmt: skip
-        p.remove(p.cell_i == REMOVED)
+        p.remove(p.cell_i == REMOVED)  # absorbed, and combined away
         if self.split:
             w.fragment_scale *= np.where(fill > 0.0, fill, 1.0)
         scale_particle_volumes(

@@ -11,7 +11,8 @@ import pytest
 from spsim.particles import ParticleStore
 from spsim.particles.combine import combine_particles
 from spsim.particles.pieces import piece_measure
-from spsim.particles.transport import CREATED, REMOVED
+from spsim.particles.store import REMOVED
+from spsim.particles.transport import CREATED
 
 NI, NJ = 3, 1  # three unit cells in a row: cell c is [c, c + 1] x [0, 1]
 X_NODES, Y_NODES = np.arange(NI + 1.0), np.arange(NJ + 1.0)

@@ -42,7 +42,8 @@ from spsim.particles.pieces import (
     piece_measure,
     unit_piece,
 )
-from spsim.particles.transport import CREATED, EXACT, REMOVED, WHOLE
+from spsim.particles.store import REMOVED
+from spsim.particles.transport import CREATED, EXACT, WHOLE
 from spsim.remap.interfaces import PURE
 from spsim.setup import SUBSAMPLES
 from spsim.tuples import by_reference, run_time

@@ -11,23 +11,25 @@ def absorb_fragments(
 ):  # fmt: skip
     """Apply a cleanup of carried materials' fragments to their particles.
 
-    The particles of an emptied (material, cell) are removed (``cell_i =
-    removed``), and in a cell that took a fragment in, its largest particle of
-    that material takes the fragment's mass and energy at its own volume (the
-    grid's density rises the same way).  The particles of the materials that
-    grew into an emptied fragment's volume must then grow with them
+    The particles of an emptied (material, cell) are removed (``cell_i = removed``;
+    those already removed are left out), and in a cell that took a fragment in, its
+    largest particle of that material takes the fragment's mass and energy at its own
+    volume (the grid's density rises the same way).  The particles of the materials
+    that grew into an emptied fragment's volume must then grow with them
     (``scale_particle_volumes`` with the cleanup's ``volume_scale``); after that
     eqs. 8 and 16 hold as before.
     """
     receiver = np.full(received_mass.shape, -1, dtype=np.int64)
     for p in range(cell_i.size):
         m, i, j = material[p], cell_i[p], cell_j[p]
-        if received_mass[m, i, j] > 0.0:
+        if i != removed and received_mass[m, i, j] > 0.0:
             q = receiver[m, i, j]
             if q < 0 or volume[p] > volume[q]:
                 receiver[m, i, j] = p
     for p in range(cell_i.size):
         m, i, j = material[p], cell_i[p], cell_j[p]
+        if i == removed:
+            continue
         if gone[m, i, j]:
             cell_i[p] = removed
             continue

@@ -54,6 +54,10 @@ FIELDS_BY_DTYPE = [
 # arrays): the backing arrays `ParticleStore.reserve` returns, for kernels that append.
 Particles = namedtuple("Particles", list(FIELDS))
 
+# ``cell_i`` of a particle to be removed (``ParticleStore.remove``): it left the grid, was
+# combined away or absorbed.
+REMOVED = -1
+
 # Value of a field that `append` is not given (x0 and y0 default to x and y).
 DEFAULTS = {name: 0 for name in FIELDS} | {"cell_i": -1, "cell_j": -1, "mother": -1}
 
@@ -331,13 +335,16 @@ def cell_sums(
     out_energy,
 ):
     """Per (material, i, j): the particles' volume, mass and internal energy
-    (mass * specific energy), written into (nmat, ni, nj) arrays.  These are the
-    particle sides of the paper's eq. 8 and eq. 16."""
+    (mass * specific energy), written into (nmat, ni, nj) arrays; particles marked
+    ``REMOVED`` are left out.  These are the particle sides of the paper's eq. 8 and
+    eq. 16."""
     out_volume[:] = 0.0
     out_mass[:] = 0.0
     out_energy[:] = 0.0
     for p in range(cell_i.size):
         m, i, j = material[p], cell_i[p], cell_j[p]
+        if i == REMOVED:
+            continue
         if not (0 <= m < nmat and 0 <= i < ni and 0 <= j < nj):
             raise ValueError("particle material or cell index out of range")
         mass = density[p] * volume[p]

@@ -67,6 +67,7 @@ import numba
 import numpy as np
 
 from spsim.particles.pieces import piece_measure, slab_line, slab_measure, slab_width
+from spsim.particles.store import REMOVED
 from spsim.tuples import borrowed, by_reference, run_time
 
 # Parts of the donor cell's volume: a particle holds its box's volume to EXACT; a crossing
@@ -78,7 +79,6 @@ WHOLE = 1e-12
 SLIVER = 1e-9
 ROUND_OFF = 1e-13
 CREATED = -2  # ``mother`` of a particle made from a particle-free donor's flux
-REMOVED = -1  # ``cell_i`` of a particle that left the grid
 
 
 @numba.njit(cache=True)
