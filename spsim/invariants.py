@@ -4,7 +4,8 @@ Per cell and carried material the particles hold the material's volume, mass and
 internal energy (eqs. 8, 16); the fractions the remap leaves sum to one before the
 cleanup renormalises them (egak, sp); on a pure translation every material's density stays
 within its initial bounds (egak, sp: not PIC, whose cell densities are its whole
-particles'); in a closed box every material's mass is kept.
+particles'), less what the fragment cleanups may move them (``cleanup_excursion``); in a
+closed box every material's mass is kept.
 """
 
 import numba
@@ -95,6 +96,29 @@ def density_excursion(g, nx, ny, fraction, mat_density, low, high):
     return worst, where[0], where[1], where[2]
 
 
+def cleanup_excursion(deck, cleanups: int) -> float:
+    """The largest ``density_excursion`` the fragment cleanups (``spsim.remap.cleanup``)
+    of one cycle can make in a cell whose materials' densities are within their bounds.
+
+    A cleanup keeps every mass but not every density.  In a fragment's cell the other
+    materials fill its volume: their fractions divided by ``rest``, their densities
+    multiplied by it, where 1 - rest, the fraction the cell's fragments (each below the
+    cutoff of the part the earlier ones left) give away, is below (nmat - 1) cutoff: the
+    departure is below that.  A receiver takes in the fragments of up to four face
+    neighbours, each of volume below cutoff V_n, at densities within the bounds, into
+    its own volume V: below 4 r cutoff, r the largest V_n / V of face neighbours (1 on a
+    planar grid, up to 3 beside the rz axis).  A cell can be both; ``cleanups`` a cycle
+    (one a sweep, and sp's of its carried materials) add up."""
+    nmat = len(deck.material)
+    if nmat == 1:
+        return 0.0
+    ratio = 1.0  # the grid is uniform: a planar one's cells are all alike
+    if deck.mesh.geometry == "rz":
+        ring = np.abs(np.diff(np.linspace(*deck.mesh.y, deck.mesh.cells[1] + 1) ** 2))
+        ratio = float(np.max(np.maximum(ring[1:] / ring[:-1], ring[:-1] / ring[1:]), initial=1.0))
+    return cleanups * (nmat - 1 + 4.0 * ratio) * deck.hydro.fraction_cutoff
+
+
 def pure_translation(deck) -> bool:
     """Whether the deck is a pure translation: every region and inflow at one velocity
     and zero pressure, no boundary but inflow, outflow or a wall along the flow, and
@@ -155,6 +179,10 @@ class RunChecks:
                     k = self.names.index(side.material)
                     low[k], high[k] = min(low[k], side.rho), max(high[k], side.rho)
             self.density_bounds = (low, high)
+            # one cleanup a sweep, and sp's of its carried materials after the remap
+            self.density_tolerance = ROUND_OFF + cleanup_excursion(
+                deck, 2 + getattr(solver, "split", False)
+            )
         self.initial_mass = self._masses() if closed_box(deck) else None
 
     def _masses(self):
@@ -178,17 +206,17 @@ class RunChecks:
                      f"(x = {x:.6g}, y = {y:.6g})")  # fmt: skip
         return f"run.check: {check} violated{place}, material {self.names[material]}: {figure}"
 
-    def _check(self, worst: float, message) -> None:
+    def _check(self, worst: float, message, tolerance: float = ROUND_OFF) -> None:
         """Raise ``InvariantViolation`` with ``message()`` (this block's words) where
-        ``worst`` exceeds round-off: on several ranks, wherever the worst block's does."""
+        ``worst`` exceeds ``tolerance``: on several ranks, wherever the worst block's does."""
         if self.block is None:
-            if worst > ROUND_OFF:
+            if worst > tolerance:
                 raise InvariantViolation(message())
             return
         comm = self.block.comm
         found = comm.allgather(worst)
         rank = int(np.argmax(found))
-        if found[rank] > ROUND_OFF:
+        if found[rank] > tolerance:
             raise InvariantViolation(comm.bcast(message() if comm.rank == rank else None, rank))
 
     def verify(self) -> None:
@@ -215,11 +243,12 @@ class RunChecks:
                 rho = s.mat_density0[k, i, j]
                 figure = (
                     f"density {rho:.17g} outside [{low[k]:.17g}, {high[k]:.17g}] "
-                    f"at fraction {s.fraction[k, i, j]:.3g} ({worst:.3g} of the cell)"
+                    f"at fraction {s.fraction[k, i, j]:.3g} ({worst:.3g} of the cell, "
+                    f"above the cleanup's {self.density_tolerance:.3g})"
                 )
                 return self._message("density bounds of a pure translation", k, figure, i, j)
 
-            self._check(worst, bounds_message)
+            self._check(worst, bounds_message, self.density_tolerance)
         if self.initial_mass is not None:
             change = np.abs(self._masses() - self.initial_mass)
             scale = np.where(self.initial_mass > 0.0, self.initial_mass, self.initial_mass.sum())

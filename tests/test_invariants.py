@@ -15,11 +15,15 @@ from spsim.deck import DeckError
 from spsim.invariants import (
     ROUND_OFF,
     InvariantViolation,
+    cleanup_excursion,
     closed_box,
+    density_excursion,
     particle_mismatch,
     pure_translation,
 )
+from spsim.mesh import GHOSTS
 from spsim.methods import GridHydro, ParticleHydro
+from spsim.remap.cleanup import clean_fragments
 
 DECKS = sorted(
     str(path.relative_to(CONFIGS))
@@ -103,7 +107,8 @@ def test_a_density_outside_the_translation_bounds_stops_the_run(tmp_path, monkey
         if solver.state.cycle == 1:
             cross = solver.state.fraction[1]
             i, j = np.unravel_index(np.argmax(cross), cross.shape)
-            solver.state.mat_density1[1, i, j] *= 1.0 + 1e-9  # end_step makes it 0
+            # beyond what the cleanups may move it (cleanup_excursion: 1e-8 here)
+            solver.state.mat_density1[1, i, j] *= 1.0 + 1e-6  # end_step makes it 0
 
     args = ["mesh.cells=[20,20]", "run.t_end=1.0", "run.check=true"]
     monkeypatch.setattr(GridHydro, "after_remap", corrupt)
@@ -127,3 +132,88 @@ def test_history_records_the_fraction_sum_error(tmp_path):
     assert errors[0] == 0.0 and 0.0 < max(errors) < 1e-12
     single = run(CONFIGS / "sod.toml", [], cycles=3)
     assert single.solver.fraction_sum_error == 0.0
+
+
+BLOB_TRANSLATION = """
+[run]
+t_end = 1.2
+check = true
+[mesh]
+x = [0.0, 8.0]
+y = [0.0, 8.0]
+cells = [32, 32]
+[boundary]
+xmin = { kind = "inflow", material = "ambient", rho = 1.0, e = 0.0, u = [1.0, 0.5] }
+ymin = { kind = "inflow", material = "ambient", rho = 1.0, e = 0.0, u = [1.0, 0.5] }
+xmax = { kind = "outflow" }
+ymax = { kind = "outflow" }
+[[material]]
+name = "ambient"
+eos = { kind = "ideal_gas", gamma = 1.4 }
+[[material]]
+name = "blob"
+eos = { kind = "ideal_gas", gamma = 1.4 }
+particles = { per_cell = 1 }
+[[region]]
+material = "ambient"
+shape = { kind = "everywhere" }
+rho = 1.0
+e = 0.0
+u = [1.0, 0.5]
+[[region]]
+material = "blob"
+shape = { kind = "polygon", points = [[2.0, 1.0], [4.0, 2.2], [3.4, 3.2], [1.4, 2.0]] }
+rho = 10.0
+e = 0.0
+u = [1.0, 0.5]
+[output]
+every = 1.0
+"""
+
+
+@pytest.mark.parametrize("method", ["egak", "sp"])
+def test_a_translation_whose_cleanup_moves_a_fragment_passes_the_check(tmp_path, method):
+    """A slanted blob translated diagonally: at cycle 13 egak's cleanup moves a blob
+    fragment of 3.4e-10 of its cell, and the ambient filling its volume drops to
+    1 - 3.4e-10, a departure the cleanup makes by design (cleanup_excursion), not
+    round-off; the check stopped the run on it."""
+    deck = tmp_path / "blob.toml"
+    deck.write_text(BLOB_TRANSLATION)
+    sim = run(deck, [f"run.method={method}"])
+    assert sim.state.time == 1.2 and sim.checks.density_bounds is not None
+
+
+def test_one_cleanup_moves_densities_by_at_most_its_derived_bound():
+    """The receiver's term of cleanup_excursion is reached: a cell holding blob 0.5 takes
+    the blob fragments (f, below the cutoff) of its four face neighbours, their ambient
+    filling their volume (1 - f at density 1 - f: a departure f each); its blob's
+    density rises from 10 by 4 f 10 / 0.5, a departure 0.5 (80 f / 10) = 4 f of the
+    cell, within the bound 4 + (nmat - 1) = 5 cutoffs of one cleanup."""
+    g, n, cutoff = GHOSTS, 3, 1e-9
+    f = 0.99 * cutoff
+    shape = (n + 2 * g + 1, n + 2 * g + 1)
+    ambient, blob = 0, 1
+    fraction = np.zeros((2, *shape))
+    fraction[ambient] = 1.0
+    density = np.ones((2, *shape))
+    density[blob] = 10.0
+    energy = np.zeros((2, *shape))
+    centre = (g + 1, g + 1)
+    fraction[:, centre[0], centre[1]] = 0.5
+    for a, b in ((g, g + 1), (g + 2, g + 1), (g + 1, g), (g + 1, g + 2)):
+        fraction[:, a, b] = 1.0 - f, f
+    volume = np.ones(shape)
+    cells = (n, n, (g, g + n, g, g + n))
+    records = (np.zeros((2, *shape), np.int8), np.zeros((2, *shape)), np.zeros((2, *shape)))
+    outputs = (np.zeros((2, *shape)), np.zeros((2, *shape)), np.zeros((2, *shape), np.bool_),
+               np.zeros(shape))  # fmt: skip
+    clean_fragments(
+        *cells, cutoff, volume, fraction, density, energy, np.zeros(shape), np.zeros(shape),
+        np.ones(2, np.bool_), True, records, outputs,
+    )  # fmt: skip
+    low, high = np.array([1.0, 10.0]), np.array([1.0, 10.0])
+    worst, k, i, j = density_excursion(g, n, n, fraction, density, low, high)
+    assert (k, i, j) == (blob, *centre)
+    assert worst == pytest.approx(4 * f, rel=1e-6)  # 10 + 8e-8 less 10: 1e-8 relative
+    deck = load(CONFIGS / "paper/test1_cruciform.toml", [f"hydro.fraction_cutoff={cutoff}"])
+    assert cleanup_excursion(deck, 1) == 5 * cutoff and worst < cleanup_excursion(deck, 1)

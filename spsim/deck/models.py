@@ -132,8 +132,9 @@ class Run(_Model):
             "Verify the paper's invariants after every cycle (eqs. 8, 16 per cell and "
             "carried material; volume fractions summing to one before the cleanup; on a "
             "pure translation each material's density within its initial bounds (sp, "
-            "egak; PIC is not monotone); in a "
-            "closed box each material's mass); a violation fails the run (exit 1)."
+            "egak; PIC is not monotone), less what the fragment cleanup may move it, a "
+            "few hydro.fraction_cutoff; in a closed box each material's mass); a "
+            "violation fails the run (exit 1)."
         ),
     )
     threads: int | None = Field(
