@@ -168,7 +168,12 @@ limit), a mesh whose cells cannot be told apart at float precision, a region
 that lies wholly outside the mesh (`region[2]: lies wholly outside the mesh (x =
 [0.0, 1.0], y = [0.0, 0.1]): it would paint no cell`), regions that leave some of
 a cell uncovered (`sod.toml: region: cell (5, 0) at (0.275, 0.025) is 80% outside
-every region; add an "everywhere" region first`), a region or inflow whose state
+every region; add an "everywhere" region first`), a region that paints no volume
+anywhere on the grid, too small for the cells' sampling points or painted over by
+the regions after it (`sod.toml: region[1] (material hot, shape circle) paints no
+volume on the grid: it holds no cell's centre and none of the 20 x 20 points a
+cell it cuts is sampled at (0.0025 x 0.0025 apart): ...`; on MPI ranks, of the
+whole grid), a region or inflow whose state
 gives a non-finite specific energy, pressure, sound speed or energy per volume
 under its material's EOS (`region[0].p = 10000000000.0: its specific internal
 energy is not finite (inf) (material[0].eos, rho = 1e-300)`), and (at `run`) a

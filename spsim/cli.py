@@ -175,14 +175,14 @@ def main(
 def validate(deck: DeckArgument, overrides: SetOption = None) -> None:
     """Check a deck (after --set overrides) without running it."""
     from spsim.api import threads_problem
-    from spsim.setup import UncoveredCells, check_deck_covered
+    from spsim.setup import BadPainting, check_deck_painting
 
     loaded = _load(deck, overrides)
     if loaded.run.threads is not None and (problem := threads_problem(loaded.run.threads)):
         _fail([f"{deck}: {problem}"])
     try:
-        check_deck_covered(loaded)
-    except UncoveredCells as error:
+        check_deck_painting(loaded)
+    except BadPainting as error:
         _fail(error.deck_error(deck).problems)
     nx, ny = loaded.mesh.cells
     materials = ", ".join(material.name for material in loaded.material)

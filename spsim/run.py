@@ -39,7 +39,7 @@ from spsim.io.runinfo import write_run_json
 from spsim.mesh import GHOSTS, Mesh, build_mesh
 from spsim.methods import GridHydro, ParticleHydro, StateIntact, StepFailure
 from spsim.progress import RunProgress
-from spsim.setup import UncoveredCells, initial_state, material_boxes
+from spsim.setup import BadPainting, initial_state, material_boxes
 from spsim.totals import conserved_totals, material_volumes
 
 if TYPE_CHECKING:
@@ -96,7 +96,7 @@ def prepare(deck: Deck, deck_path: Path, block: "Block | None" = None) -> Simula
             state = block.initial_state(deck, mesh, names, eos_list)
         else:
             state = initial_state(mesh, deck.region, names, eos_list)
-    except UncoveredCells as error:
+    except BadPainting as error:
         raise error.deck_error(deck_path) from None
     grid = (mesh, state, eos_list, boundaries, deck.hydro, deck.run)
     if deck.run.method == "egak":

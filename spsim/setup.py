@@ -232,12 +232,25 @@ def region_energy(region, eos) -> float:
     return eos.energy_from_pressure(region.rho, region.p)
 
 
-class UncoveredCells(ValueError):
-    """Some cells are not (fully) covered by any region."""
+class BadPainting(ValueError):
+    """The deck's regions do not paint the grid as a run needs."""
 
     def deck_error(self, deck_path: Path) -> DeckError:
-        """This, as the deck at ``deck_path``'s problem."""
-        return DeckError([f"{Path(deck_path).name}: {self}"])
+        """This, as the deck at ``deck_path``'s problems, one a line."""
+        return DeckError([f"{Path(deck_path).name}: {line}" for line in str(self).split("\n")])
+
+
+class UncoveredCells(BadPainting):
+    """Some cells are not (fully) covered by any region."""
+
+
+class EmptyRegions(BadPainting):
+    """Some regions paint no volume anywhere on the grid."""
+
+
+# what a region paints (``region_paints``): some volume; none, the regions after it
+# covering all its shape does; none, its shape covering no centre or sample of a cell
+PAINTS, OVERRIDDEN, MISSES_THE_CELLS = 2, 1, 0
 
 
 def check_covered(mesh: Mesh, fractions: np.ndarray, first_cell=(0, 0)) -> None:
@@ -259,15 +272,64 @@ def check_covered(mesh: Mesh, fractions: np.ndarray, first_cell=(0, 0)) -> None:
         raise error
 
 
-def check_deck_covered(deck: Deck) -> None:
-    """``check_covered`` of the deck's regions on its whole grid, without building the
-    state (``spsim validate``: what a run of the deck checks first)."""
+def region_paints(mesh: Mesh, shapes, fractions: np.ndarray) -> np.ndarray:
+    """What each region paints of ``mesh``'s cells, given their ``fractions``
+    (``region_fractions``): ``PAINTS``, ``OVERRIDDEN`` or ``MISSES_THE_CELLS``. Over
+    blocks of a grid the whole grid's is the largest of the blocks'."""
+    paints = np.where(fractions.reshape(len(shapes), -1).max(axis=1, initial=0.0) > 0.0,
+                      PAINTS, MISSES_THE_CELLS)  # fmt: skip
+    for index in np.flatnonzero(paints != PAINTS):
+        if region_fractions(mesh, [shapes[index]]).max(initial=0.0) > 0.0:
+            paints[index] = OVERRIDDEN
+    return paints
+
+
+def check_regions_paint(mesh: Mesh, regions, paints) -> None:
+    """Raise ``EmptyRegions`` naming every region that paints no volume on the whole grid
+    (``paints``: ``region_paints`` of it) and why: its material would be missing from
+    the run without a word."""
+    problems = []
+    for index in np.flatnonzero(np.asarray(paints) != PAINTS):
+        region = regions[index]
+        where = f"region[{index}] (material {region.material}, shape {region.shape.kind})"
+        if paints[index] == OVERRIDDEN:
+            why = "the regions after it paint over all it covers; remove or reorder them"
+        else:
+            why = (
+                f"it holds no cell's centre and none of the {SUBSAMPLES} x {SUBSAMPLES} "
+                f"points a cell it cuts is sampled at ({mesh.dx / SUBSAMPLES:.3g} x "
+                f"{mesh.dy / SUBSAMPLES:.3g} apart): it is too small for mesh.cells (or "
+                "too little of it lies in the mesh); enlarge it or refine the mesh"
+            )
+        problems.append(f"{where} paints no volume on the grid: {why}")
+    if problems:
+        raise EmptyRegions("\n".join(problems))
+
+
+def check_deck_painting(deck: Deck) -> None:
+    """``check_covered`` and ``check_regions_paint`` of the deck's regions on its whole
+    grid, without building the state (``spsim validate``: what a run of the deck checks
+    first)."""
     mesh = build_mesh(deck.mesh.geometry, deck.mesh.x, deck.mesh.y, deck.mesh.cells)
-    check_covered(mesh, region_fractions(mesh, [shape_from_deck(r.shape) for r in deck.region]))
+    shapes = [shape_from_deck(r.shape) for r in deck.region]
+    fractions = region_fractions(mesh, shapes)
+    check_covered(mesh, fractions)
+    check_regions_paint(mesh, deck.region, region_paints(mesh, shapes, fractions))
 
 
-def initial_state(mesh: Mesh, regions, material_names, eos_list, first_cell=(0, 0)) -> State:
+def initial_state(mesh: Mesh, regions, material_names, eos_list) -> State:
+    """State at t = 0 of the whole grid ``mesh`` (``painted_state``); ``BadPainting``
+    if the regions leave some of a cell uncovered or some region paints nothing."""
+    state, paints = painted_state(mesh, regions, material_names, eos_list)
+    check_regions_paint(mesh, regions, paints)
+    return state
+
+
+def painted_state(
+    mesh: Mesh, regions, material_names, eos_list, first_cell=(0, 0)
+) -> tuple[State, np.ndarray]:
     """State at t = 0: per-material fractions, densities and energies, node velocities;
+    and what each region paints of these cells (``region_paints``).
     ``UncoveredCells`` (``check_covered``, ``first_cell`` its) if the regions leave some
     of a cell uncovered."""
     shapes = [shape_from_deck(region.shape) for region in regions]
@@ -293,4 +355,4 @@ def initial_state(mesh: Mesh, regions, material_names, eos_list, first_cell=(0, 
     u, v = node_velocity(mesh, regions, shapes, fractions)
     state.xvel0[mesh.nodes] = u
     state.yvel0[mesh.nodes] = v
-    return state
+    return state, region_paints(mesh, shapes, fractions)

@@ -139,6 +139,38 @@ def test_validate_refuses_cells_no_region_covers_as_run_does(tmp_path):
     assert not (tmp_path / "o").exists()
 
 
+TINY_DISC = 'shape = { kind = "circle", center = [0.2525, 0.0025], radius = 0.001 }'
+RIGHT_HALF_BOX = 'shape = { kind = "box", x = [0.6, 0.8], y = [0.0, 0.1] }'
+
+
+@pytest.mark.parametrize(("shape", "kind", "why"), [
+    # 20 x 2 cells of 0.05: the disc lies in cell (5, 0), 0.0018 from its nearest
+    # sampling point (0.0025 apart: 0.05 / 20), and holds no cell's centre
+    (TINY_DISC, "circle", "it holds no cell's centre and none of the 20 x 20 points a cell "
+                          "it cuts is sampled at (0.0025 x 0.0025 apart): it is too small"),
+    # painted before the half plane x >= 0.5, which covers it all
+    (RIGHT_HALF_BOX, "box", "the regions after it paint over all it covers"),
+])  # fmt: skip
+def test_a_region_that_paints_no_volume_is_bad_input(tmp_path, shape, kind, why):
+    """A region whose material gets no volume anywhere on the grid, too small to paint
+    a cell or wholly painted over: run and validate exit 2 naming the region (index,
+    material) and why; nothing is written."""
+    hot = '[[material]]\nname = "hot"\neos = { kind = "ideal_gas", gamma = 1.4 }\n\n'
+    region = f'[[region]]\nmaterial = "hot"\n{shape}\nrho = 1.0\np = 10.0\n\n'
+    last = SOD.rindex("[[region]]")
+    text = SOD.replace("[[region]]", hot + "[[region]]", 1)
+    path = write_deck(tmp_path, text[: last + len(hot)] + region + text[last + len(hot) :])
+    ran = invoke("run", path, "--out", tmp_path / "o")
+    validated = invoke("validate", path)
+    assert (validated.exit_code, validated.stdout) == (2, "")
+    assert validated.stderr.startswith(
+        f"error: sod.toml: region[1] (material hot, shape {kind}) paints no volume on the "
+        f"grid: {why}"
+    ), validated.stderr
+    assert (ran.exit_code, ran.stderr) == (2, validated.stderr)
+    assert not (tmp_path / "o").exists()
+
+
 def assert_bad_input(result, *texts: str) -> None:
     assert result.exit_code == 2, result.output
     assert result.stderr.startswith("error: ")

@@ -635,6 +635,48 @@ def test_a_layout_that_does_not_fit_is_bad_input(tmp_path):
     assert not (tmp_path / "run").exists()
 
 
+HOT_SPOT_DECK = """
+[run]
+t_end = 0.01
+[mesh]
+x = [0.0, 1.0]
+y = [0.0, 1.0]
+cells = [10, 10]
+[[material]]
+name = "gas"
+eos = { kind = "ideal_gas", gamma = 1.4 }
+[[material]]
+name = "hot"
+eos = { kind = "ideal_gas", gamma = 1.4 }
+[[region]]
+material = "gas"
+shape = { kind = "everywhere" }
+rho = 1.0
+e = 1.0
+[[region]]
+material = "hot"
+shape = { kind = "box", x = %(x)s, y = %(x)s }
+rho = 1.0
+e = 10.0
+"""
+
+
+@needs_mpi
+@pytest.mark.parametrize(("x", "code"), [("[0.511, 0.512]", 2), ("[0.1, 0.2]", 0)])
+def test_a_region_painting_no_volume_is_bad_input_on_every_rank(tmp_path, x, code):
+    """On 2 x 1 ranks the check is the whole grid's: a box between the sampling points of
+    cell (5, 5) (0.005 apart) paints no block, and every rank exits 2, told once, nothing
+    written; a box in rank 0's block alone paints none of rank 1's and runs."""
+    deck = tmp_path / "hot.toml"
+    deck.write_text(HOT_SPOT_DECK % {"x": x})
+    done = spsim_run(deck, ["run.ranks=[2,1]"], tmp_path / "run", 2)
+    assert done.returncode == code, done.stderr
+    if code == 2:
+        assert done.stderr.count("error:") == 1, done.stderr
+        assert "region[1] (material hot, shape box) paints no volume on the grid" in done.stderr
+        assert not (tmp_path / "run").exists()
+
+
 @needs_mpi
 def test_a_failed_step_stops_every_rank_with_exit_1(tmp_path):
     """run.max_cycles reached: every rank fails alike; run.json and the output kept."""

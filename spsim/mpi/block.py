@@ -41,7 +41,7 @@ from spsim.io.layouts import layout_file
 from spsim.mesh import GHOSTS, build_mesh
 from spsim.methods import GridHydro
 from spsim.mpi.layout import choose_layout, layout_problem, split
-from spsim.setup import UncoveredCells, initial_state
+from spsim.setup import UncoveredCells, check_regions_paint, painted_state
 from spsim.state import State
 
 
@@ -111,7 +111,8 @@ class Block:
         """The block's part of the serial initial state: painted on the block grown by a
         cell on each side that is another block's (the node velocities on the block's
         sides weigh the cells on both), then cut to the block.  Uncovered cells are
-        reported as in serial, the first in the whole grid's order, on every rank."""
+        reported as in serial, the first in the whole grid's order, on every rank, and so
+        are the regions that paint no block (``check_regions_paint``)."""
         g, (nx_all, ny_all) = GHOSTS, self.global_shape
         i0, j0, nx, ny = self.cells
         gi0, gj0 = max(i0 - 1, 0), max(j0 - 1, 0)
@@ -120,13 +121,17 @@ class Block:
             deck.mesh.geometry, deck.mesh.x, deck.mesh.y, deck.mesh.cells,
             block=(gi0, gj0, gi1 - gi0, gj1 - gj0),
         )  # fmt: skip
+        paints = np.zeros(len(deck.region), dtype=np.int64)
         try:
-            painted, found = initial_state(grown, deck.region, names, eos_list, (gi0, gj0)), None
+            painted, paints = painted_state(grown, deck.region, names, eos_list, (gi0, gj0))
+            found = None
         except UncoveredCells as error:
-            painted, found = None, (error.cell, str(error))
-        uncovered = [f for f in self.comm.allgather(found) if f is not None]
+            found = (error.cell, str(error))
+        told = self.comm.allgather((found, paints))
+        uncovered = [f for f, _ in told if f is not None]
         if uncovered:
             raise UncoveredCells(min(uncovered)[1])
+        check_regions_paint(mesh, deck.region, np.max([p for _, p in told], axis=0))
         state = State.zeros(len(names), mesh.shape)
         a, b = i0 - gi0 + g, j0 - gj0 + g
         cells = (slice(None), slice(a, a + nx), slice(b, b + ny))
