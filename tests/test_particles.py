@@ -209,6 +209,50 @@ def test_pic_particles_stay_in_the_box_expanding_into_near_vacuum():
     )
 
 
+OUTFLOW_CORNER = {
+    "run": {"t_end": 0.5, "method": "sp"},
+    "mesh": {"x": [0.0, 1.0], "y": [0.0, 1.0], "cells": [20, 20]},
+    "boundary": {
+        "xmin": {"kind": "inflow", "material": "a", "rho": 2.0, "p": 1.0, "u": [1.5, 1.5]},
+        "ymin": {"kind": "inflow", "material": "b", "rho": 0.5, "p": 1.0, "u": [1.5, 1.5]},
+        "xmax": {"kind": "outflow"}, "ymax": {"kind": "outflow"},
+    },
+    "material": [
+        {"name": "amb", "eos": {"kind": "ideal_gas", "gamma": 1.4}, "particles": {"per_cell": 4}},
+        {"name": "a", "eos": {"kind": "ideal_gas", "gamma": 1.4}, "particles": {"per_cell": 1}},
+        {"name": "b", "eos": {"kind": "ideal_gas", "gamma": 1.4},
+         "particles": {"per_cell": 9, "max_per_cell": 9}},
+    ],
+    "region": [
+        {"material": "amb", "shape": {"kind": "everywhere"}, "rho": 1.0, "p": 1.0,
+         "u": [1.5, 1.5]},
+        {"material": "a", "shape": {"kind": "box", "x": [0.8, 1.0], "y": [0.8, 1.0]},
+         "rho": 3.0, "p": 1.0, "u": [1.5, 1.5]},
+    ],
+    "output": {"every": 0.25},
+}  # fmt: skip
+
+
+def test_split_particles_leave_through_an_outflow_corner():
+    """Three particle materials flowing out through the corner x = y = 1: after every
+    cycle each particle's box touches its logical cell, and the particles hold their
+    cells' material (eqs. 8, 16), so what left the grid took its mass with it.  A
+    fragment's point particle of 8e-19, its material's PLIC share none at every face,
+    stayed in the corner cell while the Lagrangian step took it on: 0.56 beyond the
+    grid by t = 0.5, in its cell for ever."""
+    deck = load(OUTFLOW_CORNER)
+    sim = prepare(deck, Path("corner.toml"))
+    store, m = sim.solver.store, sim.mesh
+    for _ in time_steps(sim, OutputSchedule(deck.output, deck.run.t_end)):
+        i, j = store.cell_i, store.cell_j
+        x_low, x_high = store.x - 0.5 * store.extent_x, store.x + 0.5 * store.extent_x
+        y_low, y_high = store.y - 0.5 * store.extent_y, store.y + 0.5 * store.extent_y
+        assert ((x_low <= m.x_all[i + 1]) & (x_high >= m.x_all[i])).all()
+        assert ((y_low <= m.y_all[j + 1]) & (y_high >= m.y_all[j])).all()
+        assert particle_invariants(sim.solver)[0] < 1e-12
+    assert sim.state.time == 0.5
+
+
 def test_pic_floor_raises_only_the_particles_below_the_cold_curve():
     """raise_to_cold_curve: a particle below its cold energy goes onto it, one above
     keeps its energy; the energy returned is the particles' mass times what they

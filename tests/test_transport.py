@@ -332,6 +332,34 @@ def test_particle_free_material_gives_before_the_particles_split(flux, given):
         assert s.particle_mass_flux[0, 2, 1] == pytest.approx(0.2, 1e-15)
 
 
+@pytest.mark.parametrize(("donor", "at", "acceptor"), [(2, 2.0, REMOVED), (1, 1.0, 2)])
+def test_a_particle_of_a_material_with_no_share_beyond_the_face_crosses(donor, at, acceptor):
+    """A donor holding two particle materials: material 0's box fills the cell, material
+    1 is a point particle of 1e-16 (a fragment's) beyond the face x = ``at``, and PLIC
+    gives it no share of the flux 0.3.  It crosses whole, out of the grid through the
+    outflow face x = 2 (its mass in the face's flux, which the grid's mass follows) or
+    into cell 2 through x = 1, material 0 giving up its volume: the face passes 0.3.
+    It stayed in its cell, the Lagrangian step taking it on out of the grid."""
+    of = np.zeros((4, 3), dtype=np.int64)
+    of[donor, 1] = 2
+    s = sweep(nx=2, particles_of=of)
+    s.fraction[:, donor, 1] = [1.0 - 1e-16, 1e-16]
+    face_i = donor + 1
+    s.volume_flux[face_i, 1] = 0.3
+    s.mat_volume_flux[:, face_i, 1] = [0.3, 0.0]
+    p = particles(
+        x=[at - 0.5, at + 0.1], y=[0.5, 0.5], extent_x=[1.0, 0.0], extent_y=[1.0, 1.0],
+        volume=[1.0 - 1e-16, 1e-16], density=[1.0, 3.0], material=[0, 1],
+        cell_i=[donor, donor],
+    )  # fmt: skip
+    moved = np.zeros(CAPACITY, dtype=np.bool_)
+    transport_faces(s, *grid_faces(G, 2, 1, 1), p, moved, 2, 2, 1)
+    assert p.cell_i[1] == acceptor and p.volume[1] == 1e-16
+    assert s.mat_volume_flux[1, face_i, 1] == 1e-16
+    assert s.particle_mass_flux[1, face_i, 1] == 3e-16
+    assert s.mat_volume_flux[:, face_i, 1].sum() == pytest.approx(0.3, abs=1e-16)  # 2 ulps
+
+
 @pytest.mark.parametrize("bands", [1, 2, 3])
 def test_a_diagonal_move_is_two_logical_moves(bands):
     """A particle whose box [1.1, 1.5]^2 lies beyond both faces of its logical cell (1, 1),

@@ -572,13 +572,46 @@ def free_materials_give(P, moved, tally, s, f, share, n, next_ident):
 
 
 @numba.njit(cache=True)
+def cross_without_share(P, moved, tally, s, f, target, start, stop):
+    """A donor holding several particle materials: the particles of a material whose PLIC
+    share ``target`` of the face is none, but that lie wholly beyond it, cross whole
+    (into the acceptor, or out of the grid).  Else nothing moves them: a fragment's tiny
+    particle, its material's share none at every face, stayed in its cell while the
+    Lagrangian step took it on, out through an outflow corner and beyond the grid.  The
+    other materials' shares give up its volume, in proportion, so the face passes the
+    grid's flux.  ``target`` per material, changed in place."""
+    along_x = s.di == 1
+    gone = 0.0
+    for p in range(start, stop):
+        if moved[p] or target[P.material[p]] > 0.0:
+            continue
+        cell_volume = s.pre_vol[P.cell_i[p], P.cell_j[p]]
+        if crossing_part(P, p, f.at, f.sign, along_x, s.rz, cell_volume) == 1.0:
+            gone += P.volume[p]
+            inside = f.acceptor_inside and s.holds[P.material[p], f.a_i, f.a_j]
+            move_across(P, moved, tally, p, f.a_i, f.a_j, inside)
+    if gone <= 0.0:
+        return
+    total = 0.0
+    for m in range(target.shape[0]):
+        total += target[m]
+    scale = max(1.0 - gone / total, 0.0) if total > 0.0 else 0.0
+    for m in range(target.shape[0]):
+        target[m] *= scale
+
+
+@numba.njit(cache=True)
 def shares_through_particles(P, moved, tally, free, s, f, start, stop, n, next_ident):
     """A donor holding several particle materials: every material gives its PLIC share,
     the particle-free ones directly, each particle material through its particles (their
     crossing parts, split by eq. 12 if they exceed the share, else made up from its
-    particles nearest the face).  Returns n, next_ident."""
+    particles nearest the face), once the particles wholly beyond it of a material with
+    no share have crossed (`cross_without_share`).  Returns n, next_ident."""
     for m in range(free.share.shape[0]):
-        target = abs(s.mat_volume_flux[m, f.i, f.j])
+        free.limit[m] = abs(s.mat_volume_flux[m, f.i, f.j])  # each material's share
+    cross_without_share(P, moved, tally, s, f, free.limit, start, stop)
+    for m in range(free.share.shape[0]):
+        target = free.limit[m]
         free.share[m] = 0.0 if s.carried[m] and s.holds[m, f.d_i, f.d_j] else target
         if free.share[m] > 0.0 or target <= 0.0:
             continue
