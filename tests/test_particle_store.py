@@ -213,19 +213,31 @@ def test_cell_sums_rejects_indices_out_of_range() -> None:
     steps=st.lists(st.tuples(st.integers(0, 12), st.integers(0, 2**32 - 1)), min_size=1, max_size=8)
 )
 def test_store_matches_a_list_model(steps) -> None:
-    """Random appends and removals agree with a list of (ident, x, cell) records, and the
-    sorted store's offsets group it by cell."""
+    """Random appends, adoptions in front (an MPI neighbour's copies, their idents kept)
+    and removals (anywhere, or of the ends only, as of the copies) agree with a list of
+    (ident, x, cell) records, and the sorted store's offsets group it by cell."""
     ni, nj = 3, 4
-    store, model, next_ident = ParticleStore(), [], 0
+    store, model, next_ident, adopted = ParticleStore(), [], 0, 10**6
     for count, seed in steps:
         rng = np.random.default_rng(seed)
         x = rng.random(count)
         ci, cj = rng.integers(0, ni, count), rng.integers(0, nj, count)
-        store.append(x=x, cell_i=ci, cell_j=cj)
-        model += [(next_ident + k, x[k], ci[k], cj[k]) for k in range(count)]
-        next_ident += count
+        if rng.random() < 0.3:
+            fields = {name: np.zeros(count, dtype=dtype) for name, dtype in FIELDS.items()}
+            fields |= {"x": x, "cell_i": ci, "cell_j": cj}
+            fields["ident"] = np.arange(adopted, adopted + count)
+            store.adopt(fields, front=True)
+            model = [(adopted + k, x[k], ci[k], cj[k]) for k in range(count)] + model
+            adopted += count
+        else:
+            store.append(x=x, cell_i=ci, cell_j=cj)
+            model += [(next_ident + k, x[k], ci[k], cj[k]) for k in range(count)]
+            next_ident += count
         assert store.capacity >= len(store)
         drop = rng.random(len(store)) < 0.3
+        if rng.random() < 0.3:  # a few at each end
+            ends = np.arange(len(store))
+            drop = (ends < rng.integers(0, 4)) | (ends >= len(store) - rng.integers(0, 4))
         store.remove(drop)
         model = [record for record, gone in zip(model, drop, strict=True) if not gone]
         assert len(store) == len(model)

@@ -104,9 +104,13 @@ class BlockParticleHydro(BlockHydro, ParticleHydro):
         up = part(along >= g + n - LOW_LAYERS, -n) if high is not None else None
         n_low = block.block_of(low)[2 if di == 1 else 3] if low is not None else 0
         down = part(along < g + HIGH_LAYERS, n_low) if low is not None else None
-        for received in block.shift_objects(up, down, low, high):
-            if received is not None:
-                store.adopt(received)
+        from_low, from_high = block.shift_objects(up, down, low, high)
+        # Along x the low neighbour's cells come first in the cells' order (i * nj + j), and
+        # its high one's last: its copies go in front, so sorted particles stay sorted.
+        if from_low is not None:
+            store.adopt(from_low, front=di == 1)
+        if from_high is not None:
+            store.adopt(from_high)
 
     def after_transport(self, di: int, first_ident: int) -> None:
         """Keep the block's own particles; give the new ones their serial idents."""

@@ -63,7 +63,9 @@ DEFAULTS = {name: 0 for name in FIELDS} | {"cell_i": -1, "cell_j": -1, "mother":
 
 
 class ParticleStore:
-    """The live particles ``0 .. n-1`` of backing arrays of size ``capacity``.
+    """The live particles ``0 .. n-1``: a run of backing arrays from ``start``, with room
+    for ``capacity`` from there (and room before it: particles can be added in front,
+    `adopt`, and a removal near the front closes up towards the back, `compact`).
 
     Attribute ``store.<field>`` is a view of the live part of the field's
     backing array (valid until the next append, remove, compact or sort);
@@ -73,6 +75,7 @@ class ParticleStore:
     def __init__(self, capacity: int = 0) -> None:
         self._data = {name: np.zeros(capacity, dtype=dtype) for name, dtype in FIELDS.items()}
         self._spare: dict[str, np.ndarray] = {}  # the sort's gather targets, made on demand
+        self._start = 0
         self._n = 0
         self._next_ident = 0
 
@@ -81,7 +84,13 @@ class ParticleStore:
 
     @property
     def capacity(self) -> int:
-        return self._data["x"].size
+        """Room for particles from the first live one on."""
+        return self._data["x"].size - self._start
+
+    def _live(self, arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """The live part of ``arrays`` (the backing ones, or the spares), by name."""
+        start, stop = self._start, self._start + self._n
+        return {name: array[start:stop] for name, array in arrays.items()}
 
     @property
     def mass(self) -> np.ndarray:
@@ -112,42 +121,53 @@ class ParticleStore:
         fields.setdefault("x0", fields.get("x", DEFAULTS["x0"]))
         fields.setdefault("y0", fields.get("y", DEFAULTS["y0"]))
         fields["ident"] = np.arange(self._next_ident, self._next_ident + count)
-        start, stop = self._n, self._n + count
+        first = self._n
+        self._append({name: fields.get(name, DEFAULTS[name]) for name in FIELDS}, count)
+        self._next_ident += count
+        return slice(first, first + count)
+
+    def _append(self, fields: dict, count: int) -> None:
+        """``count`` particles of every field in ``fields`` after the live ones."""
+        stop = self._n + count
         if stop > self.capacity:
             self._grow(max(stop, 2 * self.capacity))
+        start = self._start + self._n
         for name, array in self._data.items():
-            array[start:stop] = fields.get(name, DEFAULTS[name])
+            array[start : start + count] = fields[name]
         self._n = stop
-        self._next_ident += count
-        return slice(start, stop)
 
     @property
     def next_ident(self) -> int:
         return self._next_ident
 
-    def adopt(self, fields: dict[str, np.ndarray]) -> None:
-        """Append particles given with every field of ``FIELDS``, their idents kept (an MPI
-        neighbour's particles: ``spsim.mpi.particles``)."""
+    def adopt(self, fields: dict[str, np.ndarray], front: bool = False) -> None:
+        """Add particles given with every field of ``FIELDS``, their idents kept (an MPI
+        neighbour's particles: ``spsim.mpi.particles``), after the live ones or, with
+        ``front``, before them."""
         count = len(fields["ident"])
-        start, stop = self._n, self._n + count
-        if stop > self.capacity:
-            self._grow(max(stop, 2 * self.capacity))
+        if not front:
+            self._append(fields, count)
+            return
+        if count > self._start:  # room in front for twice as many
+            self._grow(self.capacity, front=2 * count)
+        self._start -= count
         for name, array in self._data.items():
-            array[start:stop] = fields[name]
-        self._n = stop
+            array[self._start : self._start + count] = fields[name]
+        self._n += count
 
     def renumber(self, first: int, idents, next_ident: int) -> None:
         """The idents from ``first`` on, and the mothers naming them, become
         ``idents(those)`` (a vectorised map); the next ident becomes ``next_ident``."""
+        live = self._live(self._data)
         for name in ("ident", "mother"):
-            values = self._data[name][: self._n]
+            values = live[name]
             new = values >= first
             values[new] = idents(values[new])
         self._next_ident = next_ident
 
     def fields(self) -> dict[str, np.ndarray]:
         """Every field's live particles (views), by name: what a checkpoint saves."""
-        return {name: array[: self._n] for name, array in self._data.items()}
+        return self._live(self._data)
 
     def restore(self, fields: dict[str, np.ndarray], next_ident: int, capacity: int) -> None:
         """Replace the particles with checkpointed ``fields`` (every field of ``FIELDS``),
@@ -160,16 +180,17 @@ class ParticleStore:
         for name, values in fields.items():
             self._data[name][:count] = values
         self._spare = {}
+        self._start = 0
         self._n = count
         self._next_ident = next_ident
 
     def reserve(self, extra: int) -> Particles:
-        """Make room for ``extra`` more particles and return the backing arrays
-        (full capacity) for a kernel that appends; it reports the new count
-        and next ident through `set_count`."""
+        """Make room for ``extra`` more particles and return the backing arrays from the
+        first live particle on (``capacity`` long) for a kernel that appends; it reports
+        the new count and next ident through `set_count`."""
         if self._n + extra > self.capacity:
             self._grow(max(self._n + extra, 2 * self.capacity))
-        return Particles(**self._data)
+        return Particles(**{name: array[self._start :] for name, array in self._data.items()})
 
     def set_count(self, n: int, next_ident: int) -> None:
         """The live count and next ident after a kernel appended particles."""
@@ -179,16 +200,22 @@ class ParticleStore:
         self._next_ident = next_ident
 
     def compact(self, keep: np.ndarray) -> None:
-        """Keep the particles where ``keep`` is true, in their order."""
+        """Keep the particles where ``keep`` is true, in their order.  Those before the
+        longest run of kept ones close up towards it, moving the start, and those after
+        it towards it: removing an MPI block's ghost copies, at both ends, moves few."""
         keep = np.asarray(keep, dtype=bool)
         if keep.shape != (self._n,):
             raise ValueError(f"keep mask has shape {keep.shape}, expected ({self._n},)")
-        count = int(np.count_nonzero(keep))
-        if count == self._n:
+        gone = np.flatnonzero(~keep)
+        if gone.size == 0:
             return
-        for arrays in _by_dtype(self._data):
-            _compact_fields(arrays, keep)
-        self._n = count
+        # the last removed before the split, and the first after it: the split that moves fewest
+        last_before, first_after = np.r_[-1, gone], np.r_[gone, self._n]
+        k = int(np.argmin(last_before + 1 + self._n - first_after))
+        for arrays in _by_dtype(self._live(self._data)):
+            _compact_fields(arrays, keep, last_before[k], first_after[k])
+        self._start += k
+        self._n -= gone.size
 
     def remove(self, mask: np.ndarray) -> None:
         """Remove the particles where ``mask`` is true (`compact`)."""
@@ -204,11 +231,14 @@ class ParticleStore:
             self._permute(order)
         return offsets
 
-    def _grow(self, capacity: int) -> None:
-        for name, array in self._data.items():
-            grown = np.zeros(capacity, dtype=array.dtype)
-            grown[: self._n] = array[: self._n]
+    def _grow(self, capacity: int, front: int = 0) -> None:
+        """New backing arrays with room for ``front`` particles before the live ones and
+        ``capacity`` from them on."""
+        for name, live in self._live(self._data).items():
+            grown = np.zeros(front + capacity, dtype=live.dtype)
+            grown[front : front + self._n] = live
             self._data[name] = grown
+        self._start = front
         self._spare = {}
 
     def _permute(self, order: np.ndarray) -> None:
@@ -221,8 +251,8 @@ class ParticleStore:
         moved = np.flatnonzero(order != np.arange(order.size))
         if moved.size < order.size // 4:
             source = order[moved]
-            for array in self._data.values():
-                array[moved] = array[source]
+            for live in self._live(self._data).values():
+                live[moved] = live[source]
             return
         self._gather_into_spares(order)
 
@@ -233,8 +263,9 @@ class ParticleStore:
         for name, array in self._data.items():
             if self._spare.get(name) is None:
                 self._spare[name] = np.empty_like(array)
-        for sources, targets in zip(_by_dtype(self._data), _by_dtype(self._spare), strict=True):
-            _gather_fields(sources, order, targets)
+        sources, targets = _by_dtype(self._live(self._data)), _by_dtype(self._live(self._spare))
+        for from_fields, to_fields in zip(sources, targets, strict=True):
+            _gather_fields(from_fields, order, to_fields)
         self._data, self._spare = self._spare, self._data
 
 
@@ -246,10 +277,10 @@ def _by_dtype(arrays: dict[str, np.ndarray]) -> list[tuple[np.ndarray, ...]]:
 
 def _field_property(name: str) -> property:
     def get(store: ParticleStore) -> np.ndarray:
-        return store._data[name][: store._n]
+        return store._data[name][store._start : store._start + store._n]
 
     def set_(store: ParticleStore, values) -> None:
-        store._data[name][: store._n] = values
+        store._data[name][store._start : store._start + store._n] = values
 
     return property(get, None if name == "ident" else set_, doc=f"Live part of {name!r}.")
 
@@ -270,16 +301,23 @@ def _gather_fields(sources, order, targets):
 
 
 @numba.njit(cache=True, parallel=True)
-def _compact_fields(arrays, keep):
-    """Move the entries of each of ``arrays[f][: keep.size]`` (fields of one dtype, in
-    parallel) where ``keep`` is true to its front, in their order (branch-free: a
-    removal is an unpredictable branch)."""
+def _compact_fields(arrays, keep, last_before, first_after):
+    """Drop the entries of each of ``arrays[f][: keep.size]`` (fields of one dtype, in
+    parallel) where ``keep`` is false, the others keeping their order: those up to
+    ``last_before`` (a dropped one) close up towards the back, those from
+    ``first_after`` (the next dropped one) towards the front, so the kept ones become
+    one run from index (dropped up to last_before) on; those between do not move.
+    Branch-free: a removal is an unpredictable branch."""
     for f in numba.prange(len(arrays)):
         array = arrays[f]
-        count = 0
-        for p in range(keep.size):
-            array[count] = array[p]
-            count += keep[p]
+        to = last_before
+        for p in range(last_before, -1, -1):
+            array[to] = array[p]
+            to -= keep[p]
+        to = first_after
+        for p in range(first_after, keep.size):
+            array[to] = array[p]
+            to += keep[p]
 
 
 @numba.njit(cache=True)
