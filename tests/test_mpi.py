@@ -193,6 +193,8 @@ def test_layout_minimises_the_halo():
     assert choose_layout(4, (40, 6)) == (4, 1)  # 6 rows: split along x only
     assert choose_layout(4, (30, 30)) == (2, 2)
     assert choose_layout(2, (30, 60)) == (1, 2)
+    assert choose_layout(2, (30, 30)) == (2, 1)  # a tie: whole rows (j fastest) are swapped
+    assert choose_layout(8, (40, 40)) == (4, 2)
     assert choose_layout(2, (4, 4)) is None  # blocks of 2 cells: fewer than the ghosts
     assert layout_problem(4, (30, 30), (2, 2)) is None
     assert "4 blocks for 2 MPI ranks" in layout_problem(2, (30, 30), (2, 2))

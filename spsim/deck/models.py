@@ -123,7 +123,8 @@ class Run(_Model):
         description=(
             "MPI runs (mpiexec -n N spsim run): the grid's split into [px, py] blocks, one per "
             "rank (px * py = N, every block at least 3 x 3 cells); absent = the split with "
-            "the shortest block sides. A run on one rank ignores it."
+            "the shortest block sides (of equal ones, the one with more blocks along x). A "
+            "run on one rank ignores it."
         ),
     )
     check: bool = Field(

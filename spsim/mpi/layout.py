@@ -31,14 +31,18 @@ def layout_problem(ranks: int, cells, layout) -> str | None:
 def choose_layout(ranks: int, cells) -> tuple[int, int] | None:
     """The (px, py) with px * py = ranks whose blocks have the shortest boundaries between
     them, (px - 1) ny + (py - 1) nx (the halo), and at least ``GHOSTS`` cells each way;
-    of equal ones the one with fewer columns.  None if no layout fits."""
+    of equal ones the one with more columns: fields are stored with j (y) the fastest
+    index, so the layers a block swaps with its x neighbours are whole rows, one run of
+    memory each, and those of its y neighbours are short pieces of every row (CloverLeaf's
+    problem, egak at 512^2 on 2 ranks: 2 x 1 blocks 3 % faster than 1 x 2).  None if no
+    layout fits."""
     nx, ny = cells
     fits = [
-        ((px - 1) * ny + (ranks // px - 1) * nx, px)
+        ((px - 1) * ny + (ranks // px - 1) * nx, -px)
         for px in range(1, ranks + 1)
         if ranks % px == 0 and layout_problem(ranks, cells, (px, ranks // px)) is None
     ]
     if not fits:
         return None
-    px = min(fits)[1]
+    px = -min(fits)[1]
     return px, ranks // px
