@@ -91,6 +91,8 @@ def measure(cells: int, cycles: int, materials: int, method: str) -> tuple[float
     if comm is not None:
         comm.barrier()
     wall = time.perf_counter() - started
+    if comm is not None:  # every rank's particles
+        particle_updates = comm.allreduce(particle_updates)
     row = history_row(sim) | {"bytes_per_cell": held / (sim.mesh.nx * sim.mesh.ny)}
     return cells * cells * cycles / wall, particle_updates / wall, row
 
