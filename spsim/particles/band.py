@@ -28,7 +28,7 @@ def interface_band(g, nx, ny, fraction, m, in_band):
                         in_band[i, j] = True
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True)
 def mark_holding(cell_i, cell_j, material, everywhere, fraction, holds):
     """``holds[m, i, j]``: cell (i, j) may take material m as particles: everywhere for
     the materials with particles in every cell (``everywhere[m]``), else where m has
@@ -36,12 +36,12 @@ def mark_holding(cell_i, cell_j, material, everywhere, fraction, holds):
     interface moving into a cell brings its particles, and the cell joins the band).
     None is up to ``NEGLIGIBLE`` of the cell: what a sweep leaves where all of a cell's
     particles crossed its face, which would otherwise turn the particles that come next
-    into grid matter."""
-    for m in range(holds.shape[0]):
-        for i in range(holds.shape[1]):
+    into grid matter.  (Threads marking one cell write the same True.)"""
+    for i in numba.prange(holds.shape[1]):
+        for m in range(holds.shape[0]):
             for j in range(holds.shape[2]):
                 holds[m, i, j] = everywhere[m] or fraction[m, i, j] <= NEGLIGIBLE
-    for p in range(cell_i.size):
+    for p in numba.prange(cell_i.size):
         holds[material[p], cell_i[p], cell_j[p]] = True
 
 
