@@ -129,8 +129,7 @@ class ParticleStore:
     def _append(self, fields: dict, count: int) -> None:
         """``count`` particles of every field in ``fields`` after the live ones."""
         stop = self._n + count
-        if stop > self.capacity:
-            self._grow(max(stop, 2 * self.capacity))
+        self._make_room(stop)
         start = self._start + self._n
         for name, array in self._data.items():
             array[start : start + count] = fields[name]
@@ -188,8 +187,7 @@ class ParticleStore:
         """Make room for ``extra`` more particles and return the backing arrays from the
         first live particle on (``capacity`` long) for a kernel that appends; it reports
         the new count and next ident through `set_count`."""
-        if self._n + extra > self.capacity:
-            self._grow(max(self._n + extra, 2 * self.capacity))
+        self._make_room(self._n + extra)
         return Particles(**{name: array[self._start :] for name, array in self._data.items()})
 
     def set_count(self, n: int, next_ident: int) -> None:
@@ -200,18 +198,24 @@ class ParticleStore:
         self._next_ident = next_ident
 
     def compact(self, keep: np.ndarray) -> None:
-        """Keep the particles where ``keep`` is true, in their order.  Those before the
-        longest run of kept ones close up towards it, moving the start, and those after
-        it towards it: removing an MPI block's ghost copies, at both ends, moves few."""
+        """Keep the particles where ``keep`` is true, in their order.  Where that moves
+        less than half as many, those before the longest run of kept ones close up
+        towards it, moving the start, and those after it towards it: removing an MPI
+        block's ghost copies, at both ends, moves few."""
         keep = np.asarray(keep, dtype=bool)
         if keep.shape != (self._n,):
             raise ValueError(f"keep mask has shape {keep.shape}, expected ({self._n},)")
         gone = np.flatnonzero(~keep)
         if gone.size == 0:
             return
-        # the last removed before the split, and the first after it: the split that moves fewest
+        # the last removed before the split, and the first after it: the split that moves
+        # fewest, if it saves half of what closing up towards the front moves (else the start
+        # stays: a start that drifts on takes the live particles through memory not in cache)
         last_before, first_after = np.r_[-1, gone], np.r_[gone, self._n]
-        k = int(np.argmin(last_before + 1 + self._n - first_after))
+        moves = last_before + 1 + self._n - first_after
+        k = int(np.argmin(moves))
+        if 2 * moves[k] > moves[0]:
+            k = 0
         for arrays in _by_dtype(self._live(self._data)):
             _compact_fields(arrays, keep, last_before[k], first_after[k])
         self._start += k
@@ -231,12 +235,27 @@ class ParticleStore:
             self._permute(order)
         return offsets
 
+    def _make_room(self, count: int) -> None:
+        """Room for ``count`` particles from the start: the live ones slide back to the
+        arrays' front if the room before them is enough (compactions that moved the start
+        on left it), else the arrays grow, at least doubling."""
+        if count <= self.capacity:
+            return
+        size = self._data["x"].size
+        if count > size:
+            self._grow(max(count, 2 * size))
+            return
+        for array in self._data.values():
+            array[: self._n] = array[self._start : self._start + self._n]  # memmove
+        self._start = 0
+
     def _grow(self, capacity: int, front: int = 0) -> None:
         """New backing arrays with room for ``front`` particles before the live ones and
         ``capacity`` from them on."""
-        for name, live in self._live(self._data).items():
-            grown = np.zeros(front + capacity, dtype=live.dtype)
-            grown[front : front + self._n] = live
+        start, stop = self._start, self._start + self._n
+        for name, array in self._data.items():  # each old array freed as its copy is made
+            grown = np.zeros(front + capacity, dtype=array.dtype)
+            grown[front : front + self._n] = array[start:stop]
             self._data[name] = grown
         self._start = front
         self._spare = {}
@@ -300,24 +319,39 @@ def _gather_fields(sources, order, targets):
             target[k] = source[order[k]]
 
 
+@numba.njit(cache=True, inline="always")
+def _close_up_front(array, keep):
+    """Move the entries of ``array[: keep.size]`` where ``keep`` is true to its front, in
+    their order.  Branch-free (a removal is an unpredictable branch), and from index 0:
+    the same loop from a run-time start is twice as slow."""
+    count = 0
+    for p in range(keep.size):
+        array[count] = array[p]
+        count += keep[p]
+
+
+@numba.njit(cache=True, inline="always")
+def _close_up_back(array, keep):
+    """Move the entries of ``array[: keep.size]`` where ``keep`` is true to its back, in
+    their order (`_close_up_front` mirrored)."""
+    last = keep.size - 1
+    count = 0
+    for q in range(keep.size):
+        array[last - count] = array[last - q]
+        count += keep[last - q]
+
+
 @numba.njit(cache=True, parallel=True)
 def _compact_fields(arrays, keep, last_before, first_after):
     """Drop the entries of each of ``arrays[f][: keep.size]`` (fields of one dtype, in
     parallel) where ``keep`` is false, the others keeping their order: those up to
     ``last_before`` (a dropped one) close up towards the back, those from
     ``first_after`` (the next dropped one) towards the front, so the kept ones become
-    one run from index (dropped up to last_before) on; those between do not move.
-    Branch-free: a removal is an unpredictable branch."""
+    one run from index (dropped up to last_before) on; those between do not move."""
     for f in numba.prange(len(arrays)):
         array = arrays[f]
-        to = last_before
-        for p in range(last_before, -1, -1):
-            array[to] = array[p]
-            to -= keep[p]
-        to = first_after
-        for p in range(first_after, keep.size):
-            array[to] = array[p]
-            to += keep[p]
+        _close_up_back(array[: last_before + 1], keep[: last_before + 1])
+        _close_up_front(array[first_after:], keep[first_after:])
 
 
 @numba.njit(cache=True)

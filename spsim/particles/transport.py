@@ -585,6 +585,9 @@ def cross_without_share(P, moved, tally, s, f, target, start, stop):
     for p in range(start, stop):
         if moved[p] or target[P.material[p]] > 0.0:
             continue
+        low, high = box(P, p, along_x)
+        if (high if f.sign > 0.0 else -low) <= f.sign * f.at:
+            continue  # wholly on the donor's side: none of it crosses (`crossing_part`)
         cell_volume = s.pre_vol[P.cell_i[p], P.cell_j[p]]
         if crossing_part(P, p, f.at, f.sign, along_x, s.rz, cell_volume) == 1.0:
             gone += P.volume[p]
