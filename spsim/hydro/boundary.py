@@ -79,10 +79,10 @@ def fill_ghosts(stack, nx, ny, node, modes, values, physical, first_side, last_s
     values: one compiled ``_fill_side`` serves every side and field.)
     """
     for m in range(stack.shape[0]):
+        field = stack[m]
         for side in range(first_side, last_side + 1):
             if physical[side]:
                 start, far, step, x_side = _side_span(side, nx, ny, node)
-                field = stack[m]
                 _fill_side(field, start, far, step, modes[side], values[m, side], x_side, node)
 
 

@@ -87,10 +87,15 @@ class ParticleStore:
         """Room for particles from the first live one on."""
         return self._data["x"].size - self._start
 
+    @property
+    def _span(self) -> slice:
+        """Where the live particles are in the backing arrays."""
+        return slice(self._start, self._start + self._n)
+
     def _live(self, arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """The live part of ``arrays`` (the backing ones, or the spares), by name."""
-        start, stop = self._start, self._start + self._n
-        return {name: array[start:stop] for name, array in arrays.items()}
+        span = self._span
+        return {name: array[span] for name, array in arrays.items()}
 
     @property
     def mass(self) -> np.ndarray:
@@ -245,17 +250,18 @@ class ParticleStore:
         if count > size:
             self._grow(max(count, 2 * size))
             return
+        span = self._span
         for array in self._data.values():
-            array[: self._n] = array[self._start : self._start + self._n]  # memmove
+            array[: self._n] = array[span]  # memmove
         self._start = 0
 
     def _grow(self, capacity: int, front: int = 0) -> None:
         """New backing arrays with room for ``front`` particles before the live ones and
         ``capacity`` from them on."""
-        start, stop = self._start, self._start + self._n
+        span = self._span
         for name, array in self._data.items():  # each old array freed as its copy is made
             grown = np.zeros(front + capacity, dtype=array.dtype)
-            grown[front : front + self._n] = array[start:stop]
+            grown[front : front + self._n] = array[span]
             self._data[name] = grown
         self._start = front
         self._spare = {}
@@ -296,10 +302,10 @@ def _by_dtype(arrays: dict[str, np.ndarray]) -> list[tuple[np.ndarray, ...]]:
 
 def _field_property(name: str) -> property:
     def get(store: ParticleStore) -> np.ndarray:
-        return store._data[name][store._start : store._start + store._n]
+        return store._data[name][store._span]
 
     def set_(store: ParticleStore, values) -> None:
-        store._data[name][store._start : store._start + store._n] = values
+        store._data[name][store._span] = values
 
     return property(get, None if name == "ident" else set_, doc=f"Live part of {name!r}.")
 
