@@ -31,7 +31,7 @@ from spsim.particles.remap import (
 )
 from spsim.particles.seeding import seed_particles
 from spsim.particles.store import REMOVED, ParticleStore, cell_sums
-from spsim.particles.transport import Sweep, grid_faces, transport_faces
+from spsim.particles.transport import Sweep, grid_faces, line_bands, transport_faces
 from spsim.remap.advection import (
     advect_materials,
     advect_momentum,
@@ -407,10 +407,6 @@ class ParticleHydro(GridHydro):
         offsets = self._offsets()
         n = len(store)
         faces, cells = self.transport_range(di)
-        count = (faces[1] - faces[0]) * (faces[3] - faces[2])
-        particles = store.reserve(n + count * len(self.eos_list))
-        if self.moved.size < store.capacity:
-            self.moved = np.zeros(store.capacity, dtype=np.bool_)
         w.particle_face[...] = False
         mark_holding(
             store.cell_i, store.cell_j, store.material, ~self.near_interface, s.fraction,
@@ -422,9 +418,13 @@ class ParticleHydro(GridHydro):
             w.mat_volume_flux, w.particle_mass_flux, w.particle_energy_flux, w.particle_face,
             w.first_ident,
         )  # fmt: skip
+        first_lines, rooms = line_bands(sweep, faces, numba.get_num_threads(), len(self.eos_list))
+        particles = store.reserve(int(rooms.sum()))
+        if not store.capacity <= self.moved.size <= 2 * store.capacity:
+            self.moved = np.zeros(store.capacity, dtype=np.bool_)
         first = store.next_ident
         n, next_ident = transport_faces(
-            sweep, faces, cells, particles, self.moved, n, first, numba.get_num_threads()
+            sweep, faces, cells, particles, self.moved, n, first, first_lines, rooms
         )
         store.set_count(n, next_ident)
         store.remove(store.cell_i == REMOVED)  # particles that left the grid
@@ -502,6 +502,7 @@ class ParticleHydro(GridHydro):
                 p.cell_i, p.cell_j, p.material, s.mat_density1, s.mat_energy1, p.density,
                 p.energy,
             )  # fmt: skip
+        p.trim()  # what this cycle needed: the memory a seeding or a burst of splits held
         # The ghosts are filled by update_thermodynamics at the end of the step.
 
     def _floor_energies(self) -> None:

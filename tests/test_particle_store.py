@@ -42,6 +42,30 @@ def snapshot(store: ParticleStore) -> dict[str, np.ndarray]:
     return {name: getattr(store, name).copy() for name in FIELDS}
 
 
+def test_trim_gives_back_what_a_cycle_did_not_need() -> None:
+    """A store seeded with 10 000 particles, 9 000 then combined away: the first trim
+    sees the room asked for in its cycle (the 10 000) and keeps the arrays; the next,
+    asked for none beyond the 1 000 left (``MIN_CAPACITY``: at least 1 024), gives all
+    but twice that back, every particle kept.  Room asked for in the cycle (a sweep's
+    reserve) is kept, and a store within TRIM times its need is left as it is."""
+    from spsim.particles.store import MIN_CAPACITY, TRIM
+
+    store = filled_store(10_000)
+    store.compact(np.arange(10_000) % 10 == 0)
+    kept = snapshot(store)
+    store.trim()
+    assert store.capacity == 10_000
+    store.trim()
+    assert store.capacity == 2 * MIN_CAPACITY and len(store) == 1_000
+    for name, values in kept.items():
+        np.testing.assert_array_equal(getattr(store, name), values)
+    assert store.next_ident == 10_000
+    store.reserve(TRIM * MIN_CAPACITY - len(store))  # grows to 4 096 ...
+    store.trim()
+    store.trim()  # ... the need of 1 000 within TRIM times: kept
+    assert store.capacity == TRIM * MIN_CAPACITY
+
+
 def test_append_grows_geometrically_and_keeps_data() -> None:
     store = ParticleStore()
     assert len(store) == 0 and store.capacity == 0

@@ -28,6 +28,7 @@ from spsim.particles.transport import (
     fill_by_shares,
     free_volumes,
     grid_faces,
+    line_bands,
     make_up_from_nearest,
     move_whole,
     split_off,
@@ -49,6 +50,14 @@ def particles(**fields):
     for name, values in fields.items():
         arrays[name][:count] = values
     return Particles(**arrays)
+
+
+def transport(s, faces, cells, p, moved, n, next_ident, bands=1):
+    """``transport_faces`` in ``bands`` bands (`line_bands`), their room within the
+    arrays."""
+    first_lines, rooms = line_bands(s, faces, bands, s.fraction.shape[0])
+    assert n + rooms.sum() <= CAPACITY
+    return transport_faces(s, faces, cells, p, moved, n, next_ident, first_lines, rooms)
 
 
 def sweep(nx=2, ny=1, di=1, split=True, rz=False, nmat=2, particles_of=None, **arrays):
@@ -323,7 +332,7 @@ def test_particle_free_material_gives_before_the_particles_split(flux, given):
     the slab [0.3, 0.5], moved onto the face)."""
     s, p = two_materials_donor(flux)
     moved = np.zeros(CAPACITY, dtype=np.bool_)
-    n, _ = transport_faces(s, *grid_faces(G, 2, 1, 1), p, moved, 1, 1, 1)
+    n, _ = transport(s, *grid_faces(G, 2, 1, 1), p, moved, 1, 1)
     assert s.mat_volume_flux[:, 2, 1] == pytest.approx(given, abs=1e-15)
     assert n == (1 if flux < 0.5 else 2)
     assert p.volume[0] == pytest.approx(0.5 - given[0], 1e-15)
@@ -353,11 +362,30 @@ def test_a_particle_of_a_material_with_no_share_beyond_the_face_crosses(donor, a
         cell_i=[donor, donor],
     )  # fmt: skip
     moved = np.zeros(CAPACITY, dtype=np.bool_)
-    transport_faces(s, *grid_faces(G, 2, 1, 1), p, moved, 2, 2, 1)
+    transport(s, *grid_faces(G, 2, 1, 1), p, moved, 2, 2)
     assert p.cell_i[1] == acceptor and p.volume[1] == 1e-16
     assert s.mat_volume_flux[1, face_i, 1] == 1e-16
     assert s.particle_mass_flux[1, face_i, 1] == 3e-16
     assert s.mat_volume_flux[:, face_i, 1].sum() == pytest.approx(0.3, abs=1e-16)  # 2 ulps
+
+
+def test_the_room_a_sweep_reserves_bounds_what_its_faces_make():
+    """`line_bands`' room: none for a face without a flux; for one with a flux its
+    donor's particles and 3 per material.  Cell (2, 1) of three, one particle filling
+    it, flows out through both its faces (0.3 each): each face splits a slab off it
+    (section 5.1), two new particles from one, within the room of 2 x (1 + 3)."""
+    s = sweep(nx=3, nmat=1, particles_of=[0, 0, 0] + [0, 0, 0] + [0, 1, 0] + [0] * 6)
+    p = particles(x=[1.5], y=[0.5], extent_x=[1.0], extent_y=[1.0], volume=[1.0],
+                  cell_i=[2])  # fmt: skip
+    faces, cells = grid_faces(G, 3, 1, 1)
+    assert line_bands(s, faces, 1, 1)[1].tolist() == [0]
+    s.volume_flux[2, 1], s.volume_flux[3, 1] = -0.3, 0.3
+    s.mat_volume_flux[0, 2, 1], s.mat_volume_flux[0, 3, 1] = -0.3, 0.3
+    assert line_bands(s, faces, 1, 1)[1].tolist() == [8]
+    moved = np.zeros(CAPACITY, dtype=np.bool_)
+    n, _ = transport(s, faces, cells, p, moved, 1, 1)
+    assert n == 3 and p.cell_i[:3].tolist() == [2, 1, 3]
+    assert p.volume[:3] == pytest.approx([0.4, 0.3, 0.3], abs=1e-15)
 
 
 @pytest.mark.parametrize("bands", [1, 2, 3])
@@ -373,7 +401,7 @@ def test_a_diagonal_move_is_two_logical_moves(bands):
         s = sweep(nx=2, ny=2, di=di, nmat=1, particles_of=of)
         s.volume_flux[flux_face] = 0.16
         s.mat_volume_flux[0][flux_face] = 0.16
-        n, _ = transport_faces(s, *grid_faces(G, 2, 2, di), p, moved, 1, 1, bands)
+        n, _ = transport(s, *grid_faces(G, 2, 2, di), p, moved, 1, 1, bands)
         assert n == 1 and (p.cell_i[0], p.cell_j[0]) == cell
         assert s.mat_volume_flux[0][flux_face] == 0.16
     box = (p.x[0], p.y[0], p.extent_x[0], p.extent_y[0], p.volume[0])
@@ -394,12 +422,14 @@ def test_bands_of_lines_give_the_serial_pass(monkeypatch):
 
     differences, sweeps = [], []
 
-    def every_band_count(s, faces, cells, P, moved, n, next_ident, bands):
+    def every_band_count(s, faces, cells, P, moved, n, next_ident, first_lines, rooms):
         results = []
         for count in (1, 2, 3, 7):
             args = copy.deepcopy((s, P, moved))
+            bands = line_bands(s, faces, count, s.fraction.shape[0])
+            assert bands[1].sum() == rooms.sum()  # the room does not depend on the bands
             n_new, ident = transport_faces(args[0], faces, cells, args[1], args[2], n,
-                                           next_ident, count)  # fmt: skip
+                                           next_ident, *bands)  # fmt: skip
             results.append((n_new, ident, args[0], args[1]))
         one_band = results[0]
         for n_new, ident, s_b, P_b in results[1:]:
@@ -417,7 +447,7 @@ def test_bands_of_lines_give_the_serial_pass(monkeypatch):
             same = (n_new, ident) == one_band[:2] and particles_same and sweep_same
             differences.append(not same)
         sweeps.append(one_band[0] - n)
-        return transport_faces(s, faces, cells, P, moved, n, next_ident, bands)
+        return transport_faces(s, faces, cells, P, moved, n, next_ident, first_lines, rooms)
 
     monkeypatch.setattr(spsim.methods, "transport_faces", every_band_count)
     run(CONFIGS / "paper/test4_converging_shell.toml",

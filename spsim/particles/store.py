@@ -58,6 +58,11 @@ Particles = namedtuple("Particles", list(FIELDS))
 # combined away or absorbed.
 REMOVED = -1
 
+# `ParticleStore.trim`: backing arrays over TRIM times the room a cycle asked for shrink
+# to twice it, never below MIN_CAPACITY.
+TRIM = 4
+MIN_CAPACITY = 1024
+
 # Value of a field that `append` is not given (x0 and y0 default to x and y).
 DEFAULTS = {name: 0 for name in FIELDS} | {"cell_i": -1, "cell_j": -1, "mother": -1}
 
@@ -78,6 +83,7 @@ class ParticleStore:
         self._start = 0
         self._n = 0
         self._next_ident = 0
+        self._most = 0  # the most particles room was asked for since the last `trim`
 
     def __len__(self) -> int:
         return self._n
@@ -153,7 +159,7 @@ class ParticleStore:
             self._append(fields, count)
             return
         if count > self._start:  # room in front for twice as many
-            self._grow(self.capacity, front=2 * count)
+            self._reallocate(self.capacity, front=2 * count)
         self._start -= count
         for name, array in self._data.items():
             array[self._start : self._start + count] = fields[name]
@@ -244,18 +250,31 @@ class ParticleStore:
         """Room for ``count`` particles from the start: the live ones slide back to the
         arrays' front if the room before them is enough (compactions that moved the start
         on left it), else the arrays grow, at least doubling."""
+        self._most = max(self._most, count)
         if count <= self.capacity:
             return
         size = self._data["x"].size
         if count > size:
-            self._grow(max(count, 2 * size))
+            self._reallocate(max(count, 2 * size))
             return
         span = self._span
         for array in self._data.values():
             array[: self._n] = array[span]  # memmove
         self._start = 0
 
-    def _grow(self, capacity: int, front: int = 0) -> None:
+    def trim(self) -> None:
+        """Give back memory: backing arrays over ``TRIM`` times the most particles asked
+        room for since the last trim (and the live ones) shrink to twice that.  Called
+        once a cycle, it follows what a cycle needs: 4 particles a cell seeded and then
+        combined into one held arrays of over 5 times the cycles' need.  The gap between
+        the two factors keeps a store whose need swings within a cycle from shrinking and
+        growing again."""
+        most = max(self._most, self._n)
+        self._most = 0
+        if self._data["x"].size > TRIM * max(most, MIN_CAPACITY):
+            self._reallocate(2 * max(most, MIN_CAPACITY))
+
+    def _reallocate(self, capacity: int, front: int = 0) -> None:
         """New backing arrays with room for ``front`` particles before the live ones and
         ``capacity`` from them on."""
         span = self._span

@@ -761,34 +761,39 @@ def band_faces(s, faces, first_lines, band):
 def line_bands(s, faces, bands, nmat):
     """The sweep's lines in ``bands`` runs of about equal work (`transport_faces`): a
     line's is its faces with a flux and its cells' particles.  Returns each band's first
-    line, then the end, and each band's room: the most particles its faces can make, one
-    per particle of its cells and one per face and material."""
+    line, then the end, and each band's room: the most particles its faces can make.  A
+    face without a flux makes none; one with a flux at most one per particle its donor
+    holds (each is split at most once there: `cross_parts`), one per material its
+    particles make up (`make_up_from_nearest`: only the last it takes is split) and two
+    per material its particle-free materials give (`free_materials_give`, at most twice:
+    `through_face`), so at most its donor's particles and 3 per material; the store
+    reserves that much (``ParticleHydro.particle_fluxes``), not a particle per face of
+    the grid."""
     lines = (faces[2], faces[3]) if s.di == 1 else (faces[0], faces[1])
-    along = (faces[0], faces[1]) if s.di == 1 else (faces[2], faces[3])
     work = np.zeros(lines[1] - lines[0], dtype=np.int64)
-    particles = np.zeros_like(work)
+    room = np.zeros_like(work)
     for i in range(faces[0] - s.di, faces[1]):  # in memory order, the donors' row too
         for j in range(faces[2] - s.dj, faces[3]):
             line = (j if s.di == 1 else i) - lines[0]
             cell = i * s.nj + j
-            particles[line] += s.offsets[cell + 1] - s.offsets[cell]
-            if i >= faces[0] and j >= faces[2] and s.volume_flux[i, j] != 0.0:
-                work[line] += 1
-    work += particles
+            work[line] += s.offsets[cell + 1] - s.offsets[cell]
+            if i < faces[0] or j < faces[2] or s.volume_flux[i, j] == 0.0:
+                continue
+            work[line] += 1
+            donor = cell - (s.di * s.nj + s.dj if s.volume_flux[i, j] > 0.0 else 0)
+            room[line] += s.offsets[donor + 1] - s.offsets[donor] + 3 * nmat
     total = work.sum()
     first_lines = np.empty(bands + 1, dtype=np.int64)
     rooms = np.zeros(bands, dtype=np.int64)
     line, done = 0, 0
     for band in range(bands):
         first_lines[band] = lines[0] + line
-        while line < work.size and (done + work[line]) * bands <= total * (band + 1):
+        while line < work.size and (
+            band == bands - 1 or (done + work[line]) * bands <= total * (band + 1)
+        ):  # the last band takes what is left
             done += work[line]
-            rooms[band] += particles[line] + (along[1] - along[0]) * nmat
+            rooms[band] += room[line]
             line += 1
-        if band == bands - 1:  # the last takes what is left
-            while line < work.size:
-                rooms[band] += particles[line] + (along[1] - along[0]) * nmat
-                line += 1
     first_lines[bands] = lines[1]
     return first_lines, rooms
 
@@ -834,7 +839,7 @@ def renumber(P, start, stop, first, final):
 
 
 @numba.njit(cache=True, parallel=True)
-def transport_faces(s, faces, cells, P, moved, n, next_ident, bands):
+def transport_faces(s, faces, cells, P, moved, n, next_ident, first_lines, rooms):
     """Move particle volume through the sweep's ``faces`` (first and last-plus-one i, then
     j: ``grid_faces``), in row order, on the grid of ``cells`` (likewise; a face with a
     donor outside it is an inflow).  ``s.first_ident[i, j]`` receives the next ident at
@@ -850,22 +855,21 @@ def transport_faces(s, faces, cells, P, moved, n, next_ident, bands):
     not hold it into one that does becomes a new particle (fig. 6b); its particles
     flowing into a cell that does not hold it are removed into that cell's grid state
     (fig. 6a).  ``P``: the particle store's arrays (``spsim.particles.store.Particles``),
-    sorted by cell (``s.offsets``), with room for one new particle per particle and per
-    face and material after ``n``; ``moved`` as long.  Returns the new ``n`` and
-    ``next_ident``.
+    sorted by cell (``s.offsets``), with room for ``rooms.sum()`` new particles after
+    ``n``; ``moved`` as long.  Returns the new ``n`` and ``next_ident``.
 
     A face reads and writes only the particles and fluxes of its line along the sweep,
-    so ``bands`` bands of lines (one per thread: a band's rows are runs in memory) of
-    about equal work (`line_bands`) are taken in parallel (`transport_band`), each into
-    slots of its own, and the new particles then get the idents a serial pass gives
-    them (`serial_idents`, `renumber`) and the slots after ``n`` (`gather_new`):
-    every particle is the one band's, only their slots differ, and sorting by cell and
-    ident (``ParticleStore.sort_by_cell``, before every step that reads the particles in
-    their order) makes them one.  The result does not depend on the count of bands."""
-    nmat = s.mat_volume_flux.shape[0]
+    so bands of lines (one per thread: a band's rows are runs in memory) of about equal
+    work (`line_bands`: each band's ``first_lines`` and ``rooms``) are taken in parallel
+    (`transport_band`), each into slots of its own, and the new particles then get the
+    idents a serial pass gives them (`serial_idents`, `renumber`) and the slots after
+    ``n`` (`gather_new`): every particle is the one band's, only their slots differ, and
+    sorting by cell and ident (``ParticleStore.sort_by_cell``, before every step that
+    reads the particles in their order) makes them one.  The result does not depend on
+    the count of bands."""
+    bands = rooms.size
     for p in numba.prange(n):
         moved[p] = False
-    first_lines, rooms = line_bands(s, faces, bands, nmat)
     # plain loops and np.empty: an array expression or np.zeros here is one more parallel
     # loop to compile
     band_slot, made = np.empty_like(rooms), np.empty_like(rooms)
