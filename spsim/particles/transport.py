@@ -78,6 +78,9 @@ EXACT = 1e-9
 WHOLE = 1e-12
 SLIVER = 1e-9
 ROUND_OFF = 1e-13
+# `line_bands`: the transport's work for a particle at a face with a flux, against a face
+# without one.
+PARTICLE_WORK = 30
 CREATED = -2  # ``mother`` of a particle made from a particle-free donor's flux
 
 
@@ -759,29 +762,32 @@ def band_faces(s, faces, first_lines, band):
 
 @numba.njit(cache=True)
 def line_bands(s, faces, bands, nmat):
-    """The sweep's lines in ``bands`` runs of about equal work (`transport_faces`): a
-    line's is its faces with a flux and its cells' particles.  Returns each band's first
-    line, then the end, and each band's room: the most particles its faces can make.  A
-    face without a flux makes none; one with a flux at most one per particle its donor
-    holds (each is split at most once there: `cross_parts`), one per material its
-    particles make up (`make_up_from_nearest`: only the last it takes is split) and two
-    per material its particle-free materials give (`free_materials_give`, at most twice:
-    `through_face`), so at most its donor's particles and 3 per material; the store
-    reserves that much (``ParticleHydro.particle_fluxes``), not a particle per face of
-    the grid."""
+    """The sweep's lines in ``bands`` runs of about equal work (`transport_faces`), in
+    units of a face without a flux, which `transport_band` only marks (about 15 ns); a
+    face with a flux costs ``PARTICLE_WORK`` more for each particle of its donor, or for
+    the one its particle-free materials may make (0.3-2 us, measured at 512^2).  A band
+    of as many particles as another but all the moving ones took the time of both.
+    Returns each band's first line, then the end, and each band's room: the most
+    particles its faces can make.  A face without a flux makes none; one with a flux at
+    most one per particle its donor holds (each is split at most once there:
+    `cross_parts`), one per material its particles make up (`make_up_from_nearest`: only
+    the last it takes is split) and two per material its particle-free materials give
+    (`free_materials_give`, at most twice: `through_face`), so at most its donor's
+    particles and 3 per material; the store reserves that much
+    (``ParticleHydro.particle_fluxes``), not a particle per face of the grid."""
     lines = (faces[2], faces[3]) if s.di == 1 else (faces[0], faces[1])
     work = np.zeros(lines[1] - lines[0], dtype=np.int64)
     room = np.zeros_like(work)
-    for i in range(faces[0] - s.di, faces[1]):  # in memory order, the donors' row too
-        for j in range(faces[2] - s.dj, faces[3]):
+    for i in range(faces[0], faces[1]):
+        for j in range(faces[2], faces[3]):
             line = (j if s.di == 1 else i) - lines[0]
-            cell = i * s.nj + j
-            work[line] += s.offsets[cell + 1] - s.offsets[cell]
-            if i < faces[0] or j < faces[2] or s.volume_flux[i, j] == 0.0:
-                continue
             work[line] += 1
-            donor = cell - (s.di * s.nj + s.dj if s.volume_flux[i, j] > 0.0 else 0)
-            room[line] += s.offsets[donor + 1] - s.offsets[donor] + 3 * nmat
+            if s.volume_flux[i, j] == 0.0:
+                continue
+            donor = i * s.nj + j - (s.di * s.nj + s.dj if s.volume_flux[i, j] > 0.0 else 0)
+            held = s.offsets[donor + 1] - s.offsets[donor]
+            work[line] += PARTICLE_WORK * max(held, 1)
+            room[line] += held + 3 * nmat
     total = work.sum()
     first_lines = np.empty(bands + 1, dtype=np.int64)
     rooms = np.zeros(bands, dtype=np.int64)
