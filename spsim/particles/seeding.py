@@ -27,6 +27,9 @@ from spsim.mesh import Mesh
 from spsim.particles.pieces import piece_measure, sub_line
 from spsim.particles.store import FIELDS, ParticleStore
 
+# `seed_particles` seeds this many cells at a time.
+SEEDED_CELLS = 1 << 16
+
 
 def bilinear(nodal: np.ndarray, i: np.ndarray, j: np.ndarray, sx: np.ndarray, sy: np.ndarray):
     """Bilinear interpolation of a node array at local coordinates (sx, sy) in [0, 1]^2
@@ -84,24 +87,7 @@ def seed_particles(
     """
     interior = mesh.interior
     offset_i, offset_j = interior[0].start, interior[1].start
-    names = (
-        "x",
-        "y",
-        "u",
-        "v",
-        "material",
-        "cell_i",
-        "cell_j",
-        "density",
-        "energy",
-        "volume",
-        "extent_x",
-        "extent_y",
-        "cut_s",
-        "cut_t",
-        "cut_d",
-    )
-    columns = {name: [np.zeros(0, dtype=FIELDS[name])] for name in names}
+    seeded_from = len(store)
     for m, count in sorted(per_cell.items()):
         k = isqrt(count)
         if count < 1 or k * k != count:
@@ -122,44 +108,54 @@ def seed_particles(
             bounds = (np.minimum(first[0], second[0]), np.maximum(first[1], second[1]),
                       np.minimum(first[2], second[2]), np.maximum(first[3], second[3]))  # fmt: skip
             pieces = [(bounds, np.ones(ci.size), cuts[m, 0][:, ci, cj])]
-        # Local coordinates of the centres of a k x k split of the unit square.
-        lattice = (np.arange(k) + 0.5) / k
-        lx, ly = np.meshgrid(lattice, lattice, indexing="ij")
-        for (x_low, x_high, y_low, y_high), share, cut in pieces:
-            here = share > 0.0
-            c_i, c_j = ci[here] + offset_i, cj[here] + offset_j
-            i, j = np.repeat(c_i, count), np.repeat(c_j, count)
-            sx, sy = np.tile(lx.ravel(), c_i.size), np.tile(ly.ravel(), c_i.size)
-            x_low, x_high = np.repeat(x_low[here], count), np.repeat(x_high[here], count)
-            y_low, y_high = np.repeat(y_low[here], count), np.repeat(y_high[here], count)
-            lines = np.ascontiguousarray(np.repeat(cut[:, here], count, axis=1).T)
-            part = np.repeat(share[here], count)
-            volume = part * fraction[m, i, j] * mesh.volume[i, j] / count
-            sliced = np.any(lines != 0.0, axis=1)
-            if sliced.any():  # the cut boxes' small boxes: their lines, their pieces' shares
-                measures = np.zeros(i.size)
-                lattice_cuts(k, sx, sy, x_low, x_high, y_low, y_high, mesh.rz, lines, measures)
-                pieces_sum = np.bincount(np.repeat(np.arange(c_i.size), count), measures)
-                by_piece = measures / np.repeat(pieces_sum, count)
-                by_piece = part * by_piece * fraction[m, i, j] * mesh.volume[i, j]
-                volume = np.where(sliced, by_piece, volume)
-            for column, name in enumerate(("cut_s", "cut_t", "cut_d")):
-                columns[name].append(lines[:, column])
-            columns["x"].append(x_low + sx * (x_high - x_low))
-            columns["y"].append(y_low + sy * (y_high - y_low))
-            columns["extent_x"].append((x_high - x_low) / k)
-            columns["extent_y"].append((y_high - y_low) / k)
-            # Local coordinates of the particles in their cells, for the velocities.
-            sx = (columns["x"][-1] - mesh.x_all[i]) / (mesh.x_all[i + 1] - mesh.x_all[i])
-            sy = (columns["y"][-1] - mesh.y_all[j]) / (mesh.y_all[j + 1] - mesh.y_all[j])
-            columns["u"].append(bilinear(xvel, i, j, sx, sy))
-            columns["v"].append(bilinear(yvel, i, j, sx, sy))
-            columns["material"].append(np.full(i.size, m))
-            columns["cell_i"].append(i)
-            columns["cell_j"].append(j)
-            columns["density"].append(mat_density[m, i, j])
-            columns["energy"].append(mat_energy[m, i, j])
-            columns["volume"].append(volume)
-    seeded = {name: np.concatenate(parts) for name, parts in columns.items()}
-    some = seeded["volume"] > 0.0  # a small box of a cut box may hold none of its piece
-    return store.append(**{name: values[some] for name, values in seeded.items()})
+        for box, share, cut in pieces:
+            here = np.flatnonzero(share > 0.0)
+            # a run of cells at a time into the store: all at once, their temporaries
+            # held several times the particles' memory (the set-up's peak)
+            for run in range(0, here.size, SEEDED_CELLS):
+                cells = here[run : run + SEEDED_CELLS]
+                seeded = _lattice(
+                    mesh, m, k, ci[cells] + offset_i, cj[cells] + offset_j,
+                    [side[cells] for side in box], share[cells], cut[:, cells], fraction,
+                    mat_density, mat_energy, xvel, yvel,
+                )  # fmt: skip
+                some = seeded["volume"] > 0.0  # a small box of a cut box may hold none
+                store.append(**{name: values[some] for name, values in seeded.items()})
+    return slice(seeded_from, len(store))
+
+
+def _lattice(mesh, m, k, c_i, c_j, box, share, cut, fraction, mat_density, mat_energy,
+             xvel, yvel) -> dict[str, np.ndarray]:  # fmt: skip
+    """The k x k particles of material m in each of the cells (c_i, c_j): the lattice of
+    the cells' boxes ``box`` (x_low, x_high, y_low, y_high) cut by the lines ``cut``
+    (3 x cells), holding ``share`` of the material's volume (`seed_particles`), in cell
+    order, each cell's in lattice order; their fields by name."""
+    count = k * k
+    # Local coordinates of the centres of a k x k split of the unit square.
+    lattice = (np.arange(k) + 0.5) / k
+    lx, ly = np.meshgrid(lattice, lattice, indexing="ij")
+    i, j = np.repeat(c_i, count), np.repeat(c_j, count)
+    sx, sy = np.tile(lx.ravel(), c_i.size), np.tile(ly.ravel(), c_i.size)
+    x_low, x_high, y_low, y_high = (np.repeat(side, count) for side in box)
+    lines = np.ascontiguousarray(np.repeat(cut, count, axis=1).T)
+    part = np.repeat(share, count)
+    volume = part * fraction[m, i, j] * mesh.volume[i, j] / count
+    sliced = np.any(lines != 0.0, axis=1)
+    if sliced.any():  # the cut boxes' small boxes: their lines, their pieces' shares
+        measures = np.zeros(i.size)
+        lattice_cuts(k, sx, sy, x_low, x_high, y_low, y_high, mesh.rz, lines, measures)
+        pieces_sum = np.bincount(np.repeat(np.arange(c_i.size), count), measures)
+        by_piece = measures / np.repeat(pieces_sum, count)
+        by_piece = part * by_piece * fraction[m, i, j] * mesh.volume[i, j]
+        volume = np.where(sliced, by_piece, volume)
+    x, y = x_low + sx * (x_high - x_low), y_low + sy * (y_high - y_low)
+    # Local coordinates of the particles in their cells, for the velocities.
+    sx = (x - mesh.x_all[i]) / (mesh.x_all[i + 1] - mesh.x_all[i])
+    sy = (y - mesh.y_all[j]) / (mesh.y_all[j + 1] - mesh.y_all[j])
+    return {
+        "x": x, "y": y, "u": bilinear(xvel, i, j, sx, sy), "v": bilinear(yvel, i, j, sx, sy),
+        "material": np.full(i.size, m, dtype=FIELDS["material"]), "cell_i": i, "cell_j": j,
+        "density": mat_density[m, i, j], "energy": mat_energy[m, i, j], "volume": volume,
+        "extent_x": (x_high - x_low) / k, "extent_y": (y_high - y_low) / k,
+        "cut_s": lines[:, 0], "cut_t": lines[:, 1], "cut_d": lines[:, 2],
+    }  # fmt: skip
