@@ -17,6 +17,7 @@ import numpy as np
 from spsim.deck.models import Deck, Inflow, Location
 from spsim.eos import eos_from_deck, point_state
 from spsim.mesh import GHOSTS
+from spsim.particles.store import FIELDS
 from spsim.shapes import shape_from_deck
 
 # Float arrays of the mesh's index space, the set-up's and the first cycles' temporaries
@@ -25,9 +26,11 @@ from spsim.shapes import shape_from_deck
 # 236); particle methods add 1 + 3.25 per material (sums, bands, scale).
 GRID_ARRAYS, MATERIAL_ARRAYS = 36, 22
 PARTICLE_GRID_ARRAYS, PARTICLE_MATERIAL_ARRAYS = 1, 3.25
-# A particle: 18 fields (ParticleStore.FIELDS, 133 bytes), the store's growth by
-# doubling and its sort's spare arrays (the 600^2 sp run: 193 bytes a particle).
-PARTICLE_BYTES = 2 * 133
+# A particle: its fields (ParticleStore.FIELDS, 149 bytes) three times, for the sort's
+# spare arrays and the store's growth in the first cycle, when the particles seeded (4 a
+# cell) are not yet combined (bench.py --method sp at 512^2: the run's peak resident
+# memory less that of a 32^2 run, 527 MB, is 376 bytes a particle and 8 x 62.25 a cell).
+PARTICLE_BYTES = 3 * sum(np.dtype(kind).itemsize for kind in FIELDS.values())
 
 
 def memory_needed(deck: Deck) -> int:
