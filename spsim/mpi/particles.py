@@ -30,6 +30,7 @@ seeding's likewise, by material and cell.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from spsim.mesh import GHOSTS
@@ -39,6 +40,38 @@ from spsim.mpi.block import BlockHydro
 # The cells of the low and the high neighbour whose particles a block's transport reads.
 LOW_LAYERS = 3
 HIGH_LAYERS = 1
+
+
+@numba.njit(cache=True)
+def in_block(cell_i, cell_j, g, nx, ny):
+    """Whether each particle's cell is one of the block's nx x ny (from index g)."""
+    keep = np.empty(cell_i.size, dtype=np.bool_)
+    for p in range(cell_i.size):
+        keep[p] = g <= cell_i[p] < g + nx and g <= cell_j[p] < g + ny
+    return keep
+
+
+@numba.njit(cache=True)
+def giving_faces(first_ident, faces, next_ident):
+    """The faces of ``faces`` (first and last-plus-one i, then j) that gave out idents in
+    the transport, in its order (row order), as flat indices of those faces, with the
+    first ident each gave and how many (``first_ident``: the next ident at each face's
+    start; ``next_ident`` after the last): one pass over the faces."""
+    size = (faces[1] - faces[0]) * (faces[3] - faces[2])
+    giving = np.empty(size, np.int64)
+    first, counts = np.empty_like(giving), np.empty_like(giving)
+    found, face, previous = 0, -1, 0
+    for i in range(faces[0], faces[1]):
+        for j in range(faces[2], faces[3]):
+            if face >= 0 and first_ident[i, j] != previous:
+                giving[found], first[found] = face, previous
+                counts[found] = first_ident[i, j] - previous
+                found += 1
+            face, previous = face + 1, first_ident[i, j]
+    if face >= 0 and next_ident != previous:
+        giving[found], first[found], counts[found] = face, previous, next_ident - previous
+        found += 1
+    return giving[:found], first[:found], counts[:found]
 
 
 class SerialOrder:
@@ -115,16 +148,11 @@ class BlockParticleHydro(BlockHydro, ParticleHydro):
     def after_transport(self, di: int, first_ident: int) -> None:
         """Keep the block's own particles; give the new ones their serial idents."""
         block, store, g = self.block, self.store, GHOSTS
-        i, j = store.cell_i, store.cell_j
-        own = (g <= i) & (i < g + block.nx) & (g <= j) & (j < g + block.ny)
-        store.remove(~own)
+        store.compact(in_block(store.cell_i, store.cell_j, g, block.nx, block.ny))
         faces, _ = self.transport_range(di)
-        face_first = self.work.first_ident[faces[0] : faces[1], faces[2] : faces[3]].ravel()
-        face_counts = np.diff(face_first, append=store.next_ident)
         # The faces that gave out idents, in the transport's order (row order): those
         # that gave none take no part in any count below, nor own any ident.
-        giving = np.flatnonzero(face_counts)
-        first, counts = face_first[giving], face_counts[giving]
+        giving, first, counts = giving_faces(self.work.first_ident, faces, store.next_ident)
         fi, fj = np.divmod(giving, faces[3] - faces[2])
         fi, fj = fi + faces[0], fj + faces[2]
         column = fi - g + block.i0  # the group: the face column, or the cells' column

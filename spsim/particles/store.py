@@ -171,7 +171,7 @@ class ParticleStore:
         live = self._live(self._data)
         for name in ("ident", "mother"):
             values = live[name]
-            new = values >= first
+            new = _at_least(values, first)
             values[new] = idents(values[new])
         self._next_ident = next_ident
 
@@ -377,6 +377,22 @@ def _compact_fields(arrays, keep, last_before, first_after):
         array = arrays[f]
         _close_up_back(array[: last_before + 1], keep[: last_before + 1])
         _close_up_front(array[first_after:], keep[first_after:])
+
+
+@numba.njit(cache=True)
+def _at_least(values, first):
+    """The indices of ``values`` at least ``first``, in order (no mask: numpy's mask and
+    its index make three passes over every particle for the few provisional idents)."""
+    count = 0
+    for value in values:
+        count += value >= first
+    found = np.empty(count, dtype=np.int64)
+    k = 0
+    for p in range(values.size):
+        if values[p] >= first:
+            found[k] = p
+            k += 1
+    return found
 
 
 @numba.njit(cache=True)
