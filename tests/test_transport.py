@@ -371,9 +371,9 @@ def test_a_particle_of_a_material_with_no_share_beyond_the_face_crosses(donor, a
 
 def test_the_room_a_sweep_reserves_bounds_what_its_faces_make():
     """`line_bands`' room: none for a face without a flux; for one with a flux its
-    donor's particles and 3 per material.  Cell (2, 1) of three, one particle filling
+    donor's particles and 2 per material.  Cell (2, 1) of three, one particle filling
     it, flows out through both its faces (0.3 each): each face splits a slab off it
-    (section 5.1), two new particles from one, within the room of 2 x (1 + 3)."""
+    (section 5.1), two new particles from one, within the room of 2 x (1 + 2)."""
     s = sweep(nx=3, nmat=1, particles_of=[0, 0, 0] + [0, 0, 0] + [0, 1, 0] + [0] * 6)
     p = particles(x=[1.5], y=[0.5], extent_x=[1.0], extent_y=[1.0], volume=[1.0],
                   cell_i=[2])  # fmt: skip
@@ -381,11 +381,26 @@ def test_the_room_a_sweep_reserves_bounds_what_its_faces_make():
     assert line_bands(s, faces, 1, 1)[1].tolist() == [0]
     s.volume_flux[2, 1], s.volume_flux[3, 1] = -0.3, 0.3
     s.mat_volume_flux[0, 2, 1], s.mat_volume_flux[0, 3, 1] = -0.3, 0.3
-    assert line_bands(s, faces, 1, 1)[1].tolist() == [8]
+    assert line_bands(s, faces, 1, 1)[1].tolist() == [6]
     moved = np.zeros(CAPACITY, dtype=np.bool_)
     n, _ = transport(s, faces, cells, p, moved, 1, 1)
     assert n == 3 and p.cell_i[:3].tolist() == [2, 1, 3]
     assert p.volume[:3] == pytest.approx([0.4, 0.3, 0.3], abs=1e-15)
+
+
+def test_a_sweep_without_room_for_what_it_can_make_is_refused():
+    """The bands write their new particles unchecked: arrays shorter than the room
+    `line_bands` gives are an error before any is written, not a write beyond them."""
+    s = sweep(nx=3, nmat=1, particles_of=[0, 0, 0] + [0, 0, 0] + [0, 1, 0] + [0] * 6)
+    s.volume_flux[3, 1] = s.mat_volume_flux[0, 3, 1] = 0.3
+    p = particles(x=[1.5], y=[0.5], extent_x=[1.0], extent_y=[1.0], volume=[1.0],
+                  cell_i=[2])  # fmt: skip
+    faces, cells = grid_faces(G, 3, 1, 1)
+    first_lines, rooms = line_bands(s, faces, 1, 1)
+    short = Particles(*(field[:3] for field in p))  # room for 2 after the one: needs 3
+    with pytest.raises(ValueError, match="no room"):
+        transport_faces(s, faces, cells, short, np.zeros(3, np.bool_), 1, 1, first_lines, rooms)
+    assert p.volume[0] == 1.0
 
 
 @pytest.mark.parametrize("bands", [1, 2, 3])

@@ -29,7 +29,8 @@ PARTICLE_GRID_ARRAYS, PARTICLE_MATERIAL_ARRAYS = 1, 3.25
 # A particle: its fields (ParticleStore.FIELDS, 149 bytes) three times, for the sort's
 # spare arrays and the store's growth in the first cycle, when the particles seeded (4 a
 # cell) are not yet combined (bench.py --method sp at 512^2: the run's peak resident
-# memory less that of a 32^2 run, 527 MB, is 376 bytes a particle and 8 x 62.25 a cell).
+# memory less that of a 32^2 run, 527 MB, is 376 bytes a particle and the grid's 62.25
+# arrays of 8 bytes a cell).
 PARTICLE_BYTES = 3 * sum(np.dtype(kind).itemsize for kind in FIELDS.values())
 
 

@@ -193,6 +193,7 @@ class ParticleStore:
         self._start = 0
         self._n = count
         self._next_ident = next_ident
+        self._most = 0
 
     def reserve(self, extra: int) -> Particles:
         """Make room for ``extra`` more particles and return the backing arrays from the

@@ -768,13 +768,14 @@ def line_bands(s, faces, bands, nmat):
     the one its particle-free materials may make (0.3-2 us, measured at 512^2).  A band
     of as many particles as another but all the moving ones took the time of both.
     Returns each band's first line, then the end, and each band's room: the most
-    particles its faces can make.  A face without a flux makes none; one with a flux at
-    most one per particle its donor holds (each is split at most once there:
-    `cross_parts`), one per material its particles make up (`make_up_from_nearest`: only
-    the last it takes is split) and two per material its particle-free materials give
-    (`free_materials_give`, at most twice: `through_face`), so at most its donor's
-    particles and 3 per material; the store reserves that much
-    (``ParticleHydro.particle_fluxes``), not a particle per face of the grid."""
+    particles its faces can make.  A face without a flux makes none; one with a flux
+    reads only its donor's particles (new ones go to slots after them) and makes at most
+    its donor's particles and 2 per material: `cross_parts` splits each at most once;
+    `make_up_from_nearest` splits at most its last one, once per material (a donor of
+    several particle materials) or once in all; the particle-free materials make one
+    per material (`free_materials_give`), and a second time only where the particles
+    ran out (`through_face`: then none was made up by a split).  The store reserves that
+    much (``ParticleHydro.particle_fluxes``), not a particle per face of the grid."""
     lines = (faces[2], faces[3]) if s.di == 1 else (faces[0], faces[1])
     work = np.zeros(lines[1] - lines[0], dtype=np.int64)
     room = np.zeros_like(work)
@@ -787,7 +788,7 @@ def line_bands(s, faces, bands, nmat):
             donor = i * s.nj + j - (s.di * s.nj + s.dj if s.volume_flux[i, j] > 0.0 else 0)
             held = s.offsets[donor + 1] - s.offsets[donor]
             work[line] += PARTICLE_WORK * max(held, 1)
-            room[line] += held + 3 * nmat
+            room[line] += held + 2 * nmat
     total = work.sum()
     first_lines = np.empty(bands + 1, dtype=np.int64)
     rooms = np.zeros(bands, dtype=np.int64)
@@ -862,7 +863,7 @@ def transport_faces(s, faces, cells, P, moved, n, next_ident, first_lines, rooms
     flowing into a cell that does not hold it are removed into that cell's grid state
     (fig. 6a).  ``P``: the particle store's arrays (``spsim.particles.store.Particles``),
     sorted by cell (``s.offsets``), with room for ``rooms.sum()`` new particles after
-    ``n``; ``moved`` as long.  Returns the new ``n`` and ``next_ident``.
+    ``n``, and ``moved`` at least as long.  Returns the new ``n`` and ``next_ident``.
 
     A face reads and writes only the particles and fluxes of its line along the sweep,
     so bands of lines (one per thread: a band's rows are runs in memory) of about equal
@@ -874,6 +875,8 @@ def transport_faces(s, faces, cells, P, moved, n, next_ident, first_lines, rooms
     reads the particles in their order) makes them one.  The result does not depend on
     the count of bands."""
     bands = rooms.size
+    if n + rooms.sum() > min(P.x.size, moved.size):  # the bands write without a check
+        raise ValueError("the particle arrays have no room for what the sweep can make")
     for p in numba.prange(n):
         moved[p] = False
     # plain loops and np.empty: an array expression or np.zeros here is one more parallel
