@@ -875,10 +875,6 @@ def transport_faces(s, faces, cells, P, moved, n, next_ident, first_lines, rooms
     reads the particles in their order) makes them one.  The result does not depend on
     the count of bands."""
     bands = rooms.size
-    if n + rooms.sum() > min(P.x.size, moved.size):  # the bands write without a check
-        raise ValueError("the particle arrays have no room for what the sweep can make")
-    for p in numba.prange(n):
-        moved[p] = False
     # plain loops and np.empty: an array expression or np.zeros here is one more parallel
     # loop to compile
     band_slot, made = np.empty_like(rooms), np.empty_like(rooms)
@@ -886,6 +882,10 @@ def transport_faces(s, faces, cells, P, moved, n, next_ident, first_lines, rooms
     for band in range(bands):
         band_slot[band] = slot
         slot += rooms[band]
+    if slot > min(P.x.size, moved.size):  # the bands write without a check
+        raise ValueError("the particle arrays have no room for what the sweep can make")
+    for p in numba.prange(n):
+        moved[p] = False
     counts = np.empty_like(s.first_ident)  # each band writes its faces' counts
     # the tuples' addresses, not their ~300 flattened arrays, into the parallel loops
     sweep, particles = by_reference(s), by_reference(P)
