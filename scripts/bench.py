@@ -35,7 +35,7 @@ import numba
 
 from spsim.deck import Deck
 from spsim.mpi import communicator, launched_rank
-from spsim.run import history_row, prepare
+from spsim.run import balance_of, history_row, prepare
 
 
 def clover_deck(cells: int, materials: int, method: str) -> Deck:
@@ -81,6 +81,7 @@ def measure(cells: int, cycles: int, materials: int, method: str) -> tuple[float
     tracemalloc.stop()
     store = getattr(sim.solver, "store", None)
     particle_updates = 0
+    balance = balance_of(sim)  # on MPI ranks with particles the blocks move with the work
     if comm is not None:
         comm.barrier()
     started = time.perf_counter()
@@ -88,6 +89,8 @@ def measure(cells: int, cycles: int, materials: int, method: str) -> tuple[float
         particle_updates += len(store) if store is not None else 0
         sim.solver.step(float("inf"))
         sim.state.time += sim.state.dt
+        if balance is not None:
+            balance.moved(sim)
     if comm is not None:
         comm.barrier()
     wall = time.perf_counter() - started

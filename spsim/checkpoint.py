@@ -74,6 +74,9 @@ class Checkpoint:
     particle_counters: dict
     output: OutputState
     ranks: list[int]  # [px, py] of the run that wrote it, [1, 1] a serial one
+    # its blocks' columns and rows of cells, (first, count) each, where a balance moved
+    # them from the even split (``spsim.mpi.balance``), else None
+    blocks: list | None = None
 
 
 # Grid arrays earlier versions' checkpoints hold that this one does not (the mixture's
@@ -135,10 +138,11 @@ class CheckpointWriter:
         self._thread: threading.Thread | None = None
         self._error: OutputError | None = None
 
-    def write(self, sim, output: OutputState, ranks=SERIAL) -> None:
+    def write(self, sim, output: OutputState, ranks=SERIAL, blocks=None) -> None:
         """Write the state of ``sim`` and ``output`` as the newest checkpoint (finished
         in the background); ``ranks``: the [px, py] blocks of the run whose whole grid
-        ``sim`` holds (of an MPI run: ``spsim.mpi.checkpoint``)."""
+        ``sim`` holds (of an MPI run: ``spsim.mpi.checkpoint``), ``blocks`` their
+        columns and rows of cells where a balance moved them (``spsim.mpi.balance``)."""
         self.wait()
         state, solver = sim.state, sim.solver
         store = getattr(solver, "store", None)
@@ -156,6 +160,8 @@ class CheckpointWriter:
             "output": asdict(output),
             "ranks": list(ranks),
         }
+        if blocks is not None:
+            meta["blocks"] = [[list(r) for r in ranges] for ranges in blocks]
         if hasattr(solver, "floor_energy_blocks"):  # an MPI run's: each block's part
             meta["counters"]["floor_energy_blocks"] = solver.floor_energy_blocks
         if store is not None:
@@ -274,6 +280,7 @@ def read_checkpoint(path: Path) -> Checkpoint:
             layout=output.get("layout", meta.get("ranks")) or list(SERIAL),
         ),
         ranks=meta.get("ranks") or list(SERIAL),  # None: an earlier version's serial one
+        blocks=meta.get("blocks"),
     )
 
 
@@ -302,6 +309,15 @@ def restore(sim, checkpoint: Checkpoint) -> None:
     """Put a checkpoint's state into a freshly prepared simulation of the same deck."""
     state, solver = sim.state, sim.solver
     block = getattr(sim, "block", None)  # an MPI rank's: the checkpoint holds the whole grid
+    if block is not None:  # the blocks the run went on in, as a balance left them
+        sides = block.even_sides()
+        if checkpoint.blocks is not None and checkpoint.ranks == list(block.layout):
+            sides = tuple([tuple(r) for r in ranges] for ranges in checkpoint.blocks)
+        if sides != (block.x_ranges, block.y_ranges):
+            from spsim.mpi.balance import resize
+
+            resize(sim, *sides)
+            state, solver = sim.state, sim.solver
     expected = _state_arrays(state)
     held = {k: v for k, v in checkpoint.state.items() if k not in NO_LONGER_HELD}
     if set(held) != set(expected):
@@ -348,7 +364,8 @@ def restore(sim, checkpoint: Checkpoint) -> None:
 # What a restart may change: the run's length, its threads, its blocks (serial or any
 # layout of MPI ranks: the checkpoint holds the whole grid) and the output.
 RESTART_MAY_CHANGE = (
-    ("run", "t_end"), ("run", "max_cycles"), ("run", "threads"), ("run", "ranks"), ("output",),
+    ("run", "t_end"), ("run", "max_cycles"), ("run", "threads"), ("run", "ranks"),
+    ("run", "balance_every"), ("output",),
     ("compare",),
 )  # fmt: skip
 
@@ -439,8 +456,8 @@ def resume_checkpoint(out_dir: Path, sim) -> Checkpoint | None:
     if changes:
         raise DeckError([
             f"{where}: the deck differs from the checkpoint's at {', '.join(changes)}; "
-            "a restart may change only run.t_end, run.max_cycles, run.threads, run.ranks and "
-            "output"
+            "a restart may change only run.t_end, run.max_cycles, run.threads, run.ranks, "
+            "run.balance_every and output"
         ])  # fmt: skip
     if sim.deck.run.t_end < checkpoint.time:
         raise DeckError([

@@ -223,8 +223,8 @@ def run(
             "--restart",
             metavar="DIR",
             help="Continue the run whose output folder is DIR from its newest checkpoint, "
-            "appending to its output (only run.t_end, run.max_cycles, run.threads, run.ranks "
-            "and output may differ).",
+            "appending to its output (only run.t_end, run.max_cycles, run.threads, run.ranks, "
+            "run.balance_every and output may differ).",
             show_default=False,
         ),
     ] = None,

@@ -9,6 +9,7 @@ The module is callable: ``spsim.run(deck, out=..., set=..., progress=...)`` is
 """
 
 import contextlib
+import copy
 import math
 import os
 import socket
@@ -33,7 +34,7 @@ from spsim.io.errors import OutputError
 from spsim.io.fields import FieldWriter
 from spsim.io.folder import free_spare_room
 from spsim.io.history import HistoryWriter
-from spsim.io.layouts import SERIAL, cut_other_layouts, is_new
+from spsim.io.layouts import SERIAL, cut_other_layouts, is_new, layout_file
 from spsim.io.particles import ParticleWriter
 from spsim.io.runinfo import write_run_json
 from spsim.mesh import GHOSTS, Mesh, build_mesh
@@ -190,13 +191,13 @@ class Snapshots:
         first = resume.layout if resume else SERIAL
         self.fields = FieldWriter(
             out_dir, sim.mesh.x_nodes, sim.mesh.y_nodes, resume=resume and resume.fields,
-            new_file=is_new(out_dir, "fields.h5", SERIAL, first),
+            new_file=is_new(out_dir, "fields.h5", layout_file("fields", 0, first, first)),
         )  # fmt: skip
         self.particles = None
         if carries_particles(sim.deck) and sim.deck.output.particles:
             self.particles = ParticleWriter(
                 out_dir, resume=resume and resume.particles,
-                new_file=is_new(out_dir, "particles.h5", SERIAL, first),
+                new_file=is_new(out_dir, "particles.h5", layout_file("particles", 0, first, first)),
             )  # fmt: skip
         if resume is not None:
             cut_other_layouts(out_dir, "fields", {"fields.h5"}, len(resume.fields.times))
@@ -352,15 +353,32 @@ def replay(sim: Simulation, cycle: int, source: Path | None) -> Simulation:
     ``source`` (else from t = 0) with the time steps a run takes, writing nothing: a run
     is deterministic (a restart continues it bit for bit), so this is the run's state at
     that cycle.  A stop (Ctrl-C, SIGTERM) recorded meanwhile raises as in a run."""
-    again = prepare(sim.deck, sim.deck_path, sim.block)
+    # an MPI rank's blocks as the run's were then, moving as they did: as they began, or
+    # as the checkpoint has them (``restore``); a copy, the run's own stay as they are
+    block = copy.copy(sim.block) if sim.block is not None else None
+    if block is not None:
+        block.recut(*block.even_sides())
+    again = prepare(sim.deck, sim.deck_path, block)
     if source is not None:
         restore(again, read_checkpoint(source))
     schedule = OutputSchedule(sim.deck.output, sim.deck.run.t_end)
     schedule.advance_past(again.state.time)
     steps = time_steps(again, schedule)
+    balance = balance_of(again)
     while again.state.cycle < cycle:
         next(steps)
+        if balance is not None and again.state.cycle < cycle:  # as the run did after
+            balance.moved(again)  # recording each cycle (but the last: its row is before)
     return again
+
+
+def balance_of(sim: Simulation):
+    """What moves the blocks of an MPI run with particles as the work moves
+    (``spsim.mpi.balance``), None for other runs or ``run.balance_every = 0``."""
+    every = sim.deck.run.balance_every
+    if sim.block is None or not carries_particles(sim.deck) or every == 0:
+        return None
+    return sim.block.balance(every)
 
 
 def run_in_memory(deck: Deck, deck_path: Path, cycles: int | None = None) -> Simulation:
@@ -475,6 +493,7 @@ def execute(
         "threads": numba.get_num_threads(),  # per rank; results do not depend on it
     }
     block = sim.block
+    balance = balance_of(sim)
     if block is not None:
         info["ranks"] = list(block.layout)
     shared = block is None or block.rank == 0  # writes run.json
@@ -557,6 +576,10 @@ def execute(
         reached()
         for dt, snapshot_due in time_steps(sim, output.schedule):
             output.record(snapshot_due)
+            if balance is not None and balance.moved(sim):  # on to the new blocks' files
+                output.snapshots.moved()
+                writer.count_on_blocks()
+                info.update(blocks=[block.x_ranges, block.y_ranges], block_moves=balance.moves)
             if checkpoints.due(state.time, state.cycle):
                 checkpoint()
             elif snapshot_due:

@@ -202,10 +202,14 @@ def test_layout_minimises_the_halo():
     assert split(10, 3) == [(0, 4), (4, 3), (7, 3)]
 
 
-def test_the_blocks_parts_tile_the_whole_grid_for_a_checkpoint():
+@pytest.mark.parametrize(
+    "sides", [None, ([(0, 3), (3, 12), (15, 5)], [(0, 10), (10, 3)])], ids=["even", "moved"]
+)
+def test_the_blocks_parts_tile_the_whole_grid_for_a_checkpoint(sides):
     """A checkpoint gathers each block's own part (its cells, nodes up to the next
     block's, the ghost layers beyond the grid's sides): every index of the whole grid's
-    arrays exactly once; a restart cuts each block back out, ghosts included."""
+    arrays exactly once; a restart cuts each block back out, ghosts included.  So do the
+    blocks a balance moved (``spsim.mpi.balance.regrid`` sends those parts)."""
     import types
 
     from spsim.mesh import GHOSTS
@@ -219,7 +223,9 @@ def test_the_blocks_parts_tile_the_whole_grid_for_a_checkpoint():
     whole = np.arange(covered.size, dtype=float).reshape(covered.shape)
     for rank in range(6):
         block = Block(types.SimpleNamespace(rank=rank, size=6), deck)
-        x, y = block._owned(rank)
+        if sides is not None:
+            block.recut(*sides)
+        x, y = block.owned(rank)
         i0, j0, nx, ny = block.cells
         covered[i0 + x.start : i0 + x.stop, j0 + y.start : j0 + y.stop] += 1
         part = block.cut(whole)
@@ -587,6 +593,96 @@ def test_particle_restart_on_the_same_ranks_is_bit_identical(serial_particles, t
     info = json.loads((out / "run.json").read_text())
     assert info["status"] == "ok" and info["restarted_from"].endswith("cycle_000000010.ckpt")
     assert_particles_as_serial(serial_particles("cruciform", method), out, 4)
+
+
+@needs_mpi
+@pytest.mark.parametrize("method", ["sp", "pic"])
+def test_blocks_that_move_with_the_work_keep_the_serial_run_and_restart_bit_identical(
+    serial_particles, tmp_path, method
+):
+    """Test 1's cross moving across 2 blocks, the work counted every 2 cycles: the blocks'
+    sides move (run.json), each snapshot's blocks in their files, which fields.xdmf
+    names; the fields and particles are the serial run's bit for bit.  Stopped after the
+    sides moved and --restart from a checkpoint written on moved blocks, the run goes on
+    in them: the serial run again, and history.csv the uninterrupted run's to the digit
+    (the counts that move the blocks are the same)."""
+    sets = [*CRUCIFORM_SET, f"run.method={method}", "run.balance_every=2"]
+    whole = tmp_path / "whole"
+    done = spsim_run(CRUCIFORM, sets, whole, 2)
+    assert done.returncode == 0, done.stderr
+    info = json.loads((whole / "run.json").read_text())
+    assert info["block_moves"] >= 2 and info["blocks"][0] != [[0, 15], [15, 15]]
+    assert_particles_as_serial(serial_particles("cruciform", method), whole, 2)
+    moved = sorted(whole.glob("fields.2x1.b*.r0000.h5"))
+    assert moved
+    for path in moved:
+        with h5py.File(path) as h5:
+            assert h5["x"].size != 16  # not the even split's 15 cells
+
+    out = tmp_path / "stopped"
+    checkpoints = [*sets, "output.checkpoint_every={cycles=5}"]
+    done = spsim_run(CRUCIFORM, [*checkpoints, "run.max_cycles=12"], out, 2)
+    assert done.returncode == 1 and "run.max_cycles" in done.stderr, done.stderr
+    from spsim.checkpoint import read_checkpoint
+
+    newest = max((out / "checkpoints").iterdir())
+    assert read_checkpoint(newest).blocks not in (None, [[[0, 15], [15, 15]], [[0, 30]]])
+    other = tmp_path / "other"  # the same checkpoint, restarted on 2 x 2 blocks
+    shutil.copytree(out, other)
+    resumed = spsim_run(CRUCIFORM, checkpoints, out, 2, ["--restart", str(out)])
+    assert resumed.returncode == 0, resumed.stderr
+    assert_particles_as_serial(serial_particles("cruciform", method), out, 2)
+    assert (out / "history.csv").read_text() == (whole / "history.csv").read_text()
+    resumed = spsim_run(CRUCIFORM, checkpoints, other, 4, ["--restart", str(other)])
+    assert resumed.returncode == 0, resumed.stderr
+    import spsim
+
+    serial, result = spsim.open(serial_particles("cruciform", method)), spsim.open(other)
+    assert np.array_equal(result.times, serial.times)
+    for k in range(len(serial.times)):
+        expected, read = serial.fields(index=k).load(), result.fields(index=k)
+        assert all(np.array_equal(read[name], expected[name]) for name in expected), k
+        assert_same_particles(result.particles(index=k).load(), serial.particles(index=k).load())
+
+
+REPLAY_SCRIPT = """
+import sys
+from pathlib import Path
+from mpi4py import MPI
+from spsim.deck import load_deck
+from spsim.mpi.block import Block
+from spsim.run import OutputSchedule, balance_of, history_row, prepare, replay, time_steps
+
+deck = load_deck(Path(sys.argv[1]), sys.argv[2:])
+sim = prepare(deck, Path(sys.argv[1]), Block(MPI.COMM_WORLD, deck))
+balance, rows, sides = balance_of(sim), {}, None
+for _ in time_steps(sim, OutputSchedule(deck.output, deck.run.t_end)):
+    rows[sim.state.cycle] = history_row(sim)
+    if sim.state.cycle == 9:
+        sides = (sim.block.x_ranges, sim.block.y_ranges)
+        again = replay(sim, 9, None)
+        assert history_row(again) == rows[9], (history_row(again), rows[9])
+        assert (again.block.x_ranges, again.block.y_ranges) == sides
+        assert (sim.block.x_ranges, sim.block.y_ranges) == sides  # the run's own
+    balance.moved(sim)
+assert balance.moves >= 2 and sides is not None
+print("moves", balance.moves)
+"""
+
+
+@needs_mpi
+def test_the_last_good_state_recomputed_moves_the_blocks_as_the_run_did(tmp_path):
+    """A failed run's last good state is recomputed (``replay``) with the blocks moving
+    as the run's did: at cycle 9 of test 1 under sp on 2 ranks, its blocks moved every 2
+    cycles, the same sides and history row to the digit, the run's own blocks left as
+    they were (it goes on, and moves on)."""
+    script = tmp_path / "replay.py"
+    script.write_text(REPLAY_SCRIPT)
+    sets = [*CRUCIFORM_SET, "run.method=sp", "run.balance_every=2"]
+    command = [MPIEXEC, "-n", "2", sys.executable, str(script), str(CRUCIFORM), *sets]
+    done = subprocess.run(command, capture_output=True, text=True, env=_env(), timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert "moves" in done.stdout
 
 
 @needs_mpi
@@ -979,9 +1075,12 @@ def assert_restarts_as_serial(serial_dir: Path, out: Path, tmp_path: Path, layou
         assert steps == [p["ident"].tolist() for _, _, p in serial], reader
 
 
-# sp on test 1: a snapshot every other cycle (16 cycles), a checkpoint every third.
+# sp on test 1: a snapshot every other cycle (16 cycles), a checkpoint every third; the
+# blocks stay as each layout began them, so that each layout's snapshots are in its files
+# (blocks that move and restarts from them: test_blocks_that_move_with_the_work_...).
 RESTART_SET = ["mesh.cells=[30,30]", "run.t_end=2.0", "run.method=sp", "output.particles=true",
-               "output.every_cycles=2", "output.checkpoint_every={cycles=3}"]  # fmt: skip
+               "output.every_cycles=2", "output.checkpoint_every={cycles=3}",
+               "run.balance_every=0"]  # fmt: skip
 
 
 @needs_mpi

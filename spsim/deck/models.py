@@ -127,6 +127,17 @@ class Run(_Model):
             "run on one rank ignores it."
         ),
     )
+    balance_every: int = Field(
+        10,
+        ge=0,
+        description=(
+            "MPI runs of sp and pic: every this many cycles, move the blocks' sides to "
+            "where they share the work evenly (a particle in the flow costs several at "
+            "rest), if that lightens the busiest blocks by 5 %; 0 = the blocks stay as "
+            "they began. The fields and particles do not depend on it (the history's "
+            "totals, the blocks' sums, only in their last digits)."
+        ),
+    )
     check: bool = Field(
         False,
         description=(

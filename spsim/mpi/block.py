@@ -71,11 +71,8 @@ class Block:
         px, py = self.layout
         self.global_shape = cells
         self.global_cells = cells[0] * cells[1]
-        self.x_ranges, self.y_ranges = split(cells[0], px), split(cells[1], py)
         self.cx, self.cy = self.rank % px, self.rank // px
-        self.i0, self.nx = self.x_ranges[self.cx]
-        self.j0, self.ny = self.y_ranges[self.cy]
-        self.cells = (self.i0, self.j0, self.nx, self.ny)
+        self.recut(*self.even_sides())
         self.left = self.rank - 1 if self.cx > 0 else None
         self.right = self.rank + 1 if self.cx < px - 1 else None
         self.bottom = self.rank - px if self.cy > 0 else None
@@ -93,11 +90,33 @@ class Block:
         self.particle_bytes = 0
         self.exchange_log: list | None = None  # spsim.mpi.halo: the exchanges asked for
 
+    def recut(self, x_ranges, y_ranges) -> None:
+        """Put the blocks' sides where ``x_ranges`` and ``y_ranges`` say: the columns and
+        rows of cells of each column and row of blocks, as (first, count) (``split`` at
+        the start; ``spsim.mpi.balance`` moves them).  Only this object changes: the
+        arrays of the block are the caller's to move (``balance.regrid``)."""
+        self.x_ranges, self.y_ranges = [tuple(r) for r in x_ranges], [tuple(r) for r in y_ranges]
+        self.i0, self.nx = self.x_ranges[self.cx]
+        self.j0, self.ny = self.y_ranges[self.cy]
+        self.cells = (self.i0, self.j0, self.nx, self.ny)
+
+    def even_sides(self) -> tuple[list, list]:
+        """The blocks' columns and rows of cells of the even split (``split``), where a
+        run begins them."""
+        (nx, ny), (px, py) = self.global_shape, self.layout
+        return split(nx, px), split(ny, py)
+
+    @property
+    def even(self) -> bool:
+        """Whether the blocks' sides are those of the even split."""
+        return (self.x_ranges, self.y_ranges) == self.even_sides()
+
     def file(self, kind: str, rank: int) -> str:
-        """Rank ``rank``'s snapshot file of ``kind`` (fields, particles) in this layout:
-        ``fields.rRRRR.h5`` if it began the output, else ``fields.PXxPY.rRRRR.h5``
-        (``spsim.io.layouts``)."""
-        return layout_file(kind, rank, self.layout, self.first_layout)
+        """Rank ``rank``'s snapshot file of ``kind`` (fields, particles) in this layout
+        and these sides: ``fields.rRRRR.h5`` if they began the output, else
+        ``fields.PXxPY[.bHASH].rRRRR.h5`` (``spsim.io.layouts``)."""
+        cuts = None if self.even else (self.x_ranges, self.y_ranges)
+        return layout_file(kind, rank, self.layout, self.first_layout, cuts)
 
     def block_of(self, rank: int) -> tuple[int, int, int, int]:
         """(i0, j0, nx, ny) of ``rank``'s block."""
@@ -156,6 +175,12 @@ class Block:
 
         return BlockSnapshots(self, sim, out_dir, resume)
 
+    def balance(self, every: int):
+        """What moves the blocks' sides every ``every`` cycles (``spsim.mpi.balance``)."""
+        from spsim.mpi.balance import Balance
+
+        return Balance(self, every)
+
     def checkpoint_writer(self, out_dir):
         from spsim.mpi.checkpoint import BlockCheckpointWriter
 
@@ -170,7 +195,7 @@ class Block:
         pad = 2 * GHOSTS + 1
         return (*array.shape[:-2], nx_all + pad, ny_all + pad)
 
-    def _owned(self, rank: int) -> tuple[slice, slice]:
+    def owned(self, rank: int) -> tuple[slice, slice]:
         """The part of ``rank``'s index space that is its own in the whole grid's: its
         interior cells and nodes up to the next block's first, and the ghost layers (and
         the padding) beyond the sides that are the grid's.  The blocks' parts tile the
@@ -185,16 +210,16 @@ class Block:
 
     def gather_whole(self, arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray] | None:
         """The whole grid's arrays on rank 0 (None elsewhere), each block's own part
-        (``_owned``) gathered into them: what the serial run holds there, as the
+        (``owned``) gathered into them: what the serial run holds there, as the
         blocks' cells and their ghosts are the serial grid's."""
-        x, y = self._owned(self.rank)
+        x, y = self.owned(self.rank)
         parts = self.comm.gather({n: a[..., x, y] for n, a in arrays.items()}, root=0)
         if self.rank != 0:
             return None
         whole = {n: np.zeros(self.whole_shape(a), a.dtype) for n, a in arrays.items()}
         for rank, part in enumerate(parts):
             i0, j0, _nx, _ny = self.block_of(rank)
-            x, y = self._owned(rank)
+            x, y = self.owned(rank)
             at = (slice(i0 + x.start, i0 + x.stop), slice(j0 + y.start, j0 + y.stop))
             for name, values in part.items():
                 whole[name][(Ellipsis, *at)] = values

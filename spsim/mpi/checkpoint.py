@@ -37,12 +37,20 @@ class BlockCheckpointWriter(CheckpointWriter):
 
     def __init__(self, block, out_dir: Path):
         out_dir = Path(out_dir)
-        durable = [out_dir / "history.csv"]
-        for kind in ("fields", "particles"):
-            durable += [out_dir / block.file(kind, rank) for rank in range(block.size)]
-        super().__init__(out_dir, durable)
+        super().__init__(out_dir, [out_dir / "history.csv"])
         self.block = block
+        self.count_on_blocks()
         self._sent: dict | None = None  # the checkpoint this rank sent its part of
+
+    def count_on_blocks(self) -> None:
+        """Count on the block files of the blocks as they are now too (after a balance
+        moved them, ``spsim.mpi.balance``, the earlier ones' files stay counted on)."""
+        block, out_dir = self.block, self.folder.parent
+        for kind in ("fields", "particles"):
+            for rank in range(block.size):
+                path = out_dir / block.file(kind, rank)
+                if path not in self.durable:
+                    self.durable.append(path)
 
     def write(self, sim, output: OutputState, ranks=None) -> None:
         """Every rank: its part of the whole grid to rank 0, which writes the file."""
@@ -56,7 +64,8 @@ class BlockCheckpointWriter(CheckpointWriter):
             return
         grid = State(**whole, time=state.time, cycle=state.cycle, dt=state.dt)
         stand_in = types.SimpleNamespace(state=grid, solver=solver, deck=sim.deck)
-        super().write(stand_in, output, ranks=list(block.layout))
+        blocks = None if block.even else (block.x_ranges, block.y_ranges)
+        super().write(stand_in, output, ranks=list(block.layout), blocks=blocks)
 
     def wait(self) -> None:
         if self.block.rank == 0:

@@ -29,7 +29,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from spsim.io.fields import FieldWriter
-from spsim.io.layouts import cut_other_layouts, is_new
+from spsim.io.layouts import cut_other_layouts, is_new, layout_file
 from spsim.io.particles import ParticleWriter
 from spsim.io.runinfo import write_text_atomic
 from spsim.io.xdmf import SeriesState, as_spatial
@@ -41,22 +41,26 @@ _EMPTY_SERIES = (
 )
 
 
-def _block_series(block, out_dir: Path, kind: str, resume: SeriesState | None) -> dict:
+def _block_series(
+    block, out_dir: Path, kind: str, resume: SeriesState | None, restart: bool = True
+) -> dict:
     """The writer's arguments for this rank's block file of ``kind``: its name, the
-    ``SeriesState`` it resumes from and whether the file is new.  A restart on another
-    layout than the output's first goes on in files of its own (the earlier snapshots
-    stay in theirs, which fields.xdmf names), new unless an earlier restart wrote that
-    layout.  Rank 0 drops the snapshots after ``resume`` from the other layouts' files
-    (a serial run's fields.h5 too)."""
+    ``SeriesState`` it resumes from and whether the file is new.  A restart on other
+    blocks than the output's first (another layout, or sides a balance moved) goes on in
+    files of its own (the earlier snapshots stay in theirs, which fields.xdmf names), new
+    unless an earlier run wrote those blocks; so does a run whose blocks a balance moved
+    (``restart`` False).  At a restart rank 0 drops the snapshots after ``resume`` from
+    the other blocks' files (a serial run's fields.h5 too)."""
     name = block.file(kind, block.rank)
     hidden = f".{name.removesuffix('.h5')}.xdmf"
     if resume is None:
         return {"h5_name": name, "xdmf_name": hidden}
     block.comm.barrier()  # the .xdmf names no later snapshot
-    if block.rank == 0:
+    if block.rank == 0 and restart:
         mine = {block.file(kind, rank) for rank in range(block.size)}
         cut_other_layouts(out_dir, kind, mine, len(resume.times))
-    new_file = is_new(out_dir, name, block.layout, block.first_layout)
+    first_name = layout_file(kind, block.rank, block.first_layout, block.first_layout)
+    new_file = is_new(out_dir, name, first_name)
     mine = SeriesState(_EMPTY_SERIES, list(resume.times))
     return {"h5_name": name, "xdmf_name": hidden, "resume": mine, "new_file": new_file}
 
@@ -96,7 +100,7 @@ class BlockParticles:
     rank 0 particles.xdmf of them all (``resume``: the checkpoint's state of it)."""
 
     def __init__(self, block, out_dir: Path, resume: SeriesState | None):
-        self.block = block
+        self.block, self.out_dir = block, Path(out_dir)
         self.xdmf_path = Path(out_dir) / "particles.xdmf"
         if block.rank == 0:
             xdmf = _EMPTY_SERIES.replace('"fields"', '"particles"')
@@ -111,6 +115,13 @@ class BlockParticles:
         self.writer = BlockParticleWriter(
             block.rank, out_dir, **_block_series(block, out_dir, "particles", resume)
         )
+
+    def moved(self) -> None:
+        """The blocks moved (``spsim.mpi.balance``): go on in their files."""
+        state = self.writer.state()
+        self.writer.close()
+        series = _block_series(self.block, self.out_dir, "particles", state, restart=False)
+        self.writer = BlockParticleWriter(self.block.rank, self.out_dir, **series)
 
     def state(self) -> SeriesState:
         """particles.xdmf as a checkpoint keeps it (rank 0's; the others' the times)."""
@@ -153,7 +164,8 @@ class BlockSnapshots:
     def __init__(self, block, sim, out_dir: Path, resume=None):
         from spsim.run import carries_particles
 
-        self.block = block
+        self.block, self.out_dir = block, Path(out_dir)
+        self._moved = False  # the blocks moved since the last snapshot
         wanted = carries_particles(sim.deck) and sim.deck.output.particles
         self.particles = (
             BlockParticles(block, out_dir, resume and resume.particles) if wanted else None
@@ -178,6 +190,20 @@ class BlockSnapshots:
             out_dir, mesh.x_nodes, mesh.y_nodes, **_block_series(block, out_dir, "fields", resume)
         ))  # fmt: skip
 
+    def moved(self) -> None:
+        """The blocks moved (``spsim.mpi.balance``): the next snapshot goes into their
+        files (made then: blocks that move on before it leave none)."""
+        self._moved = True
+
+    def _go_on_in_block_files(self, sim) -> None:
+        state, mesh = self.fields.writer.state(), sim.mesh
+        self.fields.writer.close()
+        series = _block_series(self.block, self.out_dir, "fields", state, restart=False)
+        self.fields.writer = BlockFieldWriter(self.out_dir, mesh.x_nodes, mesh.y_nodes, **series)
+        if self.particles is not None:
+            self.particles.moved()
+        self._moved = False
+
     def state(self) -> SeriesState:
         """fields.xdmf as a checkpoint keeps it (rank 0's; the others' hold only the times)."""
         times = list(self.fields.writer.state().times)
@@ -192,6 +218,8 @@ class BlockSnapshots:
     def write(self, sim) -> None:
         from spsim.run import write_fields
 
+        if self._moved:
+            self._go_on_in_block_files(sim)
         write_fields(sim, self.fields)
         if self.particles is not None:
             self.particles.write(sim.state.time, sim.state.cycle, sim.solver.store)
