@@ -25,6 +25,7 @@ not the serial sums' round-off (``sum_in_rank_order``).
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from spsim import stop as stops
@@ -42,6 +43,15 @@ from spsim.methods import GridHydro
 from spsim.mpi.layout import choose_layout, layout_problem, split
 from spsim.setup import UncoveredCells, check_regions_paint, painted_state
 from spsim.state import State
+
+
+@numba.njit(cache=True)
+def in_block(cell_i, cell_j, g, nx, ny):
+    """Whether each particle's cell is one of the block's nx x ny (from index g)."""
+    keep = np.empty(cell_i.size, dtype=np.bool_)
+    for p in range(cell_i.size):
+        keep[p] = g <= cell_i[p] < g + nx and g <= cell_j[p] < g + ny
+    return keep
 
 
 def run_problems(deck, ranks: int) -> list[str]:
@@ -245,7 +255,7 @@ class Block:
         block's cells, their cells in its index space."""
         g, (i0, j0, nx, ny) = GHOSTS, self.cells
         i, j = fields["cell_i"] - i0, fields["cell_j"] - j0
-        mine = (g <= i) & (i < g + nx) & (g <= j) & (j < g + ny)
+        mine = in_block(i, j, g, nx, ny)
         return {name: values[mine] for name, values in fields.items()} | {
             "cell_i": i[mine],
             "cell_j": j[mine],

@@ -35,20 +35,11 @@ import numpy as np
 
 from spsim.mesh import GHOSTS
 from spsim.methods import ParticleHydro
-from spsim.mpi.block import BlockHydro
+from spsim.mpi.block import BlockHydro, in_block
 
 # The cells of the low and the high neighbour whose particles a block's transport reads.
 LOW_LAYERS = 3
 HIGH_LAYERS = 1
-
-
-@numba.njit(cache=True)
-def in_block(cell_i, cell_j, g, nx, ny):
-    """Whether each particle's cell is one of the block's nx x ny (from index g)."""
-    keep = np.empty(cell_i.size, dtype=np.bool_)
-    for p in range(cell_i.size):
-        keep[p] = g <= cell_i[p] < g + nx and g <= cell_j[p] < g + ny
-    return keep
 
 
 @numba.njit(cache=True)
