@@ -496,6 +496,8 @@ def execute(
     balance = balance_of(sim)
     if block is not None:
         info["ranks"] = list(block.layout)
+    if balance is not None:  # the blocks' sides, and how often they moved in this run
+        info.update(blocks=[block.x_ranges, block.y_ranges], block_moves=0)
     shared = block is None or block.rank == 0  # writes run.json
 
     def save_info() -> None:
@@ -557,6 +559,8 @@ def execute(
             again = replay(sim, cycle, source)
             if row is not None and history_row(again) != row:
                 return f"{none}: recomputing it did not give the run's cycle {cycle}"
+            if balance is not None:  # the blocks moved after that row, as the run's did
+                balance_of(again).moved(again)
             writer.write(again, kept)
             writer.wait()
         except KeyboardInterrupt:

@@ -653,19 +653,25 @@ from spsim.deck import load_deck
 from spsim.mpi.block import Block
 from spsim.run import OutputSchedule, balance_of, history_row, prepare, replay, time_steps
 
+def sides(sim):
+    return sim.block.x_ranges, sim.block.y_ranges
+
 deck = load_deck(Path(sys.argv[1]), sys.argv[2:])
 sim = prepare(deck, Path(sys.argv[1]), Block(MPI.COMM_WORLD, deck))
-balance, rows, sides = balance_of(sim), {}, None
+balance, rows, checked = balance_of(sim), {}, []
 for _ in time_steps(sim, OutputSchedule(deck.output, deck.run.t_end)):
-    rows[sim.state.cycle] = history_row(sim)
-    if sim.state.cycle == 9:
-        sides = (sim.block.x_ranges, sim.block.y_ranges)
-        again = replay(sim, 9, None)
-        assert history_row(again) == rows[9], (history_row(again), rows[9])
-        assert (again.block.x_ranges, again.block.y_ranges) == sides
-        assert (sim.block.x_ranges, sim.block.y_ranges) == sides  # the run's own
-    balance.moved(sim)
-assert balance.moves >= 2 and sides is not None
+    cycle = sim.state.cycle
+    rows[cycle] = history_row(sim)
+    before = sides(sim)
+    moved = balance.moved(sim)
+    if cycle >= 4 and cycle % 2 == 0 and moved not in checked:  # counted: moved or not
+        after = sides(sim)
+        again = replay(sim, cycle, None)  # as a failure in the next step recomputes it
+        assert history_row(again) == rows[cycle], (history_row(again), rows[cycle])
+        assert sides(again) == before and sides(sim) == after  # the run's own untouched
+        assert balance_of(again).moved(again) == moved and sides(again) == after
+        checked.append(moved)
+assert balance.moves >= 2 and sorted(checked) == [False, True], checked
 print("moves", balance.moves)
 """
 
@@ -673,9 +679,10 @@ print("moves", balance.moves)
 @needs_mpi
 def test_the_last_good_state_recomputed_moves_the_blocks_as_the_run_did(tmp_path):
     """A failed run's last good state is recomputed (``replay``) with the blocks moving
-    as the run's did: at cycle 9 of test 1 under sp on 2 ranks, its blocks moved every 2
-    cycles, the same sides and history row to the digit, the run's own blocks left as
-    they were (it goes on, and moves on)."""
+    as the run's did: on test 1 under sp on 2 ranks, the blocks counted every 2 cycles,
+    at a cycle after which they stayed and at one after which they moved, the same sides
+    and history row to the digit, and the same move after it (made before the
+    checkpoint of that state is written); the run's own blocks left as they were."""
     script = tmp_path / "replay.py"
     script.write_text(REPLAY_SCRIPT)
     sets = [*CRUCIFORM_SET, "run.method=sp", "run.balance_every=2"]
@@ -837,6 +844,52 @@ def test_run_check_on_one_rank_stops_every_rank(tmp_path):
     assert info["status"] == "failed" and "eqs. 8, 16" in info["message"]
     i = int(info["message"].split("cell i = ")[1].split(",")[0])
     assert 6 <= i < 12  # one of rank 1's cells (the 2 x 1 split's right half)
+
+
+# Every rank's (sitecustomize): the step from cycle 4, after which test 1's blocks moved,
+# fails half-way (its velocities wrecked), as a tangled cell fails a step.
+FAIL_AFTER_A_MOVE = """
+from spsim.methods import GridHydro, StepFailure
+step = GridHydro.step
+def failing(self, dt_limit):
+    if self.state.cycle != 4:
+        return step(self, dt_limit)
+    self.state.xvel1[...] = 1e30
+    raise StepFailure("a cell's volume became non-positive (ratio -3)")
+GridHydro.step = failing
+"""
+
+
+@needs_mpi
+def test_a_step_failing_after_the_blocks_moved_leaves_its_last_good_state_on_them(
+    serial_particles, tmp_path
+):
+    """sp on 2 ranks, the blocks counted every 2 cycles: they move after cycle 4, and the
+    next step fails on every rank, wrecking the state.  The checkpoint of cycle 4 is
+    recomputed from t = 0 (``replay``, moving as the run did) on the moved blocks, and
+    --restart from it goes on to the serial run's fields and particles, its history.csv
+    the uninterrupted run's to the digit."""
+    sets = [*CRUCIFORM_SET, "run.method=sp", "run.balance_every=2"]
+    whole = tmp_path / "whole"
+    done = spsim_run(CRUCIFORM, sets, whole, 2)
+    assert done.returncode == 0, done.stderr
+    out = tmp_path / "run"
+    command = [MPIEXEC, "-n", "2", sys.executable, "-m", "spsim", "run", str(CRUCIFORM),
+               "--out", str(out), "--quiet", *[f"--set={value}" for value in sets]]  # fmt: skip
+    env = _with_sitecustomize(tmp_path, FAIL_AFTER_A_MOVE)
+    failed = subprocess.run(command, capture_output=True, text=True, env=env, timeout=600)
+    assert failed.returncode == 1 and "cycle 4" in failed.stderr, failed.stderr
+    assert "no checkpoint" not in failed.stderr, failed.stderr
+    from spsim.checkpoint import read_checkpoint
+
+    (written,) = (out / "checkpoints").iterdir()
+    checkpoint = read_checkpoint(written)
+    even = [[[0, 15], [15, 15]], [[0, 30]]]
+    assert checkpoint.cycle == 4 and checkpoint.blocks not in (None, even)  # the moved ones
+    resumed = spsim_run(CRUCIFORM, sets, out, 2, ["--restart", str(out)])
+    assert resumed.returncode == 0, resumed.stderr
+    assert_particles_as_serial(serial_particles("cruciform", "sp"), out, 2)
+    assert (out / "history.csv").read_text() == (whole / "history.csv").read_text()
 
 
 SOD_LONG = ["mesh.cells=[200,6]"]  # 110 cycles to t_end: long enough to stop in

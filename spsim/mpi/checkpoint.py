@@ -53,8 +53,9 @@ class BlockCheckpointWriter(CheckpointWriter):
                     self.durable.append(path)
 
     def write(self, sim, output: OutputState, ranks=None) -> None:
-        """Every rank: its part of the whole grid to rank 0, which writes the file."""
-        block, state = self.block, sim.state
+        """Every rank: its part of the whole grid to rank 0, which writes the file (the
+        parts of ``sim``'s blocks: a recomputed state's are a copy of the run's)."""
+        block, state = sim.block, sim.state
         whole = block.gather_whole(_state_arrays(state))
         solver = _whole_solver(block, sim.solver, sim.mesh.shape)
         if block.rank != 0:
