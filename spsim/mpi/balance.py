@@ -28,6 +28,7 @@ import numba
 import numpy as np
 
 from spsim.mesh import GHOSTS, build_mesh
+from spsim.mpi.block import grid_attributes
 from spsim.state import RemapWork
 
 CELL_WORK = 2
@@ -124,17 +125,13 @@ class Balance:
 
 
 def grid_arrays(sim) -> dict[tuple, np.ndarray]:
-    """The block's arrays of the grid: the state's and the solver's (lists of arrays as
-    one each), by (owner, name, index) with owner 0 the state, 1 the solver."""
-    shape = sim.mesh.shape
-    arrays = {}
-    for owner, holder in enumerate((sim.state, sim.solver)):
-        for name, value in vars(holder).items():
-            listed = value if isinstance(value, list) else [value]
-            for k, array in enumerate(listed):
-                if isinstance(array, np.ndarray) and array.shape[-2:] == shape:
-                    arrays[(owner, name, k if isinstance(value, list) else None)] = array
-    return arrays
+    """The block's arrays of the grid, the state's and the solver's, by (owner, name, k)
+    with owner 0 the state, 1 the solver (``grid_attributes``)."""
+    return {
+        (owner, name, k): array
+        for owner, holder in enumerate((sim.state, sim.solver))
+        for (name, k), array in grid_attributes(holder, sim.mesh.shape).items()
+    }
 
 
 def _install(sim, arrays: dict[tuple, np.ndarray], particles: dict | None) -> None:
@@ -144,10 +141,10 @@ def _install(sim, arrays: dict[tuple, np.ndarray], particles: dict | None) -> No
     block, solver, deck = sim.block, sim.solver, sim.deck
     for (owner, name, k), array in arrays.items():
         holder = (sim.state, solver)[owner]
-        if k is None:
-            setattr(holder, name, array)
-        else:
+        if isinstance(getattr(holder, name), list):
             getattr(holder, name)[k] = array
+        else:
+            setattr(holder, name, array)
     sim.mesh = solver.mesh = build_mesh(
         deck.mesh.geometry, deck.mesh.x, deck.mesh.y, deck.mesh.cells, block=block.cells
     )

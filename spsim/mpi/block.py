@@ -54,6 +54,17 @@ def in_block(cell_i, cell_j, g, nx, ny):
     return keep
 
 
+def grid_attributes(holder, shape) -> dict[tuple[str, int], np.ndarray]:
+    """``holder``'s arrays of the grid (their last two axes ``shape``, the block's index
+    space), by (name, k): k the place in a list of such arrays, 0 for one alone."""
+    arrays = {}
+    for name, value in vars(holder).items():
+        for k, array in enumerate(value if isinstance(value, list) else [value]):
+            if isinstance(array, np.ndarray) and array.shape[-2:] == shape:
+                arrays[(name, k)] = array
+    return arrays
+
+
 def run_problems(deck, ranks: int) -> list[str]:
     """What keeps ``deck`` from running on ``ranks`` MPI ranks (every rank finds the same)."""
     problems = []

@@ -26,9 +26,8 @@ from __future__ import annotations
 import types
 from pathlib import Path
 
-import numpy as np
-
 from spsim.checkpoint import CheckpointWriter, OutputState, _state_arrays
+from spsim.mpi.block import grid_attributes
 from spsim.state import State
 
 
@@ -79,12 +78,7 @@ def _whole_solver(block, solver, shape):
     """On rank 0, a stand-in of ``solver`` for the checkpoint: its grid arrays (of the
     block's index space ``shape``) and particles the whole grid's (``Block.gather_whole``,
     ``Block.gather_particles``), its floor energy the blocks' sum; None elsewhere."""
-    grid = {}
-    for name, value in vars(solver).items():
-        arrays = value if isinstance(value, list) else [value]
-        for k, array in enumerate(arrays):
-            if isinstance(array, np.ndarray) and array.shape[-2:] == shape:
-                grid[(name, k)] = array
+    grid = grid_attributes(solver, shape)
     whole = block.gather_whole({f"{name}/{k}": a for (name, k), a in grid.items()})
     store = getattr(solver, "store", None)
     particles = block.gather_particles(store) if store is not None else None
