@@ -78,9 +78,10 @@ EXACT = 1e-9
 WHOLE = 1e-12
 SLIVER = 1e-9
 ROUND_OFF = 1e-13
-# `line_bands`: the transport's work for a particle at a face with a flux, against a face
-# without one.
-PARTICLE_WORK = 30
+# `line_bands`: the transport's work for a face with a flux and for each particle of its
+# donor, against a face without one.
+FLUX_FACE_WORK = 24
+PARTICLE_WORK = 5
 CREATED = -2  # ``mother`` of a particle made from a particle-free donor's flux
 
 
@@ -764,9 +765,10 @@ def band_faces(s, faces, first_lines, band):
 def line_bands(s, faces, bands, nmat):
     """The sweep's lines in ``bands`` runs of about equal work (`transport_faces`), in
     units of a face without a flux, which `transport_band` only marks (about 15 ns); a
-    face with a flux costs ``PARTICLE_WORK`` more for each particle of its donor, or for
-    the one its particle-free materials may make (0.3-2 us, measured at 512^2).  A band
-    of as many particles as another but all the moving ones took the time of both.
+    face with a flux costs ``FLUX_FACE_WORK`` more, and ``PARTICLE_WORK`` more for each
+    particle of its donor (fitted to the time of runs of 16 to 64 lines taken alone, at
+    128^2 and 512^2 on CloverLeaf's problem: 0.3-0.6 us a face, 0.08 us a particle).  A
+    band of as many faces as another but all the moving ones took the time of both.
     Returns each band's first line, then the end, and each band's room: the most
     particles its faces can make.  A face without a flux makes none; one with a flux
     reads only its donor's particles (new ones go to slots after them) and makes at most
@@ -787,7 +789,7 @@ def line_bands(s, faces, bands, nmat):
                 continue
             donor = i * s.nj + j - (s.di * s.nj + s.dj if s.volume_flux[i, j] > 0.0 else 0)
             held = s.offsets[donor + 1] - s.offsets[donor]
-            work[line] += PARTICLE_WORK * max(held, 1)
+            work[line] += FLUX_FACE_WORK + PARTICLE_WORK * held
             room[line] += held + 2 * nmat
     total = work.sum()
     first_lines = np.empty(bands + 1, dtype=np.int64)
