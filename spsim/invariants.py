@@ -69,7 +69,12 @@ def particle_invariants(solver):
     m, s, p = solver.mesh, solver.state, solver.store
     nmat = s.fraction.shape[0]
     sums = [np.zeros((nmat, *m.shape)) for _ in range(3)]
-    cell_sums(p.cell_i, p.cell_j, p.material, p.density, p.volume, p.energy, nmat, *m.shape, *sums)
+    # the particles by cell in a copy: the check leaves the store's order as it is
+    cell = p.cell_i.astype(np.int64) * m.shape[1] + p.cell_j
+    order = np.argsort(cell, kind="stable")
+    offsets = np.searchsorted(cell[order], np.arange(m.shape[0] * m.shape[1] + 1))
+    fields = (p.cell_i, p.cell_j, p.material, p.density, p.volume, p.energy)
+    cell_sums(offsets, *(field[order] for field in fields), nmat, *m.shape, *sums)
     return particle_mismatch(
         GHOSTS, m.nx, m.ny, solver.carried, solver.near_interface, m.volume, s.fraction,
         s.mat_density0, s.mat_energy0, *sums,

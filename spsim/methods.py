@@ -471,14 +471,14 @@ class ParticleHydro(GridHydro):
             p.mother, p.daughter, p.ident, p.x0, p.y0, p.peak_pressure,
         )  # fmt: skip
         if not self.split:  # pic's floors read every particle: the combined-away go first
-            p.remove(p.cell_i == REMOVED)
+            offsets = p.remove_grouped(p.cell_i == REMOVED, offsets)
             self._floor_energies()
         # Otherwise the combined-away particles (cell_i = REMOVED) stay out of the sums and
         # go with the cleanup's: one pass over the store, not two.
         nmat = len(self.eos_list)
         sum_volume, sum_mass, sum_energy = self.sums
         cell_sums(
-            p.cell_i, p.cell_j, p.material, p.density, p.volume, p.energy, nmat,
+            offsets, p.cell_i, p.cell_j, p.material, p.density, p.volume, p.energy, nmat,
             m.shape[0], m.shape[1], sum_volume, sum_mass, sum_energy,
         )  # fmt: skip
         particles_to_cells(
@@ -492,7 +492,7 @@ class ParticleHydro(GridHydro):
                 p.density, p.volume,
             )  # fmt: skip
         if len(self.eos_list) > 1:
-            self._clean_fragments()
+            self._clean_fragments(offsets)
         else:
             p.remove(p.cell_i == REMOVED)
         if self.near_interface.any():
@@ -516,11 +516,12 @@ class ParticleHydro(GridHydro):
             cold[mine] = self.eos_list[k].cold_energy(p.density[mine])
         self.floor_energy += raise_to_cold_curve(cold, p.density, p.volume, p.energy)
 
-    def _clean_fragments(self) -> None:
+    def _clean_fragments(self, offsets) -> None:
         """The carried materials' fragments (beta below ``hydro.fraction_cutoff``, such as
         the round-off slivers a split leaves) join the neighbour holding most of their
         material, as the grid materials' do every sweep; their particles follow, and
-        follow the renormalisation of the cells' fractions."""
+        follow the renormalisation of the cells' fractions (``offsets``: the particles'
+        cells, `sort_by_cell`)."""
         m, s, w, p = self.mesh, self.state, self.work, self.store
         # The cleanup renormalises the fractions to sum to one; split particles follow, or
         # their round-off would build up in the cells' volumes (eq. 16) cycle after cycle
@@ -529,8 +530,8 @@ class ParticleHydro(GridHydro):
         sum_error = self._clean_fragments_of(m.volume, self.carried)
         self.fraction_sum_error = max(self.fraction_sum_error, sum_error)
         absorb_fragments(
-            p.material, p.cell_i, p.cell_j, p.density, p.energy, p.volume, w.received_mass,
-            w.received_energy, w.gone, REMOVED,
+            offsets, p.material, p.cell_i, p.cell_j, p.density, p.energy, p.volume,
+            w.received_mass, w.received_energy, w.gone, REMOVED,
         )  # fmt: skip
         p.remove(p.cell_i == REMOVED)  # absorbed, and combined away
         if self.split:
@@ -548,9 +549,10 @@ class ParticleHydro(GridHydro):
         self._mark_bands(s.fraction)
         leave_band(p.material, p.cell_i, p.cell_j, self.near_interface, self.in_band, REMOVED)
         p.remove(p.cell_i == REMOVED)
+        # the seeding reads only whether a cell's volume is zero, not its sum's round-off
         cell_sums(
-            p.cell_i, p.cell_j, p.material, p.density, p.volume, p.energy, len(self.eos_list),
-            m.shape[0], m.shape[1], *self.sums,
+            self._offsets(), p.cell_i, p.cell_j, p.material, p.density, p.volume, p.energy,
+            len(self.eos_list), m.shape[0], m.shape[1], *self.sums,
         )  # fmt: skip
         near_interface = [int(k) for k in np.flatnonzero(self.near_interface)]
         self._seed(near_interface, s.fraction, s.mat_density1, s.mat_energy1, s.xvel1, s.yvel1)

@@ -195,8 +195,10 @@ def test_sort_by_cell_rejects_unplaced_particles() -> None:
 
 
 def run_cell_sums(store: ParticleStore, nmat: int, ni: int, nj: int):
+    """cell_sums of the store, sorted by cell first (it reads the particles by cell)."""
     sums = tuple(np.full((nmat, ni, nj), np.nan) for _ in range(3))  # overwritten
     cell_sums(
+        store.sort_by_cell(ni, nj),
         store.cell_i,
         store.cell_j,
         store.material,
@@ -230,6 +232,45 @@ def test_cell_sums_rejects_indices_out_of_range() -> None:
     store.append(cell_i=[0], cell_j=[0], material=[2])
     with pytest.raises(ValueError, match="out of range"):
         run_cell_sums(store, 2, 1, 1)
+
+
+def test_cell_sums_take_each_cells_particles_in_their_order_and_reject_strays() -> None:
+    """A cell's sums add its particles in the store's order, as the store holds them
+    (the round-off is the order's: (1 - 1) + 1e-17 against (1e-17 - 1) + 1), leave out
+    the removed ones, and a particle outside its cell's row (offsets not the store's)
+    is an error, not a wrong sum."""
+    from spsim.particles.store import REMOVED
+
+    def volume_sums(volumes, offsets=None):
+        store = ParticleStore()
+        n = len(volumes)
+        store.append(cell_i=[0] * (n - 1) + [1], cell_j=[0] * n, volume=volumes,
+                     density=[1.0] * n)  # fmt: skip
+        offsets = store.sort_by_cell(2, 1) if offsets is None else offsets
+        store.cell_i[-1] = REMOVED
+        sums = tuple(np.full((1, 2, 1), np.nan) for _ in range(3))
+        cell_sums(offsets, store.cell_i, store.cell_j, store.material, store.density,
+                  store.volume, store.energy, 1, 2, 1, *sums)  # fmt: skip
+        return sums[0][0, :, 0].tolist()
+
+    assert volume_sums([1.0, -1.0, 1e-17, 5.0]) == [1e-17, 0.0]
+    assert volume_sums([1e-17, -1.0, 1.0, 5.0]) == [0.0, 0.0]
+    with pytest.raises(ValueError, match="outside its cell's row"):
+        volume_sums([1.0, 2.0, 3.0], offsets=np.array([0, 1, 3]))
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(0, 60))
+def test_remove_grouped_gives_the_offsets_a_new_sort_gives(seed, n) -> None:
+    """Removing from a sorted store keeps its order: the offsets remove_grouped returns
+    are those of sorting again, and the particles are where that sort leaves them."""
+    store = filled_store(n, ni=4, nj=3, seed=seed)
+    offsets = store.sort_by_cell(4, 3)
+    gone = np.random.default_rng(seed).random(n) < 0.4
+    regrouped = store.remove_grouped(gone, offsets)
+    before = snapshot(store)
+    np.testing.assert_array_equal(regrouped, store.sort_by_cell(4, 3))
+    np.testing.assert_array_equal(store.ident, before["ident"])
 
 
 @settings(max_examples=40, deadline=None)
@@ -443,3 +484,36 @@ def test_seeding_rejects_non_square_counts() -> None:
 )
 def test_seeding_properties(geometry, cells, seed, per_cell) -> None:
     check_seeding(geometry, cells, seed, per_cell)
+
+
+def test_absorb_fragments_gives_a_fragment_to_the_largest_particle_and_empties_gone_cells():
+    """By hand, on two cells of one row: in cell (0, 0) material 0 took in a fragment of
+    mass 2 and energy 6; its two largest particles are equal, the first in the store
+    takes it all at its own volume (mass 1 + 2, energy (1 * 1 + 6) / 3); material 1 there
+    took nothing.  In cell (0, 1) material 0 is gone: its particles are removed, a removed
+    one left as it is, material 1's kept.  Eq. 8's mass and energy: the cells' totals
+    grow by exactly the fragment."""
+    from spsim.particles.fragments import absorb_fragments
+    from spsim.particles.store import REMOVED
+
+    store = ParticleStore()
+    store.append(
+        cell_i=[0, 0, 0, 0, 0, 0, 0], cell_j=[0, 0, 0, 0, 1, 1, 1],
+        material=[0, 0, 0, 1, 0, 0, 1], volume=[0.5, 1.0, 1.0, 2.0, 1.0, 1.0, 1.0],
+        density=[1.0] * 7, energy=[1.0] * 7,
+    )  # fmt: skip
+    offsets = store.sort_by_cell(1, 2)
+    store.cell_i[5] = REMOVED
+    received_mass, received_energy = np.zeros((2, 1, 2)), np.zeros((2, 1, 2))
+    received_mass[0, 0, 0], received_energy[0, 0, 0] = 2.0, 6.0
+    gone = np.zeros((2, 1, 2), dtype=bool)
+    gone[0, 0, 1] = True
+    absorb_fragments(
+        offsets, store.material, store.cell_i, store.cell_j, store.density, store.energy,
+        store.volume, received_mass, received_energy, gone, REMOVED,
+    )  # fmt: skip
+    assert store.density.tolist() == [1.0, 3.0, 1.0, 1.0, 1.0, 1.0, 1.0]
+    assert store.energy.tolist() == [1.0, 7.0 / 3.0, 1.0, 1.0, 1.0, 1.0, 1.0]
+    assert store.cell_i.tolist() == [0, 0, 0, 0, REMOVED, REMOVED, 0]
+    mass = store.density[:3] * store.volume[:3]
+    assert (mass.sum(), (mass * store.energy[:3]).sum()) == (2.5 + 2.0, 2.5 + 6.0)

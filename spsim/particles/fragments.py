@@ -4,37 +4,41 @@ import numba
 import numpy as np
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True)
 def absorb_fragments(
-    material, cell_i, cell_j, density, energy, volume, received_mass, received_energy,
-    gone, removed,
+    offsets, material, cell_i, cell_j, density, energy, volume, received_mass,
+    received_energy, gone, removed,
 ):  # fmt: skip
-    """Apply a cleanup of carried materials' fragments to their particles.
+    """Apply a cleanup of carried materials' fragments to their particles, grouped by
+    cell (``offsets``: ``ParticleStore.sort_by_cell``; rows in parallel).
 
     The particles of an emptied (material, cell) are removed (``cell_i = removed``;
     those already removed are left out), and in a cell that took a fragment in, its
-    largest particle of that material takes the fragment's mass and energy at its own
-    volume (the grid's density rises the same way).  The particles of the materials
-    that grew into an emptied fragment's volume must then grow with them
-    (``scale_particle_volumes`` with the cleanup's ``volume_scale``); after that
-    eqs. 8 and 16 hold as before.
+    largest particle of that material (the first of equal ones) takes the fragment's
+    mass and energy at its own volume (the grid's density rises the same way).  The
+    particles of the materials that grew into an emptied fragment's volume must then
+    grow with them (``scale_particle_volumes`` with the cleanup's ``volume_scale``);
+    after that eqs. 8 and 16 hold as before.
     """
-    receiver = np.full(received_mass.shape, -1, dtype=np.int64)
-    for p in range(cell_i.size):
-        m, i, j = material[p], cell_i[p], cell_j[p]
-        if i != removed and received_mass[m, i, j] > 0.0:
-            q = receiver[m, i, j]
-            if q < 0 or volume[p] > volume[q]:
-                receiver[m, i, j] = p
-    for p in range(cell_i.size):
-        m, i, j = material[p], cell_i[p], cell_j[p]
-        if i == removed:
-            continue
-        if gone[m, i, j]:
-            cell_i[p] = removed
-            continue
-        if receiver[m, i, j] == p:
-            mass = density[p] * volume[p]
-            total = mass + received_mass[m, i, j]
-            energy[p] = (mass * energy[p] + received_energy[m, i, j]) / total
-            density[p] = total / volume[p]
+    nmat, ni, nj = received_mass.shape
+    for i in numba.prange(ni):
+        receiver = np.full((nmat, nj), -1, dtype=np.int64)
+        row = range(offsets[i * nj], offsets[(i + 1) * nj])  # the row's particles
+        for p in row:
+            m, j = material[p], cell_j[p]
+            if cell_i[p] != removed and received_mass[m, i, j] > 0.0:
+                q = receiver[m, j]
+                if q < 0 or volume[p] > volume[q]:
+                    receiver[m, j] = p
+        for p in row:
+            m, j = material[p], cell_j[p]
+            if cell_i[p] == removed:
+                continue
+            if gone[m, i, j]:
+                cell_i[p] = removed
+                continue
+            if receiver[m, j] == p:
+                mass = density[p] * volume[p]
+                total = mass + received_mass[m, i, j]
+                energy[p] = (mass * energy[p] + received_energy[m, i, j]) / total
+                density[p] = total / volume[p]

@@ -237,6 +237,14 @@ class ParticleStore:
         """Remove the particles where ``mask`` is true (`compact`)."""
         self.compact(~np.asarray(mask, dtype=bool))
 
+    def remove_grouped(self, mask: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+        """`remove` from particles grouped by cell by ``offsets`` (`sort_by_cell`); returns
+        the groups' offsets after it (the particles' order, and so their sums', kept)."""
+        mask = np.asarray(mask, dtype=bool)
+        regrouped = _regrouped(offsets, mask)
+        self.remove(mask)
+        return regrouped
+
     def sort_by_cell(self, ni: int, nj: int) -> np.ndarray:
         """Sort stably by (flat cell i * nj + j, ident) and return the CSR offsets:
         the particles of cell (i, j) are ``offsets[c] .. offsets[c + 1] - 1``,
@@ -433,8 +441,9 @@ def _cell_order(cell_i, cell_j, ident, ni, nj, offsets, order):
     return False
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True)
 def cell_sums(
+    offsets,
     cell_i,
     cell_j,
     material,
@@ -449,19 +458,47 @@ def cell_sums(
     out_energy,
 ):
     """Per (material, i, j): the particles' volume, mass and internal energy
-    (mass * specific energy), written into (nmat, ni, nj) arrays; particles marked
+    (mass * specific energy), written into (nmat, ni, nj) arrays, from particles grouped
+    by cell (those of cell i * nj + j from ``offsets`` at it to the next:
+    ``ParticleStore.sort_by_cell``); rows in parallel, each cell's particles added in
+    their order (the sums do not depend on the thread count).  Particles marked
     ``REMOVED`` are left out.  These are the particle sides of the paper's eq. 8 and
     eq. 16."""
-    out_volume[:] = 0.0
-    out_mass[:] = 0.0
-    out_energy[:] = 0.0
-    for p in range(cell_i.size):
-        m, i, j = material[p], cell_i[p], cell_j[p]
-        if i == REMOVED:
-            continue
-        if not (0 <= m < nmat and 0 <= i < ni and 0 <= j < nj):
-            raise ValueError("particle material or cell index out of range")
-        mass = density[p] * volume[p]
-        out_volume[m, i, j] += volume[p]
-        out_mass[m, i, j] += mass
-        out_energy[m, i, j] += mass * energy[p]
+    if offsets.size != ni * nj + 1 or offsets[-1] != cell_i.size:
+        raise ValueError("cell offsets do not match the grid or the particles")
+    strays = 0
+    for i in numba.prange(ni):
+        for m in range(nmat):
+            for j in range(nj):
+                out_volume[m, i, j] = 0.0
+                out_mass[m, i, j] = 0.0
+                out_energy[m, i, j] = 0.0
+        for p in range(offsets[i * nj], offsets[(i + 1) * nj]):  # the row's particles
+            if cell_i[p] == REMOVED:
+                continue
+            m, j = material[p], cell_j[p]
+            if not (0 <= m < nmat and cell_i[p] == i and 0 <= j < nj):
+                strays += 1
+                continue
+            mass = density[p] * volume[p]
+            out_volume[m, i, j] += volume[p]
+            out_mass[m, i, j] += mass
+            out_energy[m, i, j] += mass * energy[p]
+    if strays:
+        raise ValueError(
+            "particle material out of range, or a particle outside its cell's row of the offsets"
+        )
+
+
+@numba.njit(cache=True)
+def _regrouped(offsets, gone):
+    """``offsets`` of particles grouped by cell once those where ``gone`` is true are
+    taken out, the others keeping their order (`ParticleStore.remove_grouped`)."""
+    regrouped = np.empty_like(offsets)
+    removed = 0
+    for cell in range(offsets.size - 1):
+        regrouped[cell] = offsets[cell] - removed
+        for p in range(offsets[cell], offsets[cell + 1]):
+            removed += gone[p]
+    regrouped[-1] = offsets[-1] - removed
+    return regrouped
