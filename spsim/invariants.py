@@ -13,7 +13,7 @@ import numpy as np
 
 from spsim.mesh import GHOSTS
 from spsim.methods import StepFailure
-from spsim.particles.store import cell_sums
+from spsim.particles.store import REMOVED, cell_sums
 from spsim.totals import conserved_totals
 
 ROUND_OFF = 1e-12
@@ -69,10 +69,14 @@ def particle_invariants(solver):
     m, s, p = solver.mesh, solver.state, solver.store
     nmat = s.fraction.shape[0]
     sums = [np.zeros((nmat, *m.shape)) for _ in range(3)]
+    ni, nj = m.shape
+    placed = p.cell_i != REMOVED
+    if np.any(placed & ((p.cell_i < 0) | (p.cell_i >= ni) | (p.cell_j < 0) | (p.cell_j >= nj))):
+        raise ValueError("particle cell index out of range")
     # the particles by cell in a copy: the check leaves the store's order as it is
-    cell = p.cell_i.astype(np.int64) * m.shape[1] + p.cell_j
+    cell = p.cell_i.astype(np.int64) * nj + p.cell_j
     order = np.argsort(cell, kind="stable")
-    offsets = np.searchsorted(cell[order], np.arange(m.shape[0] * m.shape[1] + 1))
+    offsets = np.searchsorted(cell[order], np.arange(ni * nj + 1))
     fields = (p.cell_i, p.cell_j, p.material, p.density, p.volume, p.energy)
     cell_sums(offsets, *(field[order] for field in fields), nmat, *m.shape, *sums)
     return particle_mismatch(

@@ -492,11 +492,11 @@ class ParticleHydro(GridHydro):
                 p.density, p.volume,
             )  # fmt: skip
         if len(self.eos_list) > 1:
-            self._clean_fragments(offsets)
+            offsets = self._clean_fragments(offsets)
         else:
-            p.remove(p.cell_i == REMOVED)
+            offsets = p.remove_grouped(p.cell_i == REMOVED, offsets)
         if self.near_interface.any():
-            self._follow_interface()
+            self._follow_interface(offsets)
         if self.split:
             share_material_state(
                 p.cell_i, p.cell_j, p.material, s.mat_density1, s.mat_energy1, p.density,
@@ -516,12 +516,12 @@ class ParticleHydro(GridHydro):
             cold[mine] = self.eos_list[k].cold_energy(p.density[mine])
         self.floor_energy += raise_to_cold_curve(cold, p.density, p.volume, p.energy)
 
-    def _clean_fragments(self, offsets) -> None:
+    def _clean_fragments(self, offsets) -> np.ndarray:
         """The carried materials' fragments (beta below ``hydro.fraction_cutoff``, such as
         the round-off slivers a split leaves) join the neighbour holding most of their
         material, as the grid materials' do every sweep; their particles follow, and
         follow the renormalisation of the cells' fractions (``offsets``: the particles'
-        cells, `sort_by_cell`)."""
+        cells, `sort_by_cell`; returns them once the absorbed are gone)."""
         m, s, w, p = self.mesh, self.state, self.work, self.store
         # The cleanup renormalises the fractions to sum to one; split particles follow, or
         # their round-off would build up in the cells' volumes (eq. 16) cycle after cycle
@@ -533,25 +533,26 @@ class ParticleHydro(GridHydro):
             offsets, p.material, p.cell_i, p.cell_j, p.density, p.energy, p.volume,
             w.received_mass, w.received_energy, w.gone, REMOVED,
         )  # fmt: skip
-        p.remove(p.cell_i == REMOVED)  # absorbed, and combined away
+        offsets = p.remove_grouped(p.cell_i == REMOVED, offsets)  # absorbed, combined away
         if self.split:
             w.fragment_scale *= np.where(fill > 0.0, fill, 1.0)
         scale_particle_volumes(
             p.cell_i, p.cell_j, p.material, self.carried, w.fragment_scale, p.density, p.volume
         )
+        return offsets
 
-    def _follow_interface(self) -> None:
+    def _follow_interface(self, offsets) -> None:
         """Section 7: the near-interface materials' particles leave the cells that left
         their band (the grid state there is theirs, eq. 8) and new ones are seeded in
-        the cells that entered it, from the cell's state."""
+        the cells that entered it, from the cell's state (``offsets``: the particles'
+        cells)."""
         m, s, p = self.mesh, self.state, self.store
         self._fill(("fraction", s.fraction))
         self._mark_bands(s.fraction)
         leave_band(p.material, p.cell_i, p.cell_j, self.near_interface, self.in_band, REMOVED)
-        p.remove(p.cell_i == REMOVED)
-        # the seeding reads only whether a cell's volume is zero, not its sum's round-off
+        offsets = p.remove_grouped(p.cell_i == REMOVED, offsets)
         cell_sums(
-            self._offsets(), p.cell_i, p.cell_j, p.material, p.density, p.volume, p.energy,
+            offsets, p.cell_i, p.cell_j, p.material, p.density, p.volume, p.energy,
             len(self.eos_list), m.shape[0], m.shape[1], *self.sums,
         )  # fmt: skip
         near_interface = [int(k) for k in np.flatnonzero(self.near_interface)]

@@ -376,6 +376,30 @@ def test_near_interface_particles_move_the_cross_exactly():
     assert np.count_nonzero((beta > 1e-9) & (beta < 1.0 - 1e-9)) == 0
 
 
+def test_the_band_leaves_the_particles_in_the_order_the_combination_left_them(monkeypatch):
+    """After the combination a cell's particles need not be in ident order (a merge
+    may keep the later ident): the band's step reads them by cell through the offsets
+    of the sort before it, and sorts no more than a cycle without a band does (a sort
+    there reordered them: the dumps' order and the sums' round-off changed).  Four sorts
+    a cycle: the Lagrangian move, the two sweeps' transports, the combination."""
+    from spsim.particles.store import ParticleStore
+
+    sorts = []
+    sort_by_cell = ParticleStore.sort_by_cell
+
+    def counted(store, ni, nj):
+        sorts.append(1)
+        return sort_by_cell(store, ni, nj)
+
+    monkeypatch.setattr(ParticleStore, "sort_by_cell", counted)
+    band = 'material[1].particles.band="interface"'
+    for overrides in (["mesh.cells=[30,30]"], ["mesh.cells=[30,30]", band]):
+        sim = run(CONFIGS / "paper/test1_cruciform.toml", ["run.method=sp", *overrides], 3)
+        sorts.clear()
+        sim.solver.step(np.inf)
+        assert len(sorts) == 4, overrides
+
+
 CLOSED_BOX = """
 [run]
 method = "sp"

@@ -3,6 +3,8 @@
 import numba
 import numpy as np
 
+from spsim.particles.store import STRAY_PARTICLES
+
 
 @numba.njit(cache=True, parallel=True)
 def absorb_fragments(
@@ -21,18 +23,26 @@ def absorb_fragments(
     after that eqs. 8 and 16 hold as before.
     """
     nmat, ni, nj = received_mass.shape
+    if offsets.size != ni * nj + 1 or offsets[-1] != cell_i.size:
+        raise ValueError("cell offsets do not match the grid or the particles")
+    strays = 0
     for i in numba.prange(ni):
         receiver = np.full((nmat, nj), -1, dtype=np.int64)
         row = range(offsets[i * nj], offsets[(i + 1) * nj])  # the row's particles
         for p in row:
             m, j = material[p], cell_j[p]
-            if cell_i[p] != removed and received_mass[m, i, j] > 0.0:
+            if cell_i[p] == removed:
+                continue
+            if not (0 <= m < nmat and cell_i[p] == i and 0 <= j < nj):
+                strays += 1
+                continue
+            if received_mass[m, i, j] > 0.0:
                 q = receiver[m, j]
                 if q < 0 or volume[p] > volume[q]:
                     receiver[m, j] = p
         for p in row:
             m, j = material[p], cell_j[p]
-            if cell_i[p] == removed:
+            if cell_i[p] == removed or not (0 <= m < nmat and cell_i[p] == i and 0 <= j < nj):
                 continue
             if gone[m, i, j]:
                 cell_i[p] = removed
@@ -42,3 +52,5 @@ def absorb_fragments(
                 total = mass + received_mass[m, i, j]
                 energy[p] = (mass * energy[p] + received_energy[m, i, j]) / total
                 density[p] = total / volume[p]
+    if strays:
+        raise ValueError(STRAY_PARTICLES)

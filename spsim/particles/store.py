@@ -58,6 +58,12 @@ Particles = namedtuple("Particles", list(FIELDS))
 # combined away or absorbed.
 REMOVED = -1
 
+# What the kernels that read the particles by cell (`cell_sums`) raise on particles that
+# are not where the cells' offsets say.
+STRAY_PARTICLES = (
+    "particle material out of range, or a particle outside its cell's row of the offsets"
+)
+
 # `ParticleStore.trim`: backing arrays over TRIM times the room a cycle asked for shrink
 # to twice it, never below MIN_CAPACITY.
 TRIM = 4
@@ -485,9 +491,7 @@ def cell_sums(
             out_mass[m, i, j] += mass
             out_energy[m, i, j] += mass * energy[p]
     if strays:
-        raise ValueError(
-            "particle material out of range, or a particle outside its cell's row of the offsets"
-        )
+        raise ValueError(STRAY_PARTICLES)
 
 
 @numba.njit(cache=True)
