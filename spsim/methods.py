@@ -404,7 +404,9 @@ class ParticleHydro(GridHydro):
         if mat_volume_flux is not w.mat_volume_flux:  # one material: no PLIC split was made
             w.mat_volume_flux[0] = volume_flux
         self.before_transport(di)
-        offsets = self._offsets()
+        # the transport reads each cell's particles through the order, not moved into it:
+        # a sort here would copy every field of every particle, as after_remap's does
+        offsets, order = store.cell_order(*m.shape)
         n = len(store)
         faces, cells = self.transport_range(di)
         w.particle_face[...] = False
@@ -414,7 +416,7 @@ class ParticleHydro(GridHydro):
         )  # fmt: skip
         sweep = Sweep(
             di, dj, self.split, m.rz, m.x_all, m.y_all, w.pre_vol, volume_flux, s.fraction,
-            s.mat_density1, s.mat_energy1, self.carried, self.holds, offsets, m.shape[1],
+            s.mat_density1, s.mat_energy1, self.carried, self.holds, offsets, order, m.shape[1],
             w.mat_volume_flux, w.particle_mass_flux, w.particle_energy_flux, w.particle_face,
             w.first_ident,
         )  # fmt: skip

@@ -166,6 +166,26 @@ def test_sort_by_cell_and_offsets_match_brute_force_grouping() -> None:
     assert np.shares_memory(view, store.x)
 
 
+def test_cell_order_is_the_sort_without_moving_the_particles() -> None:
+    """``cell_order``: the offsets of ``sort_by_cell``, and the order that puts every
+    field as the sort does; the particles stay where they are (in order already: the
+    order is the identity)."""
+    store = filled_store(200, ni=6, nj=5, seed=3)
+    store.remove(np.arange(200) % 7 == 0)
+    store.append(x=np.zeros(10), cell_i=np.full(10, 2), cell_j=np.arange(10) % 5)
+    before = snapshot(store)
+    offsets, order = store.cell_order(6, 5)
+    for name, values in before.items():
+        np.testing.assert_array_equal(getattr(store, name), values)  # not moved
+    sorted_offsets = store.sort_by_cell(6, 5)
+    np.testing.assert_array_equal(offsets, sorted_offsets)
+    for name, values in before.items():
+        np.testing.assert_array_equal(getattr(store, name), values[order])
+    offsets, order = store.cell_order(6, 5)
+    np.testing.assert_array_equal(offsets, sorted_offsets)
+    np.testing.assert_array_equal(order, np.arange(len(store)))
+
+
 def test_sort_by_cell_moves_a_few_particles_in_place() -> None:
     """Two particles of a cell out of ident order (as the combination leaves them):
     the sort exchanges just those, in the backing arrays it has."""

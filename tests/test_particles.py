@@ -380,24 +380,31 @@ def test_the_band_leaves_the_particles_in_the_order_the_combination_left_them(mo
     """After the combination a cell's particles need not be in ident order (a merge
     may keep the later ident): the band's step reads them by cell through the offsets
     of the sort before it, and sorts no more than a cycle without a band does (a sort
-    there reordered them: the dumps' order and the sums' round-off changed).  Four sorts
-    a cycle: the Lagrangian move, the two sweeps' transports, the combination."""
+    there reordered them: the dumps' order and the sums' round-off changed).  Two sorts
+    a cycle, before the Lagrangian move and the combination; the sweeps' transports read
+    the particles in order without moving them (``cell_order``)."""
     from spsim.particles.store import ParticleStore
 
-    sorts = []
-    sort_by_cell = ParticleStore.sort_by_cell
+    calls = []
 
-    def counted(store, ni, nj):
-        sorts.append(1)
-        return sort_by_cell(store, ni, nj)
+    def counting(method):
+        real = getattr(ParticleStore, method)
 
-    monkeypatch.setattr(ParticleStore, "sort_by_cell", counted)
+        def counted(store, ni, nj):
+            calls.append(method)
+            return real(store, ni, nj)
+
+        return counted
+
+    for method in ("sort_by_cell", "cell_order"):
+        monkeypatch.setattr(ParticleStore, method, counting(method))
     band = 'material[1].particles.band="interface"'
     for overrides in (["mesh.cells=[30,30]"], ["mesh.cells=[30,30]", band]):
         sim = run(CONFIGS / "paper/test1_cruciform.toml", ["run.method=sp", *overrides], 3)
-        sorts.clear()
+        calls.clear()
         sim.solver.step(np.inf)
-        assert len(sorts) == 4, overrides
+        assert calls.count("sort_by_cell") == 2, overrides
+        assert calls.count("cell_order") == 2, overrides
 
 
 CLOSED_BOX = """

@@ -85,6 +85,7 @@ def sweep(nx=2, ny=1, di=1, split=True, rz=False, nmat=2, particles_of=None, **a
     } | arrays
     if particles_of is not None:  # particles per cell, in flat order
         fields["offsets"][1:] = np.cumsum(np.ravel(particles_of))
+    fields.setdefault("order", np.arange(fields["offsets"][-1]))  # the particles in order
     return Sweep(di, 1 - di, split, rz, nj=shape[1], **fields)
 
 
@@ -163,9 +164,9 @@ def test_crossing_volume_sums_the_parts_of_the_unmoved():
     )  # fmt: skip
     moved = np.array([False, True, False, False] + [False] * (CAPACITY - 4))
     s = sweep()
-    assert crossing_volume(p, moved, s, RIGHT, 0, 0, 4) == pytest.approx(0.7, 1e-15)
-    assert crossing_volume(p, moved, s, RIGHT, 1, 0, 4) == pytest.approx(0.2, 1e-15)
-    assert crossing_volume(p, moved, s, RIGHT, -1, 0, 4) == pytest.approx(0.9, 1e-15)
+    assert crossing_volume(p, moved, s, RIGHT, 0, np.arange(4)) == pytest.approx(0.7, 1e-15)
+    assert crossing_volume(p, moved, s, RIGHT, 1, np.arange(4)) == pytest.approx(0.2, 1e-15)
+    assert crossing_volume(p, moved, s, RIGHT, -1, np.arange(4)) == pytest.approx(0.9, 1e-15)
 
 
 @pytest.mark.parametrize(
@@ -231,7 +232,7 @@ def test_the_nearest_particle_gives_the_missing_volume():
                       volume=[0.5, 0.5])  # fmt: skip
         moved, t = np.zeros(CAPACITY, dtype=np.bool_), tally()
         s = sweep()
-        left, n, _ = make_up_from_nearest(p, moved, t, s, RIGHT, missing, -1, 0, 2, 2, 2)
+        left, n, _ = make_up_from_nearest(p, moved, t, s, RIGHT, missing, -1, np.arange(2), 2, 2)
         assert n == 3 and abs(left) < 1e-15
         assert p.volume[:3] == pytest.approx(volumes, abs=1e-15)
         assert p.x[:3] == pytest.approx([b[0] for b in boxes], abs=1e-15)
@@ -272,10 +273,10 @@ def test_boxes_hold_volumes_to_a_billionth():
     p = particles(x=[0.25, 0.75], y=[0.5] * 2, extent_x=[0.5] * 2, extent_y=[1.0] * 2,
                   volume=[0.5, 0.5 + 2e-9])  # fmt: skip
     moved = np.zeros(CAPACITY, dtype=np.bool_)
-    assert boxes_hold_volumes(p, moved, 0, 1, 1.0, False)
-    assert not boxes_hold_volumes(p, moved, 0, 2, 1.0, False)
+    assert boxes_hold_volumes(p, moved, np.arange(1), 1.0, False)
+    assert not boxes_hold_volumes(p, moved, np.arange(2), 1.0, False)
     moved[1] = True
-    assert boxes_hold_volumes(p, moved, 0, 2, 1.0, False)
+    assert boxes_hold_volumes(p, moved, np.arange(2), 1.0, False)
 
 
 # --- Fig. 6b: a particle-free donor's carried material becomes a particle ---
@@ -305,7 +306,7 @@ def test_create_puts_the_slab_on_the_face(split, box, mother):
 def test_pic_moves_the_particles_whose_centres_cross():
     p = particles(x=[0.9, 1.1, 1.3], y=[0.5] * 3, volume=[0.2, 0.3, 0.1])
     moved, t = np.zeros(CAPACITY, dtype=np.bool_), tally()
-    move_whole(p, moved, t, sweep(split=False), RIGHT, 0, 3)
+    move_whole(p, moved, t, sweep(split=False), RIGHT, np.arange(3))
     assert p.cell_i[:3].tolist() == [1, 2, 2] and moved[:3].tolist() == [False, True, True]
     assert t.volume[0] == pytest.approx(0.4, 1e-15) and p.x[1] == 1.1  # positions stay
 
@@ -468,4 +469,55 @@ def test_bands_of_lines_give_the_serial_pass(monkeypatch):
     run(CONFIGS / "paper/test4_converging_shell.toml",
         ["mesh.cells=[22,22]", "run.t_end=0.05", "run.method=sp"])  # fmt: skip
     assert len(sweeps) >= 10 and sum(sweeps) > 0  # sweeps that made particles
+    assert not any(differences)
+
+
+@pytest.mark.parametrize("method", ["sp", "pic"])
+def test_the_transport_reads_the_particles_through_the_order(monkeypatch, method):
+    """A sweep's transport finds each cell's particles through ``s.order`` wherever they
+    lie (``ParticleStore.cell_order``: the store is not sorted before a sweep): with the
+    particles scrambled and the order scrambled to match, every particle (by ident),
+    face flux and face's first ident is the one of the store as it was, on the sweeps of
+    test 4's shell."""
+    import copy
+
+    from simulate import CONFIGS, run
+
+    import spsim.methods
+
+    differences, sweeps = [], []
+    rng = np.random.default_rng(4)
+
+    def scrambled_too(s, faces, cells, P, moved, n, next_ident, first_lines, rooms):
+        plain = copy.deepcopy((s, P))
+        n_plain, ident_plain = transport_faces(
+            plain[0], faces, cells, plain[1], moved.copy(), n, next_ident, first_lines, rooms
+        )
+        perm = rng.permutation(n)  # new position q holds particle perm[q]
+        where = np.empty(n, dtype=np.int64)
+        where[perm] = np.arange(n)
+        P_s = copy.deepcopy(P)
+        for field in P_s:
+            field[:n] = field[perm]
+        s_s = copy.deepcopy(s)._replace(order=where[s.order])
+        n_s, ident_s = transport_faces(
+            s_s, faces, cells, P_s, moved.copy(), n, next_ident, first_lines, rooms
+        )
+        by_ident, plain_by_ident = np.argsort(P_s.ident[:n_s]), np.argsort(plain[1].ident[:n_s])
+        same = (n_s, ident_s) == (n_plain, ident_plain) and all(
+            np.array_equal(a[:n_s][by_ident], b[:n_s][plain_by_ident])
+            for a, b in zip(P_s, plain[1], strict=True)
+        ) and all(
+            np.array_equal(a, b)
+            for name, a, b in zip(s._fields, s_s, plain[0], strict=True)
+            if isinstance(a, np.ndarray) and name != "order"
+        )  # fmt: skip
+        differences.append(not same)
+        sweeps.append(n_plain - n)
+        return transport_faces(s, faces, cells, P, moved, n, next_ident, first_lines, rooms)
+
+    monkeypatch.setattr(spsim.methods, "transport_faces", scrambled_too)
+    run(CONFIGS / "paper/test4_converging_shell.toml",
+        ["mesh.cells=[22,22]", "run.t_end=0.05", f"run.method={method}"])  # fmt: skip
+    assert len(sweeps) >= 10 and (method == "pic" or sum(sweeps) > 0)
     assert not any(differences)

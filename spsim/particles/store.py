@@ -251,15 +251,29 @@ class ParticleStore:
         self.remove(mask)
         return regrouped
 
+    def cell_order(self, ni: int, nj: int) -> tuple[np.ndarray, np.ndarray]:
+        """The particles by (flat cell i * nj + j, ident), not moved: the CSR offsets and
+        the order, the particles of cell (i, j) being ``order[offsets[c] : offsets[c +
+        1]]``, ``c = i * nj + j``."""
+        offsets, order = self._sorting(ni, nj)
+        return offsets, np.arange(self._n) if order is None else order
+
     def sort_by_cell(self, ni: int, nj: int) -> np.ndarray:
         """Sort stably by (flat cell i * nj + j, ident) and return the CSR offsets:
         the particles of cell (i, j) are ``offsets[c] .. offsets[c + 1] - 1``,
         ``c = i * nj + j``.  Particles already in that order are not moved."""
-        offsets = np.zeros(ni * nj + 1, dtype=np.int64)
-        order = np.empty(self._n, dtype=np.int64)
-        if not _cell_order(self.cell_i, self.cell_j, self.ident, ni, nj, offsets, order):
+        offsets, order = self._sorting(ni, nj)
+        if order is not None:
             self._permute(order)
         return offsets
+
+    def _sorting(self, ni: int, nj: int) -> tuple[np.ndarray, np.ndarray | None]:
+        """The CSR offsets by flat cell and the permutation that sorts the particles by
+        (cell, ident), new position -> old; None if they are in that order."""
+        offsets = np.zeros(ni * nj + 1, dtype=np.int64)
+        order = np.empty(self._n, dtype=np.int64)
+        in_order = _cell_order(self.cell_i, self.cell_j, self.ident, ni, nj, offsets, order)
+        return offsets, None if in_order else order
 
     def _make_room(self, count: int) -> None:
         """Room for ``count`` particles from the start: the live ones slide back to the

@@ -117,6 +117,7 @@ class Sweep(NamedTuple):
     carried: np.ndarray  # per material: has particles
     holds: np.ndarray  # per material and cell: represented by particles there
     offsets: np.ndarray  # CSR of the particles over the flat cell index i * nj + j
+    order: np.ndarray  # cell c's particles: order[offsets[c] : offsets[c + 1]], by ident
     nj: int
     mat_volume_flux: np.ndarray
     particle_mass_flux: np.ndarray
@@ -240,11 +241,11 @@ def crossing_part(P, p, face, sign, along_x, rz, cell_volume):
 
 
 @numba.njit(cache=True)
-def crossing_volume(P, moved, s, f, only, start, stop):
+def crossing_volume(P, moved, s, f, only, members):
     """Eq. 11: S, the crossing volume of the donor's particles (of material ``only``; -1:
-    any) not yet moved, particles start .. stop - 1."""
+    any) not yet moved, of its particles ``members`` (indices into P)."""
     crossing = 0.0
-    for p in range(start, stop):
+    for p in members:
         if not moved[p] and (only < 0 or P.material[p] == only):
             cell_volume = s.pre_vol[P.cell_i[p], P.cell_j[p]]
             crossing += P.volume[p] * crossing_part(
@@ -261,11 +262,11 @@ def crossing_scale(target, crossing):
 
 
 @numba.njit(cache=True)
-def boxes_hold_volumes(P, moved, start, stop, cell_volume, rz):
+def boxes_hold_volumes(P, moved, members, cell_volume, rz):
     """Whether each of the donor's particles holds its box's volume (to ``EXACT`` of the
     cell's): then the boxes are where the material is, and the particle-free materials
     are the rest (section 6)."""
-    for p in range(start, stop):
+    for p in members:
         if moved[p]:
             continue
         held = piece_measure(
@@ -412,12 +413,12 @@ def cross(P, moved, tally, s, f, p, part, ratio, inside, n, next_ident):
 
 
 @numba.njit(cache=True)
-def nearest_to_face(P, moved, f, only, start, stop, along_x):
+def nearest_to_face(P, moved, f, only, members, along_x):
     """The donor's particle (of material ``only``; -1: any) not yet moved whose box is
     nearest the face, the first of equals; -1 if there is none."""
     best = -1
     best_distance = 0.0
-    for p in range(start, stop):
+    for p in members:
         if moved[p] or (only >= 0 and P.material[p] != only):
             continue
         low, high = box(P, p, along_x)
@@ -428,7 +429,7 @@ def nearest_to_face(P, moved, f, only, start, stop, along_x):
 
 
 @numba.njit(cache=True)
-def make_up_from_nearest(P, moved, tally, s, f, missing, only, start, stop, n, next_ident):
+def make_up_from_nearest(P, moved, tally, s, f, missing, only, members, n, next_ident):
     """delta V > 0: the donor's particles nearest the face (of material ``only``; -1: any)
     make up ``missing`` volume, the last one split: the slab of her box on the face side,
     of the missing volume, moves onto the face (section 5.1); a round-off remainder
@@ -436,7 +437,7 @@ def make_up_from_nearest(P, moved, tally, s, f, missing, only, start, stop, n, n
     along_x = s.di == 1
     face, sign = f.at, f.sign
     while missing > ROUND_OFF * s.pre_vol[f.d_i, f.d_j]:
-        best = nearest_to_face(P, moved, f, only, start, stop, along_x)
+        best = nearest_to_face(P, moved, f, only, members, along_x)
         if best < 0:
             break  # the donor has no particle left: its volume cannot be made up
         inside = f.acceptor_inside and s.holds[P.material[best], f.a_i, f.a_j]
@@ -474,14 +475,14 @@ def make_up_from_nearest(P, moved, tally, s, f, missing, only, start, stop, n, n
 
 
 @numba.njit(cache=True)
-def cross_parts(P, moved, tally, s, f, target, only, start, stop, n, next_ident):
+def cross_parts(P, moved, tally, s, f, target, only, members, n, next_ident):
     """The crossing parts of the donor's particles (of material ``only``; -1: any) move,
     scaled by eq. 12 where together they exceed ``target`` (eq. 11).
     Returns the volume moved, n, next_ident."""
-    crossing = crossing_volume(P, moved, s, f, only, start, stop)
+    crossing = crossing_volume(P, moved, s, f, only, members)
     ratio = crossing_scale(target, crossing)
     along_x = s.di == 1
-    for p in range(start, stop):
+    for p in members:
         if moved[p] or (only >= 0 and P.material[p] != only):
             continue
         cell_volume = s.pre_vol[P.cell_i[p], P.cell_j[p]]
@@ -493,10 +494,10 @@ def cross_parts(P, moved, tally, s, f, target, only, start, stop, n, next_ident)
 
 
 @numba.njit(cache=True)
-def move_whole(P, moved, tally, s, f, start, stop):
+def move_whole(P, moved, tally, s, f, members):
     """PIC: the donor's particles whose centres are beyond the face cross whole."""
     along_x = s.di == 1
-    for p in range(start, stop):
+    for p in members:
         if not moved[p] and f.sign * ((P.x[p] if along_x else P.y[p]) - f.at) > 0.0:
             inside = f.acceptor_inside and s.holds[P.material[p], f.a_i, f.a_j]
             move_across(P, moved, tally, p, f.a_i, f.a_j, inside)
@@ -576,7 +577,7 @@ def free_materials_give(P, moved, tally, s, f, share, n, next_ident):
 
 
 @numba.njit(cache=True)
-def cross_without_share(P, moved, tally, s, f, target, start, stop):
+def cross_without_share(P, moved, tally, s, f, target, members):
     """A donor holding several particle materials: the particles of a material whose PLIC
     share ``target`` of the face is none, but that lie wholly beyond it, cross whole
     (into the acceptor, or out of the grid).  Else nothing moves them: a fragment's tiny
@@ -586,7 +587,7 @@ def cross_without_share(P, moved, tally, s, f, target, start, stop):
     grid's flux.  ``target`` per material, changed in place."""
     along_x = s.di == 1
     gone = 0.0
-    for p in range(start, stop):
+    for p in members:
         if moved[p] or target[P.material[p]] > 0.0:
             continue
         low, high = box(P, p, along_x)
@@ -608,7 +609,7 @@ def cross_without_share(P, moved, tally, s, f, target, start, stop):
 
 
 @numba.njit(cache=True)
-def shares_through_particles(P, moved, tally, free, s, f, start, stop, n, next_ident):
+def shares_through_particles(P, moved, tally, free, s, f, members, n, next_ident):
     """A donor holding several particle materials: every material gives its PLIC share,
     the particle-free ones directly, each particle material through its particles (their
     crossing parts, split by eq. 12 if they exceed the share, else made up from its
@@ -616,18 +617,16 @@ def shares_through_particles(P, moved, tally, free, s, f, start, stop, n, next_i
     no share have crossed (`cross_without_share`).  Returns n, next_ident."""
     for m in range(free.share.shape[0]):
         free.limit[m] = abs(s.mat_volume_flux[m, f.i, f.j])  # each material's share
-    cross_without_share(P, moved, tally, s, f, free.limit, start, stop)
+    cross_without_share(P, moved, tally, s, f, free.limit, members)
     for m in range(free.share.shape[0]):
         target = free.limit[m]
         free.share[m] = 0.0 if s.carried[m] and s.holds[m, f.d_i, f.d_j] else target
         if free.share[m] > 0.0 or target <= 0.0:
             continue
-        gave, n, next_ident = cross_parts(
-            P, moved, tally, s, f, target, m, start, stop, n, next_ident
-        )
+        gave, n, next_ident = cross_parts(P, moved, tally, s, f, target, m, members, n, next_ident)
         if gave < target:
             _, n, next_ident = make_up_from_nearest(
-                P, moved, tally, s, f, target - gave, m, start, stop, n, next_ident
+                P, moved, tally, s, f, target - gave, m, members, n, next_ident
             )
     _, n, next_ident = free_materials_give(P, moved, tally, s, f, free.share, n, next_ident)
     return n, next_ident
@@ -641,24 +640,24 @@ def through_face(P, moved, tally, free, s, f, n, next_ident):
     (fig. 6b).  Returns n, next_ident."""
     d_i, d_j = f.d_i, f.d_j
     nmat = free.share.shape[0]
-    start, stop = s.offsets[d_i * s.nj + d_j], s.offsets[d_i * s.nj + d_j + 1]
+    members = s.order[s.offsets[d_i * s.nj + d_j] : s.offsets[d_i * s.nj + d_j + 1]]
     total = abs(s.volume_flux[f.i, f.j])
     carried_here = 0
     for m in range(nmat):
         if s.carried[m] and s.holds[m, d_i, d_j] and s.fraction[m, d_i, d_j] > 0.0:
             carried_here += 1
     if s.split and carried_here > 1:
-        return shares_through_particles(P, moved, tally, free, s, f, start, stop, n, next_ident)
+        return shares_through_particles(P, moved, tally, free, s, f, members, n, next_ident)
     if s.split:
         gave, n, next_ident = cross_parts(
-            P, moved, tally, s, f, total, run_time(-1), start, stop, n, next_ident
+            P, moved, tally, s, f, total, run_time(-1), members, n, next_ident
         )
         missing = total - gave
     else:
-        move_whole(P, moved, tally, s, f, start, stop)
+        move_whole(P, moved, tally, s, f, members)
         missing = 0.0
     free_volumes(s, f, free)
-    capped = s.split and not boxes_hold_volumes(P, moved, start, stop, s.pre_vol[d_i, d_j], s.rz)
+    capped = s.split and not boxes_hold_volumes(P, moved, members, s.pre_vol[d_i, d_j], s.rz)
     if s.split:
         for m in range(nmat):
             free.limit[m] = min(free.volume[m], free.share[m]) if capped else free.volume[m]
@@ -667,7 +666,7 @@ def through_face(P, moved, tally, free, s, f, n, next_ident):
     missing -= gave
     if s.split and missing > 0.0:
         missing, n, next_ident = make_up_from_nearest(
-            P, moved, tally, s, f, missing, run_time(-1), start, stop, n, next_ident
+            P, moved, tally, s, f, missing, run_time(-1), members, n, next_ident
         )
     if capped and missing > 0.0:
         for m in range(nmat):
@@ -864,8 +863,9 @@ def transport_faces(s, faces, cells, P, moved, n, next_ident, first_lines, rooms
     not hold it into one that does becomes a new particle (fig. 6b); its particles
     flowing into a cell that does not hold it are removed into that cell's grid state
     (fig. 6a).  ``P``: the particle store's arrays (``spsim.particles.store.Particles``),
-    sorted by cell (``s.offsets``), with room for ``rooms.sum()`` new particles after
-    ``n``, and ``moved`` at least as long.  Returns the new ``n`` and ``next_ident``.
+    a cell's particles found through ``s.offsets`` and ``s.order`` (wherever they lie: the
+    sweep need not move them into order), with room for ``rooms.sum()`` new particles
+    after ``n``, and ``moved`` at least as long.  Returns the new ``n`` and ``next_ident``.
 
     A face reads and writes only the particles and fluxes of its line along the sweep,
     so bands of lines (one per thread: a band's rows are runs in memory) of about equal
@@ -873,8 +873,8 @@ def transport_faces(s, faces, cells, P, moved, n, next_ident, first_lines, rooms
     (`transport_band`), each into slots of its own, and the new particles then get the
     idents a serial pass gives them (`serial_idents`, `renumber`) and the slots after
     ``n`` (`gather_new`): every particle is the one band's, only their slots differ, and
-    sorting by cell and ident (``ParticleStore.sort_by_cell``, before every step that
-    reads the particles in their order) makes them one.  The result does not depend on
+    ordering them by cell and ident (``ParticleStore.cell_order``, before every step
+    that reads the particles in their order) makes them one.  The result does not depend on
     the count of bands."""
     bands = rooms.size
     # plain loops and np.empty: an array expression or np.zeros here is one more parallel
