@@ -340,6 +340,56 @@ def test_vacuum_regions_need_no_density_or_energy(tmp_path):
     assert problem.endswith(": material[1].particles: a vacuum material has no particles")
 
 
+def test_vacuum_has_no_pressure_and_does_not_flow_in(tmp_path):
+    text = SOD + VACUUM
+    text += '[[region]]\nmaterial = "void"\nshape = { kind = "circle", radius = 0.1 }\nrho = 0\n'
+    problems = problems_of(write_deck(tmp_path, text), ("region[2].p=3",))
+    assert [p.split(": ", 1)[1] for p in problems] == [
+        "region[2].p = 3: must be 0 or left out for a vacuum material (it has none)"
+    ]
+    inflow = 'boundary.xmin={ kind = "inflow", material = "void", rho = 1, p = 0 }'
+    (problem,) = problems_of(write_deck(tmp_path, text), (inflow,))
+    assert problem.endswith(': boundary.xmin.material = "void": is a vacuum material: nothing '
+                            "flows in (a vacuum side is an outflow)")  # fmt: skip
+    assert load_deck(write_deck(tmp_path, text), ["region[2].p=0"]).region[2].p == 0.0
+
+
+SOLID = (
+    '[[material]]\nname = "steel"\n'
+    'eos = { kind = "mie_gruneisen", rho0 = 8.0, c0 = 4.0, n = 5.0, gamma = 2.0 }\n'
+    '[[region]]\nmaterial = "steel"\nshape = { kind = "circle", radius = 0.1 }\n'
+    "rho = 8.0\n"
+)
+
+
+@pytest.mark.parametrize(
+    ("state", "overrides", "message"),
+    [
+        ("e = 0.0", ["region[2].rho=9"], "region[2].e = 0.0: is below the cold curve of its "
+         "material at rho = 9 (e_c = 0.12589"),
+        ("e = 0.126", ["region[2].rho=9"], None),
+        ("p = 5.0", ["region[2].rho=9"], "region[2].p = 5.0: is below the cold curve of its "
+         "material at rho = 9 (P_c = 20.532): a negative thermal energy"),
+        ("p = 66.0", ["region[2].rho=9"], None),
+        ("e = 0.0", ["region[2].rho=7"], None),  # no tension: no cold terms below rho0
+        ("e = 0.0", ["region[2].rho=7", "material[1].eos.tension=true"],
+         "region[2].e = 0.0: is below the cold curve"),
+        ("e = 0.0", ['boundary.xmin={ kind = "inflow", material = "steel", rho = 9, p = 1 }'],
+         "boundary.xmin.p = 1: is below the cold curve of its material at rho = 9"),
+    ],
+)  # fmt: skip
+def test_solid_states_below_the_cold_curve_are_rejected(tmp_path, state, overrides, message):
+    """A Mie-Grueneisen region or inflow below its cold curve (e < e_c(rho), p < P_c(rho))
+    holds a negative thermal energy; at rho = 9 (eta = 9 / 8), e_c = c0^2 / n ((eta^4 - 1)
+    / 4 + 1 / eta - 1) = 0.12589 and P_c = rho0 c0^2 / n (eta^5 - 1) = 20.532."""
+    path = write_deck(tmp_path, SOD + SOLID + state + "\n")
+    if message is None:
+        load_deck(path, list(overrides))
+    else:
+        problems = problems_of(path, tuple(overrides))
+        assert len(problems) == 1 and message in problems[0], problems
+
+
 def test_annulus_accepts_shell_alias(tmp_path):
     shell = 'region[0].shape={ kind = "shell", r_inner = 0.5, r_outer = 1.0 }'
     deck = load_deck(write_deck(tmp_path), [shell])

@@ -250,12 +250,26 @@ class Inflow(_Model):
     """Boundary with a prescribed incoming state."""
 
     kind: Literal["inflow"] = Field("inflow", description="Boundary kind.")
-    material: str = Field(description="Name of the material that flows in (a [[material]] name).")
+    material: str = Field(
+        description="Name of the material that flows in (a [[material]] name, not a vacuum)."
+    )
     rho: float = Field(gt=0, description="Density of the incoming material (> 0).")
     e: float | None = Field(
-        None, ge=0, description="Specific internal energy (>= 0); give exactly one of e, p."
+        None,
+        ge=0,
+        description=(
+            "Specific internal energy (>= 0; Mie-Grueneisen: at least the cold curve's "
+            "e_c(rho)); give exactly one of e, p."
+        ),
     )
-    p: float | None = Field(None, ge=0, description="Pressure (>= 0); give exactly one of e, p.")
+    p: float | None = Field(
+        None,
+        ge=0,
+        description=(
+            "Pressure (>= 0; Mie-Grueneisen: at least the cold curve's P_c(rho)); give "
+            "exactly one of e, p."
+        ),
+    )
     u: Vector = Field((0.0, 0.0), description="Velocity [u_x, u_y] of the incoming material.")
 
     def _problems(self) -> list[Problem]:
@@ -505,14 +519,17 @@ class Region(_Model):
         None,
         ge=0,
         description=(
-            "Specific internal energy (>= 0); give exactly one of e, p "
-            "(neither is needed for vacuum)."
+            "Specific internal energy (>= 0; Mie-Grueneisen: at least the cold curve's "
+            "e_c(rho)); give exactly one of e, p (vacuum: neither, or 0)."
         ),
     )
     p: float | None = Field(
         None,
         ge=0,
-        description="Pressure (>= 0); give exactly one of e, p (neither is needed for vacuum).",
+        description=(
+            "Pressure (>= 0; Mie-Grueneisen: at least the cold curve's P_c(rho)); give "
+            "exactly one of e, p (vacuum: neither, or 0)."
+        ),
     )
     u: Vector = Field((0.0, 0.0), description="Velocity [u_x, u_y].")
     u_radial: float | None = Field(
@@ -771,6 +788,27 @@ class Compare(_Model):
         return []
 
 
+def _cold_curve_problems(state, eos, where: tuple) -> list[Problem]:
+    """A Mie-Grueneisen state (a region's or an inflow's rho and e or p) below its cold
+    curve (e < e_c(rho), or p < P_c(rho)): a negative thermal energy, which no step of a
+    run corrects."""
+    if not isinstance(eos, MieGruneisen) or state.rho <= 0:
+        return []
+    from spsim.eos import mie_gruneisen_cold
+
+    cold = mie_gruneisen_cold.py_func  # plain Python: validation compiles nothing
+    p_cold, e_cold, _ = cold(state.rho, eos.rho0, eos.c0, eos.n, eos.tension)
+    if state.e is not None and state.e < e_cold:
+        reason = (f"is below the cold curve of its material at rho = {state.rho:g} "
+                  f"(e_c = {e_cold:.6g}): a negative thermal energy")  # fmt: skip
+        return [((*where, "e"), reason)]
+    if state.p is not None and state.p < p_cold:
+        reason = (f"is below the cold curve of its material at rho = {state.rho:g} "
+                  f"(P_c = {p_cold:.6g}): a negative thermal energy")  # fmt: skip
+        return [((*where, "p"), reason)]
+    return []
+
+
 class Deck(_Model):
     """A complete spsim input deck."""
 
@@ -802,8 +840,16 @@ class Deck(_Model):
         unknown = f"no such material (materials: {', '.join(eos_of)})"
         for side in SIDES:
             condition = getattr(self.boundary, side)
-            if isinstance(condition, Inflow) and condition.material not in eos_of:
+            if not isinstance(condition, Inflow):
+                continue
+            eos = eos_of.get(condition.material)
+            if eos is None:
                 problems.append((("boundary", side, "material"), unknown))
+            elif isinstance(eos, Vacuum):
+                reason = "is a vacuum material: nothing flows in (a vacuum side is an outflow)"
+                problems.append((("boundary", side, "material"), reason))
+            else:
+                problems += _cold_curve_problems(condition, eos, ("boundary", side))
         for i, region in enumerate(self.region):
             eos = eos_of.get(region.material)
             if eos is None:
@@ -811,6 +857,10 @@ class Deck(_Model):
             elif isinstance(eos, Vacuum):
                 if region.rho != 0:
                     problems.append((("region", i, "rho"), "must be 0 for a vacuum material"))
+                for key in ("e", "p"):
+                    if getattr(region, key) not in (None, 0.0):
+                        reason = "must be 0 or left out for a vacuum material (it has none)"
+                        problems.append((("region", i, key), reason))
             else:
                 if region.rho <= 0:
                     reason = "must be greater than 0 (only a vacuum material may have rho = 0)"
@@ -818,6 +868,8 @@ class Deck(_Model):
                 if region.e is None and region.p is None:
                     reason = "give e (specific internal energy) or p (pressure)"
                     problems.append((("region", i), reason))
+                else:
+                    problems += _cold_curve_problems(region, eos, ("region", i))
         taken = {"time", "dt", "cycle", "mass", "momentum_x", "momentum_y", "internal_energy",
                  "kinetic_energy", "total_energy", "fraction_sum_error", "particles",
                  "floor_energy"}  # fmt: skip
