@@ -147,6 +147,11 @@ def _check(deck_path: Path, overrides) -> tuple[Deck | None, list[str]]:
         return None, error.problems
 
 
+def _same(a: Path, b: Path) -> bool:
+    """Whether two paths name one folder (relative or absolute, through links)."""
+    return Path(a).resolve() == Path(b).resolve()
+
+
 def _load(deck_path: Path, overrides: list[str] | None) -> Deck:
     """The validated deck, or exit 2 with every problem."""
     deck, problems = _check(deck_path, overrides)
@@ -244,7 +249,7 @@ def run(
     if threads is not None:
         overrides = [*(overrides or []), f"run.threads={threads}"]
     loaded = _load(deck, overrides)
-    if restart is not None and (overwrite or (out is not None and out != restart)):
+    if restart is not None and (overwrite or (out is not None and not _same(out, restart))):
         _fail([f"--restart {restart}: continues the output in {restart}; give no --overwrite "
                "or other --out with it"])  # fmt: skip
     _simulate(loaded, deck, restart or out, quiet, overwrite, restart is not None)

@@ -236,6 +236,22 @@ def test_overwrite_refuses_a_folder_that_is_not_spsim_output(tmp_path):
     assert (out / "notes.txt").read_text() == "keep me"
 
 
+@pytest.mark.parametrize("left", [["crash.txt"], ["run.json.tmp"], ["crash.txt", "run.json.tmp"]])
+def test_overwrite_takes_what_a_run_that_died_before_its_run_json_left(tmp_path, fake_run, left):
+    """A run that crashed in its set-up (its crash report) or was killed as it wrote its
+    first run.json leaves no run.json: --overwrite still takes the folder, or a requeued
+    batch job could never run again (--restart: tests/test_restart.py)."""
+    out = tmp_path / "o"
+    out.mkdir()
+    for name in left:
+        (out / name).write_text("")
+    refused = invoke("run", write_deck(tmp_path), "--out", out)
+    assert_bad_input(refused, str(out), "--overwrite")
+    result = invoke("run", write_deck(tmp_path), "--out", out, "--overwrite")
+    assert result.exit_code == 0, result.output
+    assert sorted(p.name for p in out.iterdir()) == [".spsim.lock", "run.json"]
+
+
 def test_run_writes_into_out(tmp_path, fake_run):
     path = write_deck(tmp_path)
     result = invoke("run", path, "--out", tmp_path / "o", "--set", "run.t_end=0.1")

@@ -462,6 +462,27 @@ def test_two_runs_into_one_folder(tmp_path):
         assert (out / "fields.xdmf").read_text().count("<Time ") == len(steps) == 11
 
 
+def test_restart_of_a_run_that_died_before_its_run_json(tmp_path):
+    """A folder holding only what a run that died in its first moments leaves (a crash
+    report, the run.json it was writing) restarts from t = 0, and --out may name it
+    another way (absolute, relative, through a link)."""
+    args = [CONFIGS / "sod.toml", *TINY_SOD, "--quiet", "--set", "run.t_end=0.01"]
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "crash.txt").write_text("")
+    (out / "run.json.tmp").write_text("{")
+    (tmp_path / "link").symlink_to(out)
+    result = subprocess.run(
+        spsim_command("run", *args, "--restart", "o", "--out", tmp_path / "link"),
+        capture_output=True, text=True, cwd=tmp_path, check=False,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    assert "no checkpoint" in result.stderr and status(out) == "ok"
+    assert not (out / "crash.txt").exists()
+    other = spsim("run", *args, "--restart", out, "--out", tmp_path / "p")
+    assert other.returncode == 2 and "give no --overwrite or other --out" in other.stderr
+
+
 def test_overwrite_of_a_live_run_is_refused(tmp_path):
     args = [CONFIGS / "sod.toml", *TINY_SOD, "--quiet", "--set", "run.t_end=50"]
     out = tmp_path / "o"

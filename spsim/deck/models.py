@@ -52,7 +52,7 @@ Vector = tuple[float, float]
 Interval = Annotated[tuple[float, float], AfterValidator(_increasing)]
 NonZeroVector = Annotated[tuple[float, float], AfterValidator(_non_zero)]
 CellCount = Annotated[int, Field(ge=1)]
-PerfectSquare = Annotated[int, Field(ge=1), AfterValidator(_perfect_square)]
+PerfectSquare = Annotated[int, Field(ge=1, le=2**31 - 1), AfterValidator(_perfect_square)]
 
 
 class _Model(BaseModel):
@@ -335,7 +335,9 @@ class Particles(_Model):
         4, description="Particles seeded per cell at t = 0, a perfect square (1, 4, 9, ...)."
     )
     max_per_cell: int = Field(
-        16, description="Most particles of this material in one cell (>= per_cell)."
+        16,
+        le=2**31 - 1,
+        description="Most particles of this material in one cell (>= per_cell, < 2^31).",
     )
     band: Literal["all", "interface"] = Field(
         "all",

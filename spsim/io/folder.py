@@ -177,7 +177,8 @@ def check_folder(folder: Path, overwrite: bool, marker: Marker = "run.json") -> 
 
 
 def check_contents(folder: Path, overwrite: bool, marker: Marker = "run.json") -> None:
-    """A folder holding more than the lock may only be overwritten, and only if spsim's."""
+    """A folder holding more than the lock may only be overwritten, and only if spsim's
+    (its ``marker``, or only what a run that died before writing it leaves)."""
     if not _contents(Path(folder)):
         return
     if not overwrite:
@@ -186,6 +187,11 @@ def check_contents(folder: Path, overwrite: bool, marker: Marker = "run.json") -
             "choose another with --out DIR, or replace it with --overwrite"
         )
     names = (marker,) if isinstance(marker, str) else marker
+    # what a run that died before its run.json leaves: a crash report, the run.json being
+    # written (a kill in its first moments), or both
+    leftovers = {"crash.txt", *(f"{name}.tmp" for name in names)}
+    if _contents(Path(folder)) <= leftovers:
+        return
     if not any((Path(folder) / name).is_file() for name in names):
         raise FolderError(
             f"output folder {folder} does not look like an spsim output folder "
