@@ -427,6 +427,15 @@ def compare(
         if loaded is not None:
             decks[method] = loaded
             problems += [f"{deck}: {p}" for p in compare_problems(loaded) if p not in problems]
+    particle_methods = [method for method in chosen if method != "egak"]
+    if particle_methods and all(material.particles is None for material in base.material):
+        problems.append(
+            f"{'--methods ' + methods if methods else 'the methods'} ({', '.join(chosen)}): "
+            f"{' and '.join(particle_methods)} need{'s' * (len(particle_methods) == 1)} "
+            "particles, which no material of the deck "
+            "has: compare the grid method alone with --methods egak, or give a material a "
+            "particles table"
+        )
     if jobs is not None and jobs < 1:
         problems.append(f"--jobs {jobs}: must be at least 1")
     problems += [p for p in _rank_problems(ranks, decks) if p not in problems]

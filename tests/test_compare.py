@@ -345,6 +345,9 @@ def test_an_interrupted_compare_folder_is_reused_with_overwrite(tmp_path, monkey
         (("particles = { per_cell = 1 }", ""), ("--set", 'run={ method = "pic" }'),
          "error: --set run={ method = \"pic\" }: compare sets each run's method"),
         (("particles = { per_cell = 1 }", ""), (), 'run.method = "sp": needs particles'),
+        (("particles = { per_cell = 1 }", ""), (), "the methods (sp, pic, egak): sp and pic "
+         "need particles, which no material of the deck has: compare the grid method alone "
+         "with --methods egak"),
         (('history_max = ["kinetic_energy"]', 'history_max = ["nope"]'), (),
          'compare.history_max[0] = "nope": no such history.csv column'),
         (('radial = { center = [0.5, 0.0] }', 'radial = { field = "rho" }'), (),
